@@ -1,0 +1,33 @@
+# Everything runs inside the project's own virtual environment, made by `make install`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+
+.PHONY: install demo test test-fast bench lint clean
+
+$(PY):
+	python3 -m venv $(VENV)
+
+install: $(PY)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install torch==2.13.0
+	$(PY) -m pip install -e '.[dev]'
+
+demo:
+	$(PY) -m gesture.demo
+
+test:
+	$(PY) -m pytest -q
+
+test-fast:
+	$(PY) -m pytest -q -m "not slow"
+
+bench:
+	$(PY) -m experiments.run_benchmarks
+
+lint:
+	$(PY) -m ruff check gesture tests experiments
+	$(PY) -m ruff format --check gesture tests experiments
+
+clean:
+	rm -rf outputs multirun data_cache .pytest_cache .ruff_cache
