@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from gesture.errors import InputError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -46,6 +50,41 @@ class Skeleton:
         """(joints,) int: column of each joint's first channel in `Motion.values`."""
         counts = np.array([len(c) for c in self.channels], dtype=np.int64)
         return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+
+    def position_columns(self, joint: int) -> tuple[np.ndarray, np.ndarray]:
+        """Where joint `joint`'s position channels sit: `(columns, axes)`, two `(k,)` int arrays of
+        the same length k <= 3, `columns` into `Motion.values` in file order, `axes` 0/1/2 for x/y/z."""
+        start = int(self.channel_starts[joint])
+        found = [
+            (start + i, POSITION_CHANNELS.index(c))
+            for i, c in enumerate(self.channels[joint])
+            if c in POSITION_CHANNELS
+        ]
+        columns = np.array([col for col, _ in found], dtype=np.int64)
+        axes = np.array([axis for _, axis in found], dtype=np.int64)
+        return columns, axes
+
+    def rotation_columns(self, joint: int) -> tuple[np.ndarray, str]:
+        """Where joint `joint`'s rotation channels sit: `(columns, order)`, `columns` a `(k,)` int array
+        into `Motion.values` in file order and `order` their axes in the same order, e.g. "ZXY"
+        (intrinsic Euler angles in degrees, applied in that order); k <= 3."""
+        start = int(self.channel_starts[joint])
+        found = [(start + i, c[0]) for i, c in enumerate(self.channels[joint]) if c in ROTATION_CHANNELS]
+        return np.array([col for col, _ in found], dtype=np.int64), "".join(axis for _, axis in found)
+
+    def indices(self, names: Sequence[str]) -> list[int]:
+        """Indices of the joints called `names`, in that order; an InputError (a ValueError) naming
+        every absent or repeated joint."""
+        missing = [name for name in names if name not in self.names]
+        if missing:
+            raise InputError(
+                f"joints {missing} are not in this skeleton (root {self.names[0]!r}, {self.num_joints} joints); "
+                "the motion and the joint list must belong to the same skeleton"
+            )
+        repeated = sorted(name for name, count in Counter(names).items() if count > 1)
+        if repeated:
+            raise InputError(f"joints {repeated} are listed more than once")
+        return [self.names.index(name) for name in names]
 
     def index(self, name: str) -> int:
         """Index of the joint called `name`; KeyError naming the joint when absent."""

@@ -1,0 +1,16 @@
+# The embedded demo dataset: generated on first use in the GENEA layout (trn/ val/ tst/).
+defaults:
+  - genea22
+  - _self_
+
+root: ${paths.data_dir}/demo
+cache_dir: ${paths.cache_dir}/demo
+builder:
+  _target_: gesture.data.demo.ensure_demo_dataset
+  _partial_: true
+  minutes: 6.0
+  seed: 0
+missing_hint: null
+batch_size: 8
+bucket_factor: 4
+num_workers: 0

@@ -1,0 +1,38 @@
+# The GENEA Challenge 2022 full-body data, downloaded by the user (CC BY-NC 4.0):
+# point data.root at the folder that holds trn/ val/ tst/.
+_target_: gesture.data.datamodule.GestureDataModule
+root: ${paths.data_dir}/genea2022
+cache_dir: ${paths.cache_dir}/genea2022
+# How to get the data when root is missing: null means "tell the user where it comes from".
+builder: null
+missing_hint: >-
+  The GENEA Challenge 2022 dataset is not downloadable from here: request it from the GENEA
+  organisers (https://genea-workshop.github.io/2022/challenge/, data release on Zenodo,
+  doi:10.5281/zenodo.6998231), unpack it and pass data.root=/path/to/genea2022 (the folder with trn/ val/ tst/)
+splits:
+  train: trn
+  val: val
+  test: tst
+fps: 30
+audio:
+  sample_rate: 24000   # a multiple of fps: hop = 800 samples exactly
+  n_mfcc: 20
+  n_fft: 2048
+segmentation:
+  max_gap_s: 0.5
+  max_duration_s: 30.0
+  long_sentences: drop   # or split (at the largest gap)
+# Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56.
+pose_joints: null
+std_floor: 0.01
+# Audio may end a little before the motion; more than this is an error.
+max_audio_shortfall_s: 1.0
+min_sentence_frames: 10
+batch_size: 16
+# Batches are drawn from buckets of similar length (bucket = batch_size x bucket_factor sentences).
+bucket_factor: 8
+num_workers: 2
+pin_memory: false
+val_free_run_sentences: 4
+# Control experiment: train on audio shuffled across sentences (the audio then carries no information).
+shuffle_train_audio: false

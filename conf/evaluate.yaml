@@ -1,0 +1,55 @@
+# Root config of `python -m gesture.evaluate`: the GENEA 2022 objective metrics of generated motion
+# against natural motion, written to `output` as metrics.json / .csv / .md and PNG plots.
+#   python -m gesture.evaluate natural=DIR generated=DIR output=DIR
+#   generated=[DIR_A,DIR_B]  or  '+generated={fsf: DIR_A, baseline: DIR_B}'  for several conditions
+# Folders hold NAME.bvh files, or NAME.npy position files (frames, 3 x joints) as the official tools write.
+defaults:
+  - _self_
+  - paths: default
+  - evaluation: genea22_full_body
+
+task_name: evaluate
+# Natural (ground-truth) motion; generated files pair with it by name.
+natural: ???
+# A folder, a list of folders (conditions named after the folders) or a map name -> folder;
+# null evaluates natural motion against itself only.
+generated: null
+output: ${paths.log_dir}/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+# Joint positions from BVH: `fk` (true forward kinematics) or `genea_official` (the organisers'
+# convention, each bone doubled; reproduces the published numbers).
+positions: fk
+
+metrics:
+  _target_: gesture.evaluation.metrics.MetricSettings
+  fps: 30
+  # Speed histogram: bins of 0.05 cm/s from 0 to 49 cm/s; faster speeds are not counted.
+  bin_width: 0.05
+  max_speed: 49.0
+  # `joints`: speeds of real joints; `genea_official`: the official script's grouping (it drops
+  # the first 8 flattened columns and groups the rest by 3, straddling joints).
+  hellinger_mode: joints
+  official_drop_columns: 8
+  constant_std: 1.0e-8
+  cca_max_iter: 1500
+
+# A model written by `python -m gesture.evaluation.fgd`; when null, one is trained on the natural
+# folder (logged) and saved to ${output}/fgd_autoencoder.pt. Set fgd=null to skip FGD.
+fgd_model: null
+fgd:
+  _target_: gesture.evaluation.fgd.FGDSettings
+  chunk_lengths: [30, 60, 90]
+  chunk_stride: 0.5
+  hidden_channels: 32
+  latent_dim: 32
+  train_steps: 200
+  batch_size: 32
+  learning_rate: 5.0e-4
+  velocity_weight: 1.0
+  std_floor: 1.0e-2
+  seed: 1234
+
+hydra:
+  run:
+    dir: ${output}
+  job:
+    chdir: false

@@ -1,0 +1,35 @@
+# @package _global_
+# A reduced model on the embedded demo dataset (generated on first use under data/demo):
+#   python -m gesture.train +experiment=demo        (a few minutes on 2 CPU cores)
+defaults:
+  - override /data: demo
+  - override /trainer: cpu
+
+experiment_name: demo
+
+model:
+  encoder:
+    model_dim: 64
+    num_heads: 4
+    key_dim: 16
+    value_dim: 16
+    feedforward_dim: 256
+    dropout: 0.1
+  decoder:
+    pose_embedding_dim: 96
+    hidden_size: 256
+    num_layers: 2
+  optimizer:
+    lr: 2.0e-3
+
+callbacks:
+  curriculum:
+    teacher_frames: 10
+    rate: 0.25
+    max_self_fed: 5
+  model_checkpoint:
+    save_top_k: 1
+
+trainer:
+  max_epochs: 30
+  log_every_n_steps: 5

@@ -1,0 +1,38 @@
+# The DSI hybrid seq2seq net (paper section 4.1) inside its LightningModule.
+# Encoder: Linear(40 -> 128) + sinusoidal positions, 2 post-norm blocks, 8 heads of width 64, FF 1024.
+# Decoder: previous pose Linear(672 -> 200), [embedding, z_t] -> 3 x LSTM(1024) -> Linear(1024 -> 672).
+_target_: gesture.training.module.GestureModule
+
+encoder:
+  _target_: gesture.model.encoder.TransformerEncoder
+  audio_dim: 40
+  model_dim: 128
+  num_blocks: 2
+  num_heads: 8
+  key_dim: 64
+  value_dim: 64
+  feedforward_dim: 1024
+  dropout: 0.1
+
+decoder:
+  _target_: gesture.model.decoder.LSTMDecoder
+  pose_dim: 672
+  encoding_dim: ${model.encoder.model_dim}
+  pose_embedding_dim: 200
+  hidden_size: 1024
+  num_layers: 3
+  conditioning: concat
+
+# Inputs longer than the training maximum (30 s) are encoded in overlapping windows.
+encoder_window: 900
+encoder_overlap: 150
+
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 1.0e-3
+scheduler: null
+
+# Validation also generates free-running on this many fixed val sentences (L1 + a figure).
+free_run_sentences: ${data.val_free_run_sentences}
+figure_joint: b_r_wrist

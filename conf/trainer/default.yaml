@@ -1,0 +1,11 @@
+_target_: lightning.pytorch.Trainer
+default_root_dir: ${paths.output_dir}
+accelerator: auto
+devices: 1
+max_epochs: 500
+gradient_clip_val: null
+check_val_every_n_epoch: 1
+log_every_n_steps: 10
+deterministic: false
+# The DataModule's length-bucketed batch sampler shards itself across processes.
+use_distributed_sampler: false

@@ -1,0 +1,74 @@
+"""Benchmark: parse a 3.85 MB BVH and compute every joint's position, ours against bvhio.
+
+Run as `python -m experiments.bench_bvh`. Reads the ZEGGS sample from ../shared/data beside the
+checkout; without it the benchmark is skipped and says so.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import bvhio
+import numpy as np
+
+from gesture.motion import joint_positions, read_bvh
+
+SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+SAMPLE = SHARED_DATA / "zeggs_unifiedgesture" / "067_Speech_2_x_1_0.bvh"
+OUR_REPEATS = 3
+
+
+def bvhio_positions(path: Path) -> tuple[np.ndarray, float, float]:
+    """bvhio's world positions `(frames, joints, 3)` in its depth-first joint order, with its parse
+    and forward-kinematics wall times in seconds."""
+    start = time.perf_counter()
+    root = bvhio.readAsHierarchy(str(path))
+    parsed = time.perf_counter()
+    joints = [joint for joint, _, _ in root.layout()]
+    frames = root.getKeyframeRange()[1] + 1
+    positions = np.empty((frames, len(joints), 3))
+    for frame in range(frames):
+        root.loadPose(frame, recursive=True)
+        positions[frame] = [tuple(joint.PositionWorld) for joint in joints]
+    return positions, parsed - start, time.perf_counter() - parsed
+
+
+def our_positions(path: Path) -> tuple[np.ndarray, float, float]:
+    """Our `(frames, joints, 3)` positions, with the best of `OUR_REPEATS` parse and FK wall times."""
+    parse_times, fk_times = [], []
+    for _ in range(OUR_REPEATS):
+        start = time.perf_counter()
+        motion = read_bvh(path)
+        parsed = time.perf_counter()
+        positions = joint_positions(motion)
+        fk_times.append(time.perf_counter() - parsed)
+        parse_times.append(parsed - start)
+    return positions, min(parse_times), min(fk_times)
+
+
+def main() -> str:
+    """Run the measurement; a Markdown table of wall times and the speed-up over bvhio."""
+    if not SAMPLE.is_file():
+        return f"bench_bvh: SKIPPED, sample file not found at {SAMPLE} (it lives in ../shared/data beside the checkout)"
+    ours, our_parse, our_fk = our_positions(SAMPLE)
+    theirs, their_parse, their_fk = bvhio_positions(SAMPLE)
+    difference = float(np.abs(ours - theirs).max())
+    rows = [
+        ("parse", our_parse, their_parse),
+        ("positions (FK)", our_fk, their_fk),
+        ("total", our_parse + our_fk, their_parse + their_fk),
+    ]
+    lines = [
+        f"BVH read + FK of `{SAMPLE.name}` ({SAMPLE.stat().st_size / 1e6:.2f} MB, {ours.shape[0]} frames, "
+        f"{ours.shape[1]} joints); ours best of {OUR_REPEATS}, bvhio once; max position difference {difference:.2e}",
+        "",
+        "| step | ours (s) | bvhio (s) | speed-up |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {name} | {mine:.3f} | {other:.3f} | {other / mine:.1f}x |" for name, mine, other in rows]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(main())

@@ -1,0 +1,154 @@
+"""Sentence samples, padding into batches, and length-bucketed batch order."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset, Sampler
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    """Per-column mean and std of the training split (std already floored), float32."""
+
+    audio_mean: np.ndarray  # (audio_dim,)
+    audio_std: np.ndarray  # (audio_dim,)
+    pose_mean: np.ndarray  # (pose_dim,)
+    pose_std: np.ndarray  # (pose_dim,)
+
+
+@dataclass(frozen=True)
+class SentenceSample:
+    """One sentence of one recording: frames [start, end) of its cached arrays."""
+
+    recording: str
+    start: int
+    end: int
+    audio: np.ndarray  # (frames, audio_dim) float32, raw features
+    poses: np.ndarray | None  # (frames, pose_dim) float32, raw pose features
+
+    @property
+    def length(self) -> int:
+        return self.end - self.start
+
+
+class SentenceDataset(Dataset):
+    """Standardised sentence samples: each item is a dict with `audio` (T, audio_dim) and
+    `poses` (T, pose_dim) float32 tensors (poses absent for audio-only splits), and `name`."""
+
+    def __init__(self, samples: Sequence[SentenceSample], normalisation: Normalisation):
+        self.samples = list(samples)
+        self.norm = normalisation
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    @property
+    def lengths(self) -> list[int]:
+        return [s.length for s in self.samples]
+
+    def __getitem__(self, index: int) -> dict:
+        s = self.samples[index]
+        item = {
+            "name": f"{s.recording}:{s.start}-{s.end}",
+            "audio": torch.from_numpy((s.audio - self.norm.audio_mean) / self.norm.audio_std),
+        }
+        if s.poses is not None:
+            item["poses"] = torch.from_numpy((s.poses - self.norm.pose_mean) / self.norm.pose_std)
+        return item
+
+
+def collate_sentences(items: list[dict]) -> dict:
+    """Pad a list of samples to the longest one.
+
+    Returns `audio` (B, T, audio_dim), `poses` (B, T, pose_dim) when present, `padding_mask`
+    (B, T) bool with True on padded frames, `lengths` (B,) int64 and `names`.
+    """
+    lengths = torch.tensor([len(item["audio"]) for item in items], dtype=torch.int64)
+    longest = int(lengths.max())
+    batch = {
+        "names": [item["name"] for item in items],
+        "lengths": lengths,
+        "padding_mask": torch.arange(longest)[None, :] >= lengths[:, None],
+        "audio": _pad([item["audio"] for item in items], longest),
+    }
+    if all("poses" in item for item in items):
+        batch["poses"] = _pad([item["poses"] for item in items], longest)
+    return batch
+
+
+def _pad(tensors: list[torch.Tensor], length: int) -> torch.Tensor:
+    out = tensors[0].new_zeros((len(tensors), length, tensors[0].shape[-1]))
+    for i, t in enumerate(tensors):
+        out[i, : len(t)] = t
+    return out
+
+
+class BucketBatchSampler(Sampler[list[int]]):
+    """Batches of sentences of similar length, so padding stays small.
+
+    Each epoch: shuffle all indices, cut them into buckets of `batch_size * bucket_factor`,
+    sort each bucket by length, cut it into batches, and shuffle the batch order. The order
+    depends only on (seed, epoch). Under DDP each of `num_replicas` processes takes every
+    `num_replicas`-th batch (the batch count is rounded down to a multiple, so all ranks agree).
+    """
+
+    def __init__(
+        self,
+        lengths: Sequence[int],
+        batch_size: int,
+        bucket_factor: int,
+        shuffle: bool,
+        seed: int = 0,
+        num_replicas: int = 1,
+        rank: int = 0,
+    ):
+        if batch_size < 1 or bucket_factor < 1:
+            raise ValueError(f"batch_size and bucket_factor must be >= 1, got {batch_size}, {bucket_factor}")
+        self.lengths = np.asarray(lengths)
+        self.batch_size = batch_size
+        self.bucket_factor = bucket_factor
+        self.shuffle = shuffle
+        self.seed = seed
+        self.num_replicas = num_replicas
+        self.rank = rank
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def _all_batches(self) -> list[list[int]]:
+        n = len(self.lengths)
+        if not self.shuffle:
+            order = np.argsort(self.lengths, kind="stable")
+            return [order[i : i + self.batch_size].tolist() for i in range(0, n, self.batch_size)]
+        rng = np.random.default_rng((self.seed, self.epoch))
+        order = rng.permutation(n)
+        bucket = self.batch_size * self.bucket_factor
+        batches = []
+        for b in range(0, n, bucket):
+            chunk = order[b : b + bucket]
+            chunk = chunk[np.argsort(self.lengths[chunk], kind="stable")]
+            batches += [chunk[i : i + self.batch_size].tolist() for i in range(0, len(chunk), self.batch_size)]
+        return [batches[i] for i in rng.permutation(len(batches))]
+
+    def __iter__(self) -> Iterator[list[int]]:
+        batches = self._all_batches()
+        usable = len(batches) - len(batches) % self.num_replicas if self.num_replicas > 1 else len(batches)
+        yield from batches[self.rank : usable : self.num_replicas]
+
+    def __len__(self) -> int:
+        total = math.ceil(len(self.lengths) / self.batch_size) if not self.shuffle else len(self._all_batches())
+        return total // self.num_replicas if self.num_replicas > 1 else total
+
+
+def padding_fraction(batches: Sequence[Sequence[int]], lengths: Sequence[int]) -> float:
+    """Fraction of padded frames over all frames of the padded batches."""
+    lengths = np.asarray(lengths)
+    padded = sum(len(b) * lengths[list(b)].max() for b in batches)
+    real = sum(lengths[list(b)].sum() for b in batches)
+    return float(1.0 - real / padded) if padded else 0.0

@@ -1,0 +1,188 @@
+"""Per-recording feature cache: audio features, pose features and words, keyed by content.
+
+An entry is one `.npz` file named `<recording>-<key>.npz`, where the key hashes the bytes of the
+recording's WAV, BVH and TSV and every setting that changes the result (feature settings, pose
+joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
+run leaves either a whole entry or none. Reading an entry calls no audio, BVH or transcript code.
+
+File contents are hashed once per (path, size, mtime): the digests are remembered in
+`digests.json` in the cache folder, so a warm start reads only small files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gesture.data.genea import Recording
+from gesture.data.transcripts import Word
+
+log = logging.getLogger(__name__)
+
+CACHE_VERSION = 1
+_DIGEST_INDEX = "digests.json"
+
+
+@dataclass(frozen=True)
+class CachedRecording:
+    """What the cache holds for one recording.
+
+    audio: (frames, audio_dim) float32 features at the dataset's fps.
+    poses: (frames, pose_dim) float32 pose features, or None for audio-only (test) recordings;
+        when present it has the same number of frames as `audio`.
+    words: the transcript, seconds.
+    """
+
+    name: str
+    key: str
+    audio: np.ndarray
+    poses: np.ndarray | None
+    words: tuple[Word, ...]
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class FileDigests:
+    """Content digests of input files, remembered per (path, size, mtime_ns) in the cache folder."""
+
+    def __init__(self, cache_dir: Path):
+        self._path = cache_dir / _DIGEST_INDEX
+        self._known: dict[str, list] = {}
+        if self._path.exists():
+            try:
+                self._known = json.loads(self._path.read_text())
+            except (OSError, json.JSONDecodeError):
+                log.warning("%s is unreadable; input files will be hashed again", self._path)
+        self._dirty = False
+
+    def digest(self, path: Path) -> str:
+        """blake2b hex digest of the file's bytes."""
+        stat = path.stat()
+        key = str(path.resolve())
+        stamp = [stat.st_size, stat.st_mtime_ns]
+        known = self._known.get(key)
+        if known is not None and known[:2] == stamp:
+            return known[2]
+        h = hashlib.blake2b(digest_size=20)
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 22), b""):
+                h.update(block)
+        value = h.hexdigest()
+        self._known[key] = [*stamp, value]
+        self._dirty = True
+        return value
+
+    def save(self) -> None:
+        if self._dirty:
+            atomic_write_bytes(self._path, json.dumps(self._known).encode())
+            self._dirty = False
+
+
+def settings_digest(settings: dict) -> str:
+    """A short digest of a JSON-able settings dict (keys sorted), including CACHE_VERSION."""
+    text = json.dumps({"version": CACHE_VERSION, **settings}, sort_keys=True, default=str)
+    return hashlib.blake2b(text.encode(), digest_size=10).hexdigest()
+
+
+def entry_key(recording: Recording, digests: FileDigests, settings_key: str) -> str:
+    """The cache key of one recording: its input files' digests and the settings digest."""
+    parts = [settings_key]
+    for path in (recording.wav, recording.bvh, recording.tsv):
+        parts.append(digests.digest(path) if path is not None else "-")
+    return hashlib.blake2b("|".join(parts).encode(), digest_size=12).hexdigest()
+
+
+def entry_path(cache_dir: Path, recording: Recording, key: str) -> Path:
+    return cache_dir / f"{recording.name}-{key}.npz"
+
+
+def save_entry(path: Path, entry: CachedRecording) -> None:
+    """Write one entry atomically."""
+    words = entry.words
+    arrays = {
+        "version": np.array(CACHE_VERSION),
+        "audio": entry.audio.astype(np.float32),
+        "word_times": np.array([[w.start, w.end] for w in words], dtype=np.float64).reshape(-1, 2),
+        "word_texts": np.array([w.text for w in words], dtype=np.str_),
+    }
+    if entry.poses is not None:
+        arrays["poses"] = entry.poses.astype(np.float32)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
+    """Read one entry; None when it is missing, unreadable or of another CACHE_VERSION."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if int(data["version"]) != CACHE_VERSION:
+                return None
+            times = data["word_times"]
+            texts = data["word_texts"]
+            words = tuple(Word(float(s), float(e), str(t)) for (s, e), t in zip(times, texts, strict=True))
+            poses = data["poses"] if "poses" in data.files else None
+            return CachedRecording(name=name, key=key, audio=data["audio"], poses=poses, words=words)
+    except (OSError, ValueError, KeyError) as error:
+        log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
+        return None
+
+
+def cached_recordings(
+    recordings: list[Recording],
+    cache_dir: Path,
+    settings: dict,
+    compute: Callable[[Recording, str], CachedRecording],
+    progress: bool = True,
+) -> list[CachedRecording]:
+    """Every recording's entry, computing (and caching) only those that are missing.
+
+    `compute(recording, key)` builds an entry from the input files; it is called only on a miss.
+    """
+    from tqdm.auto import tqdm
+
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    digests = FileDigests(cache_dir)
+    settings_key = settings_digest(settings)
+    found: dict[str, CachedRecording] = {}
+    missing: list[tuple[Recording, str, Path]] = []
+    for recording in recordings:
+        key = entry_key(recording, digests, settings_key)
+        path = entry_path(cache_dir, recording, key)
+        entry = load_entry(path, recording.name, key)
+        if entry is None:
+            missing.append((recording, key, path))
+        else:
+            found[recording.name] = entry
+    digests.save()
+    if missing:
+        log.info("feature cache %s: %d cached, %d to compute", cache_dir, len(found), len(missing))
+    for recording, key, path in tqdm(missing, desc="caching features", unit="rec", disable=not progress or not missing):
+        entry = compute(recording, key)
+        save_entry(path, entry)
+        found[recording.name] = entry
+    return [found[r.name] for r in recordings]

@@ -1,0 +1,378 @@
+"""Read and write BVH files: any hierarchy, any channel layout, End Sites, CRLF or LF, tabs or spaces.
+
+The HIERARCHY is parsed token by token (it is small); the MOTION block, which is nearly the whole
+file, is parsed by numpy in one pass and checked line by line with vectorised token counts.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gesture.errors import InputError
+from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSite, Motion, Skeleton
+
+CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
+_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE)
+_WHITESPACE_BYTES = np.array([9, 10, 11, 12, 13, 32], dtype=np.uint8)
+
+
+class BVHError(InputError):
+    """A malformed BVH file; the message names the file, the line where it applies, and the problem."""
+
+
+def read_bvh(path: str | os.PathLike[str]) -> Motion:
+    """Read a BVH file into a `Motion` (`values` `(frames, channels)` float64, file units and degrees)."""
+    path = Path(path)
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise BVHError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+    return parse_bvh(text, source=str(path))
+
+
+def parse_bvh(text: str, source: str = "<string>") -> Motion:
+    """Parse BVH text; `source` names it in error messages."""
+    text = text.lstrip("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
+    motion_line = _MOTION_LINE.search(text)
+    if motion_line is None:
+        raise BVHError(f"{source}: no MOTION line (truncated file, or not a BVH file?)")
+    hierarchy_lines = text[: motion_line.start()].split("\n")
+    motion_line_number = len(hierarchy_lines)
+    skeleton = _parse_hierarchy(hierarchy_lines, motion_line_number, source)
+    return _parse_motion(text, motion_line.end(), motion_line_number, skeleton, source)
+
+
+def format_bvh(motion: Motion, precision: int = 6) -> str:
+    """BVH text of `motion`: motion values with `precision` decimals; offsets and frame time exactly
+    (shortest round-trip form), so that the skeleton never drifts over repeated write/read cycles."""
+    if not isinstance(precision, int) or precision < 0:
+        raise ValueError(f"precision must be a non-negative int of decimals, got {precision!r}")
+    skeleton = motion.skeleton
+    values = np.asarray(motion.values, dtype=np.float64)
+    if values.ndim != 2 or values.shape[1] != skeleton.num_channels:
+        raise ValueError(f"motion values of shape {values.shape} do not fit {skeleton.num_channels} channels")
+    if not np.all(np.isfinite(values)):
+        frame = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
+        raise ValueError(
+            f"motion values are not finite (first at frame {frame}); a BVH cannot hold NaN or inf"
+        )
+    if not (np.isfinite(motion.frame_time) and motion.frame_time > 0):
+        raise ValueError(f"frame time must be a positive number of seconds, got {motion.frame_time!r}")
+    lines = ["HIERARCHY", *_hierarchy_lines(skeleton), "MOTION", f"Frames: {values.shape[0]}"]
+    lines.append(f"Frame Time: {_exact(motion.frame_time)}")
+    row_format = " ".join([f"%.{precision}f"] * values.shape[1])
+    lines.extend(row_format % tuple(row) for row in values.tolist())
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(motion: Motion, path: str | os.PathLike[str], precision: int = 6) -> None:
+    """Write `motion` to `path` atomically (temp file in the same folder, then rename); see `format_bvh`."""
+    path = Path(path)
+    text = format_bvh(motion, precision)
+    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as file:
+            file.write(text)
+        os.replace(temp_name, path)
+    except BaseException:
+        Path(temp_name).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class _Tokens:
+    """The HIERARCHY as a token stream with line numbers, read front to back."""
+
+    items: list[tuple[str, int]]
+    end_line: int
+    source: str
+    position: int = 0
+
+    def peek(self) -> tuple[str, int] | None:
+        return self.items[self.position] if self.position < len(self.items) else None
+
+    def take(self, what: str) -> tuple[str, int]:
+        """The next token; a BVHError saying `what` was expected if the HIERARCHY ends first."""
+        item = self.peek()
+        if item is None:
+            raise BVHError(f"{self.source}: line {self.end_line}: expected {what} before MOTION")
+        self.position += 1
+        return item
+
+    def expect(self, keyword: str, purpose: str = "") -> int:
+        """Consume `keyword` (`purpose` says what it is for, in messages); returns its line."""
+        token, line = self.take(f"{keyword!r}{purpose}")
+        if token != keyword:
+            raise BVHError(f"{self.source}: line {line}: expected {keyword!r}{purpose}, found {token!r}")
+        return line
+
+    def rest_of_line(self, line: int) -> list[str]:
+        """Consume and return the remaining tokens on `line`."""
+        found = []
+        while (item := self.peek()) is not None and item[1] == line:
+            found.append(item[0])
+            self.position += 1
+        return found
+
+    def words_before_brace(self, line: int) -> list[str]:
+        """Like `rest_of_line`, but leaves a trailing '{' (`JOINT name {` on one line) unread."""
+        words = self.rest_of_line(line)
+        if len(words) > 1 and words[-1] == "{":
+            self.position -= 1
+            words.pop()
+        return words
+
+
+@dataclass
+class _Hierarchy:
+    """Joints collected while parsing, in file order."""
+
+    names: list[str] = field(default_factory=list)
+    parents: list[int] = field(default_factory=list)
+    offsets: list[list[float]] = field(default_factory=list)
+    channels: list[tuple[str, ...]] = field(default_factory=list)
+    end_sites: list[EndSite] = field(default_factory=list)
+
+
+def _parse_hierarchy(lines: list[str], motion_line: int, source: str) -> Skeleton:
+    tokens = _Tokens(
+        [(t, n) for n, line in enumerate(lines, start=1) for t in line.split()], motion_line, source
+    )
+    tokens.expect("HIERARCHY")
+    found = _Hierarchy()
+    while (item := tokens.peek()) is not None:
+        token, line = item
+        if token == "}":
+            raise BVHError(f"{source}: line {line}: unbalanced braces: '}}' closes nothing")
+        if token != "ROOT":
+            raise BVHError(f"{source}: line {line}: expected 'ROOT', found {token!r} (unbalanced braces?)")
+        tokens.position += 1
+        _parse_joint(tokens, line, -1, found)
+    if not found.names:
+        raise BVHError(f"{source}: line {motion_line}: the HIERARCHY has no ROOT joint")
+    return Skeleton(
+        names=tuple(found.names),
+        parents=tuple(found.parents),
+        offsets=np.array(found.offsets, dtype=np.float64).reshape(-1, 3),
+        channels=tuple(found.channels),
+        end_sites=tuple(found.end_sites),
+    )
+
+
+def _parse_joint(tokens: _Tokens, keyword_line: int, parent: int, found: _Hierarchy) -> None:
+    """Parse `NAME { OFFSET .. CHANNELS .. children }` after its ROOT/JOINT keyword."""
+    source = tokens.source
+    name_tokens = tokens.words_before_brace(keyword_line)
+    if len(name_tokens) != 1 or name_tokens[0] == "{":
+        raise BVHError(
+            f"{source}: line {keyword_line}: expected one joint name after ROOT/JOINT, found {name_tokens}"
+        )
+    name = name_tokens[0]
+    if name in found.names:
+        raise BVHError(f"{source}: line {keyword_line}: joint name {name!r} appears twice")
+    open_line = tokens.expect("{", f" opening joint {name!r}")
+    index = len(found.names)
+    found.names.append(name)
+    found.parents.append(parent)
+    found.offsets.append(_parse_offset(tokens))
+    found.channels.append(_parse_channels(tokens))
+    while True:
+        token, line = tokens.take(
+            f"'}}' closing joint {name!r} opened at line {open_line} (unbalanced braces)"
+        )
+        if token == "}":
+            return
+        if token == "JOINT":
+            _parse_joint(tokens, line, index, found)
+        elif token == "End":
+            if tokens.words_before_brace(line) != ["Site"]:
+                raise BVHError(f"{source}: line {line}: expected 'End Site'")
+            tokens.expect("{", " opening an End Site")
+            offset = _parse_offset(tokens)
+            tokens.expect("}", f" closing the End Site of {name!r} (unbalanced braces)")
+            found.end_sites.append(EndSite(parent=index, offset=np.array(offset, dtype=np.float64)))
+        else:
+            raise BVHError(
+                f"{source}: line {line}: expected 'JOINT', 'End Site' or '}}' in joint {name!r}, found {token!r}"
+            )
+
+
+def _parse_offset(tokens: _Tokens) -> list[float]:
+    line = tokens.expect("OFFSET")
+    parts = tokens.rest_of_line(line)
+    if len(parts) != 3:
+        raise BVHError(f"{tokens.source}: line {line}: OFFSET needs 3 numbers, found {len(parts)}")
+    return [_finite_number(part, line, tokens.source) for part in parts]
+
+
+def _parse_channels(tokens: _Tokens) -> tuple[str, ...]:
+    line = tokens.expect("CHANNELS")
+    parts = tokens.rest_of_line(line)
+    source = tokens.source
+    if not parts or not parts[0].isdigit():
+        raise BVHError(f"{source}: line {line}: CHANNELS needs a channel count, found {parts[:1]}")
+    names = tuple(parts[1:])
+    if int(parts[0]) != len(names):
+        raise BVHError(f"{source}: line {line}: CHANNELS says {parts[0]} but lists {len(names)} names")
+    for channel in names:
+        if channel not in CHANNEL_NAMES:
+            raise BVHError(
+                f"{source}: line {line}: unknown channel name {channel!r} (known: {', '.join(CHANNEL_NAMES)})"
+            )
+    if len(set(names)) != len(names):
+        raise BVHError(f"{source}: line {line}: a channel is listed twice in {' '.join(names)}")
+    return names
+
+
+def _finite_number(token: str, line: int, source: str) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        raise BVHError(f"{source}: line {line}: {token!r} is not a number") from None
+    if not np.isfinite(value):
+        raise BVHError(f"{source}: line {line}: {token!r} is not a finite number")
+    return value
+
+
+def _parse_motion(text: str, position: int, motion_line: int, skeleton: Skeleton, source: str) -> Motion:
+    """Parse `Frames:`, `Frame Time:` and the frame lines that follow the MOTION line."""
+    frames_text, position, frames_line = _header_line(text, position, motion_line, "Frames:", source)
+    if not frames_text.isdigit():
+        raise BVHError(
+            f"{source}: line {frames_line}: 'Frames:' needs a non-negative whole number, found {frames_text!r}"
+        )
+    time_text, position, time_line = _header_line(text, position, frames_line, "Frame Time:", source)
+    frame_time = _finite_number(time_text, time_line, source)
+    if frame_time <= 0:
+        raise BVHError(f"{source}: line {time_line}: 'Frame Time:' must be positive, found {time_text!r}")
+    values = _parse_frames(
+        text[position:], time_line, int(frames_text), frames_line, skeleton.num_channels, source
+    )
+    return Motion(skeleton=skeleton, frame_time=frame_time, values=values)
+
+
+def _header_line(text: str, position: int, line: int, label: str, source: str) -> tuple[str, int, int]:
+    """Find the next non-blank line after `position` (which ends line `line`) and check that it reads
+    `label VALUE` (any whitespace between the label's words); returns VALUE, the position at that
+    line's end and its line number."""
+    last_line = line
+    while True:
+        if position >= len(text):
+            raise BVHError(
+                f"{source}: line {last_line}: the MOTION section ends before {label!r} (truncated file?)"
+            )
+        end = text.find("\n", position + 1)
+        end = len(text) if end < 0 else end
+        line += 1
+        content = text[position:end].strip()
+        position = end
+        if content:
+            break
+    pattern = r"\s+".join(re.escape(word) for word in label.split()) + r"\s*(.*)"
+    found = re.fullmatch(pattern, content)
+    if found is None:
+        raise BVHError(f"{source}: line {line}: expected {label!r}, found {content[:40]!r}")
+    value = found.group(1).split()
+    if len(value) != 1:
+        raise BVHError(f"{source}: line {line}: {label!r} needs one value, found {value}")
+    return value[0], position, line
+
+
+def _parse_frames(
+    block: str, line_before: int, declared: int, frames_line: int, channels: int, source: str
+) -> np.ndarray:
+    """`(frames, channels)` float64 from the frame lines. `block` is the text after line `line_before`
+    (the Frame Time line), starting at that line's newline, so the k-th newline begins line
+    `line_before + k`."""
+    raw = np.frombuffer(block.encode("utf-8"), dtype=np.uint8)
+    in_token = ~np.isin(raw, _WHITESPACE_BYTES)
+    token_starts = np.flatnonzero(in_token & ~np.concatenate([[False], in_token[:-1]]))
+    token_lines = np.searchsorted(np.flatnonzero(raw == 10), token_starts)
+    per_line = np.bincount(token_lines, minlength=1)
+    data_lines = np.flatnonzero(per_line)
+    wrong = data_lines[per_line[data_lines] != channels]
+    if wrong.size:
+        line = int(wrong[0])
+        raise BVHError(
+            f"{source}: line {line_before + line}: expected {channels} values (one per channel), "
+            f"found {per_line[line]}" + (" (truncated file?)" if line == data_lines[-1] else "")
+        )
+    if data_lines.size != declared:
+        raise BVHError(
+            f"{source}: line {frames_line}: 'Frames: {declared}' but the MOTION section has {data_lines.size} frame lines"
+            + (" (truncated file?)" if data_lines.size < declared else "")
+        )
+    if not token_starts.size:
+        return np.empty((0, channels))
+    try:
+        values = np.fromstring(block, dtype=np.float64, sep=" ")
+    except ValueError:
+        values = np.empty(0)
+    if values.size != token_starts.size or not np.all(np.isfinite(values)):
+        _raise_first_bad_value(block, line_before, source)
+    return values.reshape(declared, channels)
+
+
+def _raise_first_bad_value(block: str, line_before: int, source: str) -> None:
+    """Error path only: find the first token that is not a finite number and name its line."""
+    for offset, line in enumerate(block.split("\n")):
+        for token in line.split():
+            try:
+                value = float(token)
+            except ValueError:
+                raise BVHError(f"{source}: line {line_before + offset}: {token!r} is not a number") from None
+            if not np.isfinite(value):
+                raise BVHError(f"{source}: line {line_before + offset}: {token!r} is not a finite number")
+    raise BVHError(f"{source}: the frame values could not be read as numbers")
+
+
+def _hierarchy_lines(skeleton: Skeleton) -> list[str]:
+    """The HIERARCHY body: joints depth first in file order, each joint's End Sites after its children."""
+    children: list[list[int]] = [[] for _ in skeleton.names]
+    for joint, parent in enumerate(skeleton.parents):
+        if parent >= 0:
+            children[parent].append(joint)
+    end_sites: list[list[EndSite]] = [[] for _ in skeleton.names]
+    for site in skeleton.end_sites:
+        end_sites[site.parent].append(site)
+    lines: list[str] = []
+
+    def emit(joint: int, depth: int) -> None:
+        pad = "\t" * depth
+        keyword = "ROOT" if skeleton.parents[joint] < 0 else "JOINT"
+        channels = skeleton.channels[joint]
+        lines.extend([f"{pad}{keyword} {skeleton.names[joint]}", f"{pad}{{"])
+        lines.append(f"{pad}\tOFFSET {_exact_vector(skeleton.offsets[joint])}")
+        lines.append(f"{pad}\tCHANNELS {len(channels)}" + "".join(f" {c}" for c in channels))
+        for child in children[joint]:
+            emit(child, depth + 1)
+        for site in end_sites[joint]:
+            lines.extend(
+                [
+                    f"{pad}\tEnd Site",
+                    f"{pad}\t{{",
+                    f"{pad}\t\tOFFSET {_exact_vector(site.offset)}",
+                    f"{pad}\t}}",
+                ]
+            )
+        lines.append(f"{pad}}}")
+
+    for root in (j for j, p in enumerate(skeleton.parents) if p < 0):
+        emit(root, 0)
+    return lines
+
+
+def _exact(value: float) -> str:
+    """Shortest decimal that reads back as exactly `value`, never in exponent form."""
+    return np.format_float_positional(float(value), unique=True, trim="-")
+
+
+def _exact_vector(vector: np.ndarray) -> str:
+    return " ".join(_exact(v) for v in vector)

@@ -1,0 +1,59 @@
+"""Length-bucketed batching, padding and collation."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from gesture.data.batching import BucketBatchSampler, Normalisation, SentenceDataset, SentenceSample, collate_sentences, padding_fraction
+
+
+def _lengths(n: int = 400, seed: int = 0) -> list[int]:
+    return np.random.default_rng(seed).integers(30, 900, size=n).tolist()
+
+
+def test_every_index_once_per_epoch():
+    lengths = _lengths()
+    sampler = BucketBatchSampler(lengths, batch_size=16, bucket_factor=8, shuffle=True, seed=3)
+    batches = list(sampler)
+    flat = sorted(i for b in batches for i in b)
+    assert flat == list(range(len(lengths)))
+    assert len(batches) == len(sampler)
+
+
+def test_bucketing_pads_much_less_than_random_batches():
+    lengths = _lengths()
+    bucketed = list(BucketBatchSampler(lengths, batch_size=16, bucket_factor=8, shuffle=True, seed=1))
+    order = np.random.default_rng(1).permutation(len(lengths))
+    random_batches = [order[i : i + 16].tolist() for i in range(0, len(order), 16)]
+    assert padding_fraction(bucketed, lengths) < 0.5 * padding_fraction(random_batches, lengths)
+
+
+def test_order_depends_on_seed_and_epoch_only():
+    lengths = _lengths()
+    a = BucketBatchSampler(lengths, 16, 8, shuffle=True, seed=5)
+    b = BucketBatchSampler(lengths, 16, 8, shuffle=True, seed=5)
+    assert list(a) == list(b)
+    b.set_epoch(1)
+    assert list(a) != list(b)
+
+
+def test_ranks_split_batches_without_overlap():
+    lengths = _lengths(101)
+    ranks = [list(BucketBatchSampler(lengths, 8, 4, shuffle=True, seed=0, num_replicas=2, rank=r)) for r in (0, 1)]
+    assert len(ranks[0]) == len(ranks[1])
+    seen = [i for batches in ranks for b in batches for i in b]
+    assert len(seen) == len(set(seen))
+
+
+def test_collate_pads_and_masks():
+    norm = Normalisation(np.zeros(2, np.float32), np.ones(2, np.float32), np.zeros(3, np.float32), 2 * np.ones(3, np.float32))
+    samples = [
+        SentenceSample("a", 0, 5, np.ones((5, 2), np.float32), np.full((5, 3), 4.0, np.float32)),
+        SentenceSample("b", 10, 13, np.ones((3, 2), np.float32), np.full((3, 3), 4.0, np.float32)),
+    ]
+    batch = collate_sentences([SentenceDataset(samples, norm)[i] for i in range(2)])
+    assert batch["audio"].shape == (2, 5, 2) and batch["poses"].shape == (2, 5, 3)
+    assert batch["padding_mask"].tolist() == [[False] * 5, [False] * 3 + [True] * 2]
+    assert torch.all(batch["poses"][1, :3] == 2.0) and torch.all(batch["poses"][1, 3:] == 0.0)
+    assert batch["lengths"].tolist() == [5, 3]
