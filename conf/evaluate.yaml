@@ -1,8 +1,11 @@
 # Root config of `python -m gesture.evaluate`: the GENEA 2022 objective metrics of generated motion
 # against natural motion, written to `output` as metrics.json / .csv / .md and PNG plots.
 #   python -m gesture.evaluate natural=DIR generated=DIR output=DIR
-#   generated=[DIR_A,DIR_B]  or  '+generated={fsf: DIR_A, baseline: DIR_B}'  for several conditions
+#   generated=[DIR_A,DIR_B]  or  'generated={fsf: DIR_A, baseline: DIR_B}'  for several conditions
+#   evaluation=genea22_upper_body  for the upper-body joint list; positions=genea_official and
+#   metrics.hellinger_mode=genea_official  to reproduce the organisers' numbers
 # Folders hold NAME.bvh files, or NAME.npy position files (frames, 3 x joints) as the official tools write.
+# Train an FGD model once and reuse it:  python -m gesture.evaluation.fgd natural=DIR fgd_model=FILE
 defaults:
   - _self_
   - paths: default
@@ -18,6 +21,8 @@ output: ${paths.log_dir}/evaluate/${now:%Y-%m-%d_%H-%M-%S}
 # Joint positions from BVH: `fk` (true forward kinematics) or `genea_official` (the organisers'
 # convention, each bone doubled; reproduces the published numbers).
 positions: fk
+# Print full tracebacks for input errors instead of a one-line message.
+debug: false
 
 metrics:
   _target_: gesture.evaluation.metrics.MetricSettings
@@ -31,9 +36,12 @@ metrics:
   official_drop_columns: 8
   constant_std: 1.0e-8
   cca_max_iter: 1500
+  # BLAS threads while fitting CCA (null: the library default, which oversubscribes shared cores).
+  cca_blas_threads: 1
 
-# A model written by `python -m gesture.evaluation.fgd`; when null, one is trained on the natural
-# folder (logged) and saved to ${output}/fgd_autoencoder.pt. Set fgd=null to skip FGD.
+# A model written by `python -m gesture.evaluation.fgd` (it carries its own chunk lengths); when
+# null, one is trained on the natural folder with the settings below (logged, a few seconds on CPU)
+# and saved to ${output}/fgd_autoencoder.pt. Set fgd=null to skip FGD.
 fgd_model: null
 fgd:
   _target_: gesture.evaluation.fgd.FGDSettings
@@ -43,7 +51,7 @@ fgd:
   latent_dim: 32
   train_steps: 200
   batch_size: 32
-  learning_rate: 5.0e-4
+  learning_rate: 2.0e-3
   velocity_weight: 1.0
   std_floor: 1.0e-2
   seed: 1234

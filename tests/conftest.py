@@ -16,8 +16,11 @@ os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1]
 def shared_data() -> Path:
     """The folder of real public sample files (`../shared/data`); skips the test when absent."""
     if not SHARED_DATA.is_dir():
-        pytest.skip(f"real sample data not found at {SHARED_DATA} (it sits beside the checkout as ../shared/data)")
+        pytest.skip(
+            f"real sample data not found at {SHARED_DATA} (it sits beside the checkout as ../shared/data)"
+        )
     return SHARED_DATA
+
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 

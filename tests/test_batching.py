@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from gesture.data.batching import BucketBatchSampler, Normalisation, SentenceDataset, SentenceSample, collate_sentences, padding_fraction
+from gesture.data.batching import (
+    BucketBatchSampler,
+    Normalisation,
+    SentenceDataset,
+    SentenceSample,
+    collate_sentences,
+    padding_fraction,
+)
 
 
 def _lengths(n: int = 400, seed: int = 0) -> list[int]:
@@ -40,14 +47,18 @@ def test_order_depends_on_seed_and_epoch_only():
 
 def test_ranks_split_batches_without_overlap():
     lengths = _lengths(101)
-    ranks = [list(BucketBatchSampler(lengths, 8, 4, shuffle=True, seed=0, num_replicas=2, rank=r)) for r in (0, 1)]
+    ranks = [
+        list(BucketBatchSampler(lengths, 8, 4, shuffle=True, seed=0, num_replicas=2, rank=r)) for r in (0, 1)
+    ]
     assert len(ranks[0]) == len(ranks[1])
     seen = [i for batches in ranks for b in batches for i in b]
     assert len(seen) == len(set(seen))
 
 
 def test_collate_pads_and_masks():
-    norm = Normalisation(np.zeros(2, np.float32), np.ones(2, np.float32), np.zeros(3, np.float32), 2 * np.ones(3, np.float32))
+    norm = Normalisation(
+        np.zeros(2, np.float32), np.ones(2, np.float32), np.zeros(3, np.float32), 2 * np.ones(3, np.float32)
+    )
     samples = [
         SentenceSample("a", 0, 5, np.ones((5, 2), np.float32), np.full((5, 3), 4.0, np.float32)),
         SentenceSample("b", 10, 13, np.ones((3, 2), np.float32), np.full((3, 3), 4.0, np.float32)),

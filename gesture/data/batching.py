@@ -133,7 +133,9 @@ class BucketBatchSampler(Sampler[list[int]]):
         for b in range(0, n, bucket):
             chunk = order[b : b + bucket]
             chunk = chunk[np.argsort(self.lengths[chunk], kind="stable")]
-            batches += [chunk[i : i + self.batch_size].tolist() for i in range(0, len(chunk), self.batch_size)]
+            batches += [
+                chunk[i : i + self.batch_size].tolist() for i in range(0, len(chunk), self.batch_size)
+            ]
         return [batches[i] for i in rng.permutation(len(batches))]
 
     def __iter__(self) -> Iterator[list[int]]:
@@ -142,7 +144,9 @@ class BucketBatchSampler(Sampler[list[int]]):
         yield from batches[self.rank : usable : self.num_replicas]
 
     def __len__(self) -> int:
-        total = math.ceil(len(self.lengths) / self.batch_size) if not self.shuffle else len(self._all_batches())
+        total = (
+            math.ceil(len(self.lengths) / self.batch_size) if not self.shuffle else len(self._all_batches())
+        )
         return total // self.num_replicas if self.num_replicas > 1 else total
 
 

@@ -15,8 +15,6 @@ import hashlib
 import io
 import json
 import logging
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +23,7 @@ import numpy as np
 
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
+from gesture.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -47,21 +46,6 @@ class CachedRecording:
     audio: np.ndarray
     poses: np.ndarray | None
     words: tuple[Word, ...]
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class FileDigests:
@@ -181,7 +165,9 @@ def cached_recordings(
     digests.save()
     if missing:
         log.info("feature cache %s: %d cached, %d to compute", cache_dir, len(found), len(missing))
-    for recording, key, path in tqdm(missing, desc="caching features", unit="rec", disable=not progress or not missing):
+    for recording, key, path in tqdm(
+        missing, desc="caching features", unit="rec", disable=not progress or not missing
+    ):
         entry = compute(recording, key)
         save_entry(path, entry)
         found[recording.name] = entry

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from gesture.errors import InputError
+from gesture.io import atomic_write_bytes
 from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSite, Motion, Skeleton
 
 CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
@@ -75,15 +75,7 @@ def format_bvh(motion: Motion, precision: int = 6) -> str:
 def write_bvh(motion: Motion, path: str | os.PathLike[str], precision: int = 6) -> None:
     """Write `motion` to `path` atomically (temp file in the same folder, then rename); see `format_bvh`."""
     path = Path(path)
-    text = format_bvh(motion, precision)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as file:
-            file.write(text)
-        os.replace(temp_name, path)
-    except BaseException:
-        Path(temp_name).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, format_bvh(motion, precision).encode("utf-8"))
 
 
 @dataclass

@@ -1,0 +1,317 @@
+"""`GestureDataModule`: GENEA-layout folders -> cached features -> sentence batches.
+
+`prepare_data` makes sure the dataset exists (building the demo dataset when a builder is
+configured) and fills the feature cache; `setup` reads the cache, segments the transcripts into
+sentences, and standardises with statistics of the training split, which are saved next to the
+cache and travel in the checkpoint.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+from torch.utils.data import DataLoader
+
+from gesture.audio import extract_audio_features
+from gesture.data.batching import (
+    BucketBatchSampler,
+    Normalisation,
+    SentenceDataset,
+    SentenceSample,
+    collate_sentences,
+)
+from gesture.data.cache import CachedRecording, cached_recordings, settings_digest
+from gesture.data.genea import Recording, scan_split
+from gesture.data.segmentation import segment_sentences, sentence_frame_span
+from gesture.data.transcripts import check_transcript_fits, read_transcript
+from gesture.errors import DataNotFoundError, InputError
+from gesture.io import atomic_write_bytes
+from gesture.motion import GENEA_56, format_bvh, read_bvh, to_pose_features
+
+log = logging.getLogger(__name__)
+
+
+class GestureDataModule(L.LightningDataModule):
+    """Sentence samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout dataset.
+
+    Args:
+        root: folder with the split folders (`splits` names them).
+        cache_dir: where cached features and normalisation statistics go.
+        splits: {"train": ..., "val": ..., "test": ...} split folder names; test may be absent.
+        fps: motion and feature frame rate.
+        audio: feature settings passed to `extract_audio_features` (sample_rate, n_mfcc, n_fft).
+        segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
+        pose_joints: the joints of the pose features, None for GENEA_56.
+        std_floor: lower bound of the per-column std used to standardise.
+        max_audio_shortfall_s: how much shorter than the motion the audio may be.
+        min_sentence_frames: shorter sentences are left out.
+        batch_size, bucket_factor: see `BucketBatchSampler`.
+        num_workers, pin_memory: DataLoader settings.
+        val_free_run_sentences: how many fixed val sentences the model generates free-running.
+        builder: called as `builder(root)` to create the dataset when root is missing (the demo).
+        missing_hint: the message when root is missing and there is no builder.
+        shuffle_train_audio: a control experiment: pair each training sentence's poses with the audio
+            of another sentence (cut to the shorter), so the audio carries no information.
+        seed: the batch order's (and the control's) seed.
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        cache_dir: str | Path,
+        splits: dict,
+        fps: int,
+        audio: dict,
+        segmentation: dict,
+        pose_joints: list[str] | None,
+        std_floor: float,
+        max_audio_shortfall_s: float,
+        min_sentence_frames: int,
+        batch_size: int,
+        bucket_factor: int,
+        num_workers: int,
+        pin_memory: bool,
+        val_free_run_sentences: int,
+        builder: Callable[[Path], Path] | None = None,
+        missing_hint: str | None = None,
+        shuffle_train_audio: bool = False,
+        seed: int = 0,
+    ):
+        super().__init__()
+        self.root = Path(root)
+        self.cache_dir = Path(cache_dir)
+        self.splits = dict(splits)
+        self.fps = int(fps)
+        self.audio_settings = dict(audio)
+        self.segmentation = dict(segmentation)
+        self.pose_joints = tuple(pose_joints) if pose_joints else GENEA_56
+        self.std_floor = float(std_floor)
+        self.max_audio_shortfall_s = float(max_audio_shortfall_s)
+        self.min_sentence_frames = int(min_sentence_frames)
+        self.batch_size = int(batch_size)
+        self.bucket_factor = int(bucket_factor)
+        self.num_workers = int(num_workers)
+        self.pin_memory = bool(pin_memory)
+        self.val_free_run_sentences = int(val_free_run_sentences)
+        self.builder = builder
+        self.missing_hint = missing_hint
+        self.shuffle_train_audio = bool(shuffle_train_audio)
+        self.seed = int(seed)
+        self.datasets: dict[str, SentenceDataset] = {}
+        self.normalisation: Normalisation | None = None
+        self.template_bvh: str | None = None
+
+    # ----- files -> cache ---------------------------------------------------------------------
+
+    def check_root(self) -> None:
+        """Build the dataset if a builder is configured, else fail with the hint when root is missing."""
+        if self.builder is not None:
+            self.builder(self.root)
+        if not self.root.is_dir():
+            hint = f" {self.missing_hint}" if self.missing_hint else ""
+            raise DataNotFoundError(f"dataset folder {self.root} does not exist.{hint}")
+
+    def cache_settings(self) -> dict:
+        """Every setting that changes a cache entry."""
+        return {"fps": self.fps, "audio": self.audio_settings, "pose_joints": list(self.pose_joints)}
+
+    def _split_recordings(self, split: str) -> list[Recording]:
+        folder = self.root / self.splits[split]
+        scan = scan_split(folder, require_motion=split != "test")
+        log.info("%s split: %s", split, scan.summary())
+        return scan.recordings
+
+    def _compute_entry(self, recording: Recording, key: str) -> CachedRecording:
+        audio = extract_audio_features(recording.wav, fps=self.fps, **self.audio_settings)
+        if not np.isfinite(audio).all():
+            raise InputError(f"{recording.wav}: audio features contain NaN or infinite values")
+        duration_s = len(audio) / self.fps
+        words: tuple = ()
+        if recording.tsv is not None:
+            words = tuple(read_transcript(recording.tsv))
+            check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
+        poses = None
+        if recording.bvh is not None:
+            poses = self._pose_features(recording.bvh)
+            shortfall = (len(poses) - len(audio)) / self.fps
+            if shortfall > self.max_audio_shortfall_s:
+                raise InputError(
+                    f"{recording.wav}: audio is {shortfall:.2f} s shorter than the motion in {recording.bvh} "
+                    f"(more than data.max_audio_shortfall_s={self.max_audio_shortfall_s}); is it the right file?"
+                )
+            frames = min(len(poses), len(audio))
+            audio, poses = audio[:frames], poses[:frames]
+        return CachedRecording(name=recording.name, key=key, audio=audio, poses=poses, words=words)
+
+    def _pose_features(self, bvh: Path) -> np.ndarray:
+        motion = read_bvh(bvh)
+        if abs(motion.frame_time * self.fps - 1.0) > 1e-3:
+            raise InputError(
+                f"{bvh}: {motion.fps:.2f} fps, but the pipeline runs at data.fps={self.fps}; "
+                f"resample the BVH to {self.fps} fps first"
+            )
+        try:
+            poses = to_pose_features(motion, joints=self.pose_joints)
+        except (KeyError, ValueError) as error:
+            raise InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)") from None
+        if not np.isfinite(poses).all():
+            raise InputError(f"{bvh}: motion contains NaN or infinite values")
+        return poses
+
+    def _load_split(self, split: str) -> list[CachedRecording]:
+        recordings = self._split_recordings(split)
+        return cached_recordings(recordings, self.cache_dir, self.cache_settings(), self._compute_entry)
+
+    def prepare_data(self) -> None:
+        """Make sure the dataset exists and every split's features are cached (rank 0 only)."""
+        self.check_root()
+        for split in self.splits:
+            self._load_split(split)
+
+    # ----- cache -> sentences -> datasets --------------------------------------------------------
+
+    def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
+        """Sentence samples of the given recordings, in recording order."""
+        samples = []
+        for entry in entries:
+            frames = len(entry.audio)
+            for sentence in segment_sentences(list(entry.words), **self.segmentation):
+                start, end = sentence_frame_span(sentence, self.fps)
+                end = min(end, frames)
+                if end - start < self.min_sentence_frames:
+                    continue
+                poses = entry.poses[start:end] if entry.poses is not None else None
+                samples.append(SentenceSample(entry.name, start, end, entry.audio[start:end], poses))
+        return samples
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.datasets:
+            return
+        self.check_root()
+        entries = {split: self._load_split(split) for split in self.splits}
+        samples = {split: self.sentences(entries[split]) for split in self.splits}
+        for split in ("train", "val"):
+            if not samples.get(split):
+                folder = self.root / self.splits[split]
+                raise InputError(
+                    f"{folder}: no usable sentences (need transcripts with words and at least "
+                    f"{self.min_sentence_frames} frames per sentence)"
+                )
+        if self.shuffle_train_audio:
+            samples["train"] = self._shuffled_audio(samples["train"])
+        self.normalisation, self.template_bvh = self._normalisation(entries["train"], samples["train"])
+        self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in samples.items() if s}
+        for split, dataset in self.datasets.items():
+            log.info("%s: %d sentences, %.1f min", split, len(dataset), sum(dataset.lengths) / self.fps / 60)
+
+    def _shuffled_audio(self, samples: list[SentenceSample]) -> list[SentenceSample]:
+        """Each sample's poses with another sample's audio, both cut to the shorter length."""
+        log.warning("control experiment: training audio is shuffled across sentences")
+        order = np.random.default_rng(self.seed).permutation(len(samples))
+        shuffled = []
+        for sample, donor in zip(samples, (samples[i] for i in order), strict=True):
+            frames = min(sample.length, donor.length)
+            shuffled.append(
+                SentenceSample(
+                    sample.recording,
+                    sample.start,
+                    sample.start + frames,
+                    donor.audio[:frames],
+                    sample.poses[:frames],
+                )
+            )
+        return shuffled
+
+    def _normalisation(
+        self, train: list[CachedRecording], samples: list[SentenceSample]
+    ) -> tuple[Normalisation, str]:
+        """Statistics of the training sentences and a one-frame template BVH, cached by content."""
+        key = settings_digest(
+            {
+                "entries": [e.key for e in train],
+                "floor": self.std_floor,
+                "seg": self.segmentation,
+                "min_frames": self.min_sentence_frames,
+                "shuffled": self.shuffle_train_audio,
+            }
+        )
+        path = self.cache_dir / f"normalisation-{key}.npz"
+        if path.exists():
+            with np.load(path, allow_pickle=False) as data:
+                norm = Normalisation(*(data[k] for k in ("audio_mean", "audio_std", "pose_mean", "pose_std")))
+                return norm, str(data["template_bvh"])
+        audio = np.concatenate([s.audio for s in samples]).astype(np.float64)
+        poses = np.concatenate([s.poses for s in samples]).astype(np.float64)
+        norm = Normalisation(
+            audio_mean=audio.mean(0).astype(np.float32),
+            audio_std=np.maximum(audio.std(0), self.std_floor).astype(np.float32),
+            pose_mean=poses.mean(0).astype(np.float32),
+            pose_std=np.maximum(poses.std(0), self.std_floor).astype(np.float32),
+        )
+        template = self._template_text(self._split_recordings("train")[0].bvh)
+        buffer = io.BytesIO()
+        np.savez(buffer, template_bvh=np.array(template), **norm.__dict__)
+        atomic_write_bytes(path, buffer.getvalue())
+        return norm, template
+
+    def _template_text(self, bvh: Path) -> str:
+        """The first frame of a training BVH, as BVH text (the skeleton generated motion is written on)."""
+        motion = read_bvh(bvh)
+        motion.values = motion.values[:1]
+        return format_bvh(motion)
+
+    # ----- loaders ---------------------------------------------------------------------------------
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        dataset = self.datasets[split]
+        world, rank = 1, 0
+        if self.trainer is not None:
+            world, rank = self.trainer.world_size, self.trainer.global_rank
+        sampler = BucketBatchSampler(
+            dataset.lengths,
+            self.batch_size,
+            self.bucket_factor,
+            shuffle=shuffle,
+            seed=self.seed,
+            num_replicas=world,
+            rank=rank,
+        )
+        return DataLoader(
+            dataset,
+            batch_sampler=sampler,
+            collate_fn=collate_sentences,
+            num_workers=self.num_workers,
+            pin_memory=self.pin_memory,
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        if "test" not in self.datasets:
+            raise InputError(f"{self.root / self.splits.get('test', 'tst')}: no test sentences with motion")
+        return self._loader("test", shuffle=False)
+
+    def free_run_batch(self) -> dict:
+        """A fixed batch of `val_free_run_sentences` val sentences spread over the split."""
+        dataset = self.datasets["val"]
+        count = min(self.val_free_run_sentences, len(dataset))
+        picks = np.linspace(0, len(dataset) - 1, count).round().astype(int)
+        return collate_sentences([dataset[int(i)] for i in picks])
+
+    @property
+    def audio_dim(self) -> int:
+        return 2 * int(self.audio_settings["n_mfcc"])
+
+    @property
+    def pose_dim(self) -> int:
+        return 12 * len(self.pose_joints)

@@ -1,0 +1,70 @@
+"""Objective evaluation entry point (GENEA 2022 metrics): `python -m gesture.evaluate natural=DIR
+generated=DIR output=DIR` (see conf/evaluate.yaml). Writes metrics.json / .csv / .md and plots to
+`output` and prints the Markdown table.
+
+FGD: with `fgd_model=FILE` that model is used; otherwise one is trained on the natural folder
+(logged; a few seconds on CPU) and saved as `output/fgd_autoencoder.pt`; `fgd=null` skips FGD.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.utils import instantiate
+from omegaconf import DictConfig, ListConfig
+
+from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
+from gesture.evaluation import evaluate_folders, markdown_table, write_report
+from gesture.evaluation.fgd import load_fgd
+
+log = logging.getLogger(__name__)
+
+FGD_FILE_NAME = "fgd_autoencoder.pt"
+
+
+def generated_folders(generated: str | ListConfig | DictConfig | None) -> dict[str, Path]:
+    """`generated` from the config -> condition name -> folder (a list names them by folder)."""
+    if generated is None:
+        return {}
+    if isinstance(generated, DictConfig):
+        return {str(name): Path(folder) for name, folder in generated.items()}
+    folders = [Path(generated)] if isinstance(generated, str) else [Path(f) for f in generated]
+    names = [folder.name for folder in folders]
+    if len(set(names)) != len(names):
+        raise InputError(
+            f"generated folders share a name ({names}); give them names with generated={{name: DIR}}"
+        )
+    return dict(zip(names, folders, strict=True))
+
+
+def run(cfg: DictConfig) -> dict:
+    """Evaluate as `cfg` (conf/evaluate.yaml) says, write the report, print the table; returns the results."""
+    output = Path(cfg.output)
+    fgd_enabled = cfg.fgd is not None
+    given_model = load_fgd(Path(cfg.fgd_model)) if fgd_enabled and cfg.fgd_model is not None else None
+    results = evaluate_folders(
+        Path(cfg.natural),
+        generated_folders(cfg.generated),
+        joints=list(cfg.evaluation.joints),
+        positions=cfg.positions,
+        metrics=instantiate(cfg.metrics),
+        fgd_model=given_model,
+        fgd_training=instantiate(cfg.fgd) if fgd_enabled else None,
+        fgd_save_path=output / FGD_FILE_NAME,
+    )
+    paths = write_report(results, output)
+    log.info("report written to %s", paths["markdown"].parent)
+    print(markdown_table(results))
+    return results
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+def main(cfg: DictConfig) -> None:
+    run_reporting_input_errors(lambda: run(cfg), debug=cfg.debug)
+
+
+if __name__ == "__main__":
+    main()

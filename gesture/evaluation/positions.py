@@ -1,0 +1,131 @@
+"""Folders of motion files -> joint-position arrays for the metrics.
+
+A folder holds either BVH files (`NAME.bvh`, positions by `gesture.motion.joint_positions` on the
+evaluation joint list, in the `fk` or `genea_official` convention) or position files as the
+official GENEA tools write them (`NAME.npy`, `(frames, 3 * joints)` or `(frames, joints, 3)`,
+cm, already restricted to the evaluation joints). Every array comes back as
+`(frames, joints, 3)` float64, keyed by NAME (the file stem) so that folders pair by name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gesture.errors import InputError
+from gesture.motion import joint_positions, read_bvh
+
+MOTION_SUFFIXES = (".bvh", ".npy")
+MIN_FRAMES = 4  # the 3rd finite difference (jerk) needs at least 4 frames
+
+
+def motion_files(folder: Path) -> list[Path]:
+    """The `.bvh` or `.npy` files of `folder`, sorted by name.
+
+    ValueError when the folder is missing, holds no motion file, or mixes the two kinds.
+    """
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a folder of motion files")
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MOTION_SUFFIXES)
+    if not files:
+        raise InputError(f"{folder}: no .bvh or .npy motion files in this folder")
+    kinds = {p.suffix.lower() for p in files}
+    if len(kinds) > 1:
+        raise InputError(f"{folder}: mixes .bvh and .npy files; keep one kind per folder")
+    return files
+
+
+def bvh_positions(path: Path, joints: list[str], convention: str, fps: float) -> np.ndarray:
+    """Positions `(frames, len(joints), 3)` float64 (file units, cm for GENEA) of a BVH file.
+
+    ValueError naming the file when its frame rate is not `fps` or a joint is missing.
+    """
+    motion = read_bvh(path)
+    if not np.isclose(motion.fps, fps, rtol=1e-3):
+        raise InputError(f"{path}: {motion.fps:.4f} fps, the metrics expect {fps} (resample it first)")
+    missing = [name for name in joints if name not in motion.joint_names]
+    if missing:
+        raise InputError(
+            f"{path}: evaluation joint(s) {', '.join(missing[:5])} not in this skeleton "
+            f"(pick the joint list with evaluation=...)"
+        )
+    return np.asarray(joint_positions(motion, convention=convention, joints=joints), dtype=np.float64)
+
+
+def npy_positions(path: Path) -> np.ndarray:
+    """Positions `(frames, joints, 3)` float64 of an `.npy` file.
+
+    The file holds `(frames, 3 * joints)` (the official tools' layout) or `(frames, joints, 3)`.
+    """
+    try:
+        array = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise InputError(f"{path}: not a readable .npy array ({error})") from error
+    if array.ndim == 3 and array.shape[2] == 3:
+        return array.astype(np.float64)
+    if array.ndim == 2 and array.shape[1] % 3 == 0 and array.shape[1] > 0:
+        return array.reshape(array.shape[0], -1, 3).astype(np.float64)
+    raise InputError(f"{path}: shape {array.shape}, expected (frames, 3 x joints) or (frames, joints, 3)")
+
+
+def check_positions(path: Path, positions: np.ndarray) -> None:
+    """ValueError naming `path` when `(frames, joints, 3)` positions are too short or not finite."""
+    if positions.shape[0] < MIN_FRAMES:
+        raise InputError(f"{path}: {positions.shape[0]} frames, the metrics need at least {MIN_FRAMES}")
+    bad = ~np.isfinite(positions)
+    if bad.any():
+        frame = int(np.argwhere(bad)[0][0])
+        raise InputError(f"{path}: non-finite position (NaN or inf) at frame {frame}")
+
+
+@dataclass(frozen=True)
+class PositionSet:
+    """The motion files of one folder as positions.
+
+    files: NAME -> source path; positions: NAME -> `(frames, joints, 3)` float64 cm (same keys).
+    """
+
+    folder: Path
+    files: dict[str, Path]
+    positions: dict[str, np.ndarray]
+
+    @property
+    def num_joints(self) -> int:
+        return next(iter(self.positions.values())).shape[1]
+
+
+def load_positions_folder(folder: Path, joints: list[str], convention: str, fps: float) -> PositionSet:
+    """Positions of every motion file of `folder`.
+
+    joints, convention and fps apply to BVH files; `.npy` files carry their own joints. All
+    files of a folder must have the same joint count (ValueError naming the first that differs).
+    """
+    files: dict[str, Path] = {}
+    positions: dict[str, np.ndarray] = {}
+    for path in motion_files(folder):
+        if path.suffix.lower() == ".bvh":
+            array = bvh_positions(path, joints, convention, fps)
+        else:
+            array = npy_positions(path)
+        check_positions(path, array)
+        if positions:
+            expected = next(iter(positions.values())).shape[1]
+            if array.shape[1] != expected:
+                raise InputError(
+                    f"{path}: {array.shape[1]} joints, the other files of this folder have {expected}"
+                )
+        files[path.stem] = path
+        positions[path.stem] = array
+    return PositionSet(folder=folder, files=files, positions=positions)
+
+
+def check_same_joints(reference: PositionSet, other: PositionSet) -> None:
+    """ValueError naming a file of `other` when its joint count differs from `reference`'s."""
+    if other.num_joints != reference.num_joints:
+        example = next(iter(other.files.values()))
+        raise InputError(
+            f"{example}: {other.num_joints} joints, but the files of {reference.folder} have "
+            f"{reference.num_joints}; evaluate motion on the same joints"
+        )

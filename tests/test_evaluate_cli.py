@@ -1,0 +1,284 @@
+"""`python -m gesture.evaluate` and `evaluate_folders` end to end on small synthetic folders."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from gesture.data.demo_skeleton import demo_skeleton
+from gesture.evaluate import generated_folders, run
+from gesture.evaluation import evaluate_folders
+from gesture.evaluation.metrics import MetricSettings, per_joint_jerk
+from gesture.motion import Motion, Skeleton, parse_bvh, write_bvh
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+FAST_FGD = ["fgd.train_steps=20", "fgd.chunk_lengths=[30,60]"]
+
+
+def compose_config(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="evaluate", overrides=overrides)
+
+
+@pytest.fixture(scope="module")
+def joints() -> list[str]:
+    return list(compose_config(["natural=unused"]).evaluation.joints)
+
+
+@pytest.fixture(scope="module")
+def metric_settings() -> MetricSettings:
+    return instantiate(compose_config(["natural=unused"]).metrics)
+
+
+def write_npy_folder(folder: Path, files: dict[str, np.ndarray]) -> Path:
+    """Write NAME.npy files of `(frames, 3 x joints)` positions, as the official tools do."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, positions in files.items():
+        np.save(folder / f"{name}.npy", positions.reshape(positions.shape[0], -1))
+    return folder
+
+
+def smooth_positions(rng: np.random.Generator, frames: int, joints: int) -> np.ndarray:
+    """`(frames, joints, 3)` cm: slow sinusoids around fixed joint places (speeds well under 49 cm/s)."""
+    t = np.arange(frames)[:, None, None] / 30.0
+    phase = rng.uniform(0, 2 * np.pi, size=(1, joints, 3))
+    frequency = rng.uniform(0.2, 1.5, size=(1, joints, 3))
+    base = rng.normal(scale=30.0, size=(1, joints, 3))
+    return base + 2.0 * np.sin(2 * np.pi * frequency * t + phase)
+
+
+def gesture_motion(skeleton: Skeleton, frames: int, rng: np.random.Generator, amplitude: float) -> Motion:
+    """A motion on `skeleton`: position channels equal the offsets (as in GENEA files), the root
+    fixed, every joint rotating by slow sinusoids of `amplitude` degrees; 30 fps."""
+    values = np.zeros((frames, skeleton.num_channels))
+    t = np.arange(frames)[:, None] / 30.0
+    for joint in range(skeleton.num_joints):
+        columns, axes = skeleton.position_columns(joint)
+        values[:, columns] = skeleton.offsets[joint, axes]
+        if joint > 0:
+            rotation, _ = skeleton.rotation_columns(joint)
+            frequency = rng.uniform(0.3, 1.2, size=(1, rotation.size))
+            phase = rng.uniform(0, 2 * np.pi, size=(1, rotation.size))
+            values[:, rotation] = amplitude * np.sin(2 * np.pi * frequency * t + phase)
+    return Motion(skeleton=skeleton, frame_time=1 / 30, values=values)
+
+
+def write_bvh_folder(
+    folder: Path, skeleton: Skeleton, names: list[str], frames: int, seed: int, amplitude: float
+) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    for name in names:
+        write_bvh(gesture_motion(skeleton, frames, rng, amplitude), folder / f"{name}.bvh")
+    return folder
+
+
+def test_npy_folders_end_to_end(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    natural = {f"tst_{k:03d}": smooth_positions(rng, 150 + 20 * k, 5) for k in range(3)}
+    jittery = {name: p + rng.normal(scale=0.3, size=p.shape) for name, p in natural.items()}
+    natural_dir = write_npy_folder(tmp_path / "natural", natural)
+    generated_dir = write_npy_folder(tmp_path / "jittery", jittery)
+    output = tmp_path / "report"
+    cfg = compose_config(
+        [f"natural={natural_dir}", f"generated={generated_dir}", f"output={output}", *FAST_FGD]
+    )
+    results = run(cfg)
+
+    printed = capsys.readouterr().out
+    assert "| natural |" in printed and "| jittery |" in printed
+    for name in ("metrics.json", "metrics.csv", "metrics.md", "speed_histograms.png", "jerk_per_joint.png"):
+        assert (output / name).stat().st_size > 0, name
+    assert (output / "speed_histograms.png").read_bytes()[:4] == b"\x89PNG"
+    assert (output / "metrics.md").read_text() in printed
+
+    saved = json.loads((output / "metrics.json").read_text())
+    assert list(saved["conditions"]) == ["natural", "jittery"]
+    real, noisy = saved["conditions"]["natural"], saved["conditions"]["jittery"]
+    assert real["global_cca"] == pytest.approx(1.0, abs=1e-6)
+    assert real["hellinger"] == pytest.approx(0.0, abs=1e-6)
+    assert all(abs(v) < 1e-4 for v in real["fgd"].values())
+    assert noisy["jerk_mean"] > 5 * real["jerk_mean"]
+    assert noisy["hellinger"] > 0.1
+    assert all(noisy["fgd"][k] > real["fgd"][k] for k in real["fgd"])
+    assert results["fgd_chunk_lengths"] == [30, 60]
+    csv_lines = (output / "metrics.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("condition,files,jerk_mean") and csv_lines[0].endswith("fgd_30,fgd_60")
+    assert len(csv_lines) == 3
+
+    # The model trained on the natural folder was saved; a second run reuses it, FGD unchanged.
+    model_file = output / "fgd_autoencoder.pt"
+    assert torch.load(model_file, weights_only=True)["format_version"] == 1
+    again = run(
+        compose_config(
+            [
+                f"natural={natural_dir}",
+                f"generated={generated_dir}",
+                f"output={tmp_path / 'again'}",
+                f"fgd_model={model_file}",
+            ]
+        )
+    )
+    assert again["fgd_model"] == "given"
+    assert again["conditions"]["jittery"]["fgd"] == pytest.approx(results["conditions"]["jittery"]["fgd"])
+
+
+def test_fgd_can_be_skipped_and_several_conditions_named(tmp_path):
+    rng = np.random.default_rng(1)
+    natural = {"a": smooth_positions(rng, 120, 4), "b": smooth_positions(rng, 120, 4)}
+    natural_dir = write_npy_folder(tmp_path / "nat", natural)
+    mirrored = {name: p * np.array([-1.0, 1.0, 1.0]) for name, p in natural.items()}
+    reversed_in_time = {name: p[::-1].copy() for name, p in natural.items()}
+    first = write_npy_folder(tmp_path / "sys_one", mirrored)
+    second = write_npy_folder(tmp_path / "sys_two", {"b": reversed_in_time["b"]})
+    cfg = compose_config(
+        [
+            f"natural={natural_dir}",
+            f"generated={{one: {first}, two: {second}}}",
+            f"output={tmp_path / 'out'}",
+            "fgd=null",
+        ]
+    )
+    results = run(cfg)
+    assert list(results["conditions"]) == ["natural", "one", "two"]
+    assert results["conditions"]["one"]["fgd"] is None and results["fgd_chunk_lengths"] == []
+    # A mirrored copy keeps the speed distribution and is a linear map of the original.
+    assert results["conditions"]["one"]["hellinger"] == pytest.approx(0.0, abs=1e-6)
+    assert results["conditions"]["one"]["global_cca"] == pytest.approx(1.0, abs=1e-6)
+    # Played backwards, a file has the same speeds and jerk; only file b is paired here.
+    assert results["conditions"]["two"]["files"] == 1
+    assert results["conditions"]["two"]["jerk_mean"] == pytest.approx(
+        per_joint_jerk(natural["b"], 30.0).mean()
+    )
+    assert "| two |" in (tmp_path / "out" / "metrics.md").read_text()
+
+
+def test_generated_accepts_a_folder_a_list_or_a_map(tmp_path):
+    assert generated_folders(None) == {}
+    one = compose_config(["natural=x", "generated=/data/sys_a"]).generated
+    assert generated_folders(one) == {"sys_a": Path("/data/sys_a")}
+    several = compose_config(["natural=x", "generated=[/data/sys_a,/other/sys_b]"]).generated
+    assert generated_folders(several) == {"sys_a": Path("/data/sys_a"), "sys_b": Path("/other/sys_b")}
+    named = compose_config(["natural=x", "generated={fsf: /a/out}"]).generated
+    assert generated_folders(named) == {"fsf": Path("/a/out")}
+    with pytest.raises(ValueError, match="share a name"):
+        generated_folders(compose_config(["natural=x", "generated=[/a/out,/b/out]"]).generated)
+
+
+def bad_input_case(tmp_path: Path, case: str) -> tuple[Path, Path, str]:
+    """(natural folder, generated folder, text the error must contain) for one kind of bad input."""
+    rng = np.random.default_rng(2)
+    natural = write_npy_folder(tmp_path / "natural", {"a": smooth_positions(rng, 60, 4)})
+    generated = tmp_path / "generated"
+    if case == "joint count":
+        write_npy_folder(generated, {"a": smooth_positions(rng, 60, 5)})
+        return natural, generated, "a.npy: 5 joints"
+    if case == "empty":
+        generated.mkdir()
+        return natural, generated, "generated: no .bvh or .npy"
+    if case == "short":
+        write_npy_folder(generated, {"a": smooth_positions(rng, 3, 4)})
+        return natural, generated, "a.npy: 3 frames"
+    if case == "nan":
+        positions = smooth_positions(rng, 60, 4)
+        positions[17, 2, 1] = np.nan
+        write_npy_folder(generated, {"a": positions})
+        return natural, generated, "a.npy: non-finite position .* frame 17"
+    if case == "unpaired":
+        write_npy_folder(generated, {"zz_other": smooth_positions(rng, 60, 4)})
+        return natural, generated, "zz_other.npy: generated file has no natural file"
+    if case == "bad shape":
+        generated.mkdir()
+        np.save(generated / "a.npy", np.zeros((60, 7)))
+        return natural, generated, r"a.npy: shape \(60, 7\)"
+    raise AssertionError(case)
+
+
+@pytest.mark.parametrize("case", ["joint count", "empty", "short", "nan", "unpaired", "bad shape"])
+def test_bad_input_is_a_value_error_naming_the_file(tmp_path, case, joints, metric_settings):
+    natural, generated, message = bad_input_case(tmp_path, case)
+    with pytest.raises(ValueError, match=message):
+        evaluate_folders(natural, {"sys": generated}, joints=joints, positions="fk", metrics=metric_settings)
+
+
+def test_missing_natural_folder_and_reserved_name(tmp_path, joints, metric_settings):
+    with pytest.raises(ValueError, match="nowhere: not a folder"):
+        evaluate_folders(tmp_path / "nowhere", {}, joints=joints, positions="fk", metrics=metric_settings)
+    with pytest.raises(ValueError, match="reserved"):
+        evaluate_folders(
+            tmp_path, {"natural": tmp_path}, joints=joints, positions="fk", metrics=metric_settings
+        )
+
+
+def test_bvh_folders_through_the_command_line(tmp_path):
+    """The real entry points as a user runs them: train an FGD model, then evaluate BVH folders."""
+    skeleton = demo_skeleton()
+    names = ["val_000", "val_001"]
+    natural = write_bvh_folder(tmp_path / "natural", skeleton, names, frames=100, seed=0, amplitude=6.0)
+    generated = write_bvh_folder(tmp_path / "model", skeleton, names, frames=90, seed=1, amplitude=3.0)
+    model_file = tmp_path / "fgd.pt"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    train = subprocess.run(
+        [sys.executable, "-m", "gesture.evaluation.fgd", f"natural={natural}", f"fgd_model={model_file}",
+         f"output={tmp_path / 'fgd_run'}", *FAST_FGD],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    assert model_file.is_file()
+    output = tmp_path / "report"
+    evaluate = subprocess.run(
+        [sys.executable, "-m", "gesture.evaluate", f"natural={natural}", f"generated={generated}",
+         f"output={output}", f"fgd_model={model_file}"],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert evaluate.returncode == 0, evaluate.stderr
+    assert "| model |" in evaluate.stdout and "Global CCA" in evaluate.stdout
+    results = json.loads((output / "metrics.json").read_text())
+    assert len(results["joints"]) == 58 and results["joints"][0] == "body_world"
+    assert results["conditions"]["model"]["jerk_mean"] < results["conditions"]["natural"]["jerk_mean"]
+    assert (output / ".hydra" / "config.yaml").is_file()  # Hydra's own files sit in the output folder
+
+
+def test_official_positions_double_every_bone_on_the_genea_hierarchy(
+    tmp_path, shared_data, joints, metric_settings
+):
+    # With the root translation fixed at 0, the organisers' positions are exactly twice the true
+    # ones (each bone doubled), so jerk and acceleration double while CCA and FGD-free rows hold.
+    text = (shared_data / "genea2022_skeleton" / "genea2022_hierarchy_reconstructed.bvh.txt").read_text()
+    skeleton = parse_bvh(text, source="genea2022_hierarchy_reconstructed.bvh.txt").skeleton
+    natural = write_bvh_folder(
+        tmp_path / "natural", skeleton, ["tst_000", "tst_001"], frames=80, seed=3, amplitude=2.0
+    )
+    fk = evaluate_folders(natural, {}, joints=joints, positions="fk", metrics=metric_settings)
+    doubled = evaluate_folders(
+        natural, {}, joints=joints, positions="genea_official", metrics=metric_settings
+    )
+    true_row, official_row = fk["conditions"]["natural"], doubled["conditions"]["natural"]
+    assert official_row["jerk_mean"] == pytest.approx(2 * true_row["jerk_mean"], rel=1e-9)
+    assert official_row["acceleration_mean"] == pytest.approx(2 * true_row["acceleration_mean"], rel=1e-9)
+    assert official_row["global_cca"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_bvh_at_another_frame_rate_or_without_the_joints_names_the_file(tmp_path, joints, metric_settings):
+    skeleton = demo_skeleton()
+    motion = gesture_motion(skeleton, 40, np.random.default_rng(5), amplitude=3.0)
+    fast = tmp_path / "fast"
+    fast.mkdir()
+    write_bvh(Motion(skeleton=skeleton, frame_time=1 / 120, values=motion.values), fast / "a.bvh")
+    with pytest.raises(ValueError, match=r"a\.bvh: 120\.0000 fps"):
+        evaluate_folders(fast, {}, joints=joints, positions="fk", metrics=metric_settings)
+    usual = tmp_path / "usual"
+    usual.mkdir()
+    write_bvh(motion, usual / "b.bvh")
+    with pytest.raises(ValueError, match=r"b\.bvh: evaluation joint\(s\) b_tail"):
+        evaluate_folders(usual, {}, joints=[*joints, "b_tail"], positions="fk", metrics=metric_settings)
