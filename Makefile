@@ -14,7 +14,7 @@ install: $(PY)
 	$(PY) -m pip install -e '.[dev]'
 
 demo:
-	$(PY) -m gesture.train +experiment=demo
+	$(PY) -m gesture.demo
 
 test:
 	$(PY) -m pytest -q

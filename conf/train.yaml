@@ -17,7 +17,8 @@ train: true
 test: false
 # Resume: a checkpoint path, or `last` for the newest last.ckpt of this experiment.
 ckpt_path: null
-# The metric a sweep (hparams_search) optimises; train() returns its final value.
-optimized_metric: val/loss
+# The metric the best checkpoint and sweeps (hparams_search) go by; train() returns it.
+# val/free_run_l1: L1 of free-running generation on data.val_free_run_sentences val sentences.
+optimized_metric: val/free_run_l1
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

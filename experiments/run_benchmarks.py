@@ -50,7 +50,9 @@ def main() -> None:
         table = module.main()
         took = time.perf_counter() - start
         print(f"## {name} ({took:.0f} s)\n{table}\n", flush=True)
-        sections.append(f"## {name}\n\n{module.__doc__.strip()}\n\n{table}\n\n(benchmark took {took:.0f} s)\n")
+        sections.append(
+            f"## {name}\n\n{module.__doc__.strip()}\n\n{table}\n\n(benchmark took {took:.0f} s)\n"
+        )
     args.output.write_text("\n".join(sections))
     print(f"wrote {args.output}", file=sys.stderr)
 

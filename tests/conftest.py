@@ -22,17 +22,6 @@ def shared_data() -> Path:
     return SHARED_DATA
 
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
-
-
-def compose_config(name: str, overrides: list[str]):
-    """Compose a real config of `conf/` (e.g. "train") with overrides, outside any Hydra run."""
-    from hydra import compose, initialize_config_dir
-
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name=name, overrides=overrides)
-
-
 @pytest.fixture(scope="session")
 def demo_dataset(tmp_path_factory) -> Path:
     """A small embedded demo dataset (about 2 minutes of training speech), built once per session."""

@@ -13,8 +13,8 @@ import soundfile as sf
 import torch
 
 import gesture.data.datamodule as datamodule_module
+from gesture.config import compose_config
 from gesture.errors import InputError
-from tests.conftest import compose_config
 
 
 def make_datamodule(root: Path, cache: Path, *overrides: str):

@@ -8,9 +8,11 @@ cache_dir: ${paths.cache_dir}/demo
 builder:
   _target_: gesture.data.demo.ensure_demo_dataset
   _partial_: true
-  minutes: 6.0
+  minutes: 4.0
   seed: 0
 missing_hint: null
 batch_size: 8
 bucket_factor: 4
 num_workers: 0
+# Every demo validation sentence is generated free-running (the split is small).
+val_free_run_sentences: 1000

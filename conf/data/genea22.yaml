@@ -33,6 +33,6 @@ batch_size: 16
 bucket_factor: 8
 num_workers: 2
 pin_memory: false
-val_free_run_sentences: 4
+val_free_run_sentences: 16
 # Control experiment: train on audio shuffled across sentences (the audio then carries no information).
 shuffle_train_audio: false

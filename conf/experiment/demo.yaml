@@ -25,11 +25,9 @@ model:
 callbacks:
   curriculum:
     teacher_frames: 10
-    rate: 0.25
-    max_self_fed: 5
-  model_checkpoint:
-    save_top_k: 1
+    rate: 2.0
+    max_self_fed: 20
 
 trainer:
-  max_epochs: 30
+  max_epochs: 25
   log_every_n_steps: 5

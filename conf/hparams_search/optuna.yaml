@@ -5,7 +5,6 @@
 defaults:
   - override /hydra/sweeper: optuna
 
-optimized_metric: val/loss
 
 hydra:
   mode: MULTIRUN

@@ -1,0 +1,38 @@
+# Root config of `python -m gesture.generate`: speech -> full-skeleton BVH with a trained checkpoint.
+#   python -m gesture.generate checkpoint=PATH input=WAV_OR_DIR output=DIR [render=true]
+# One BVH per audio file (stem + .bvh) on the checkpoint's skeleton, at the checkpoint's frame rate.
+# A folder is read non-recursively; files that cannot be read are skipped and reported at the end.
+defaults:
+  - _self_
+  - paths: default
+  - hydra: default
+
+task_name: generate
+experiment_name: default
+# A checkpoint written by `python -m gesture.train` (e.g. outputs/train/.../checkpoints/last.ckpt).
+checkpoint: ???
+# An audio file, or a folder of them (any sample rate or channel count).
+input: ???
+output: ${paths.output_dir}/bvh
+# Which files of an input folder are audio (case-insensitive).
+extensions: [wav, flac, ogg, mp3, m4a]
+# Files decoded together (padded to the longest); more is faster per file, uses more memory.
+batch_size: 16
+device: cpu
+# CPU threads for torch; null: torch's default (one per core). Each frame is a chain of small
+# steps at which the threads wait for each other: on a busy machine, or for a small model, 1 thread
+# can be much faster.
+threads: null
+# Seeds torch before generating (the net runs in eval mode, so generation is deterministic).
+seed: 1234
+# Gaussian smoothing of the pose features over time, in frames (standard deviation); 0 = off.
+smoothing_sigma: 0.0
+# Render a stick-figure MP4 (with the speech) and a PNG contact sheet next to the first BVH,
+# or next to every BVH with render_all=true; `natural` is a folder of natural-motion BVH files
+# shown beside the generated motion of the same name.
+render: false
+render_all: false
+natural: null
+progress: true
+# Print full tracebacks for input errors instead of a one-line message.
+debug: false

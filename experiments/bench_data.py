@@ -1,0 +1,132 @@
+"""Benchmark: `GestureDataModule.setup()` on a cold against a warm feature cache, and feature-extraction speed.
+
+On the embedded demo dataset (4 minutes of training speech, seed 0, built in a temporary folder),
+with the demo config's data settings (`+experiment=demo`): cold = an empty cache folder, so every
+recording's audio features and pose features are computed and cached; warm = a new DataModule on the
+same cache (first and best of a few), which should only read the cache (target: warm <= 2% of cold). Feature
+extraction (`extract_audio_features`) is timed over every demo WAV after one warm-up call, so the
+numba compile (or numba cache load) of librosa is reported apart from the seconds per hour of audio.
+When warm setup misses its target, it is profiled and the notes name what dominates.
+Run as `python -m experiments.bench_data`.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import io
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+import hydra
+import soundfile
+from omegaconf import DictConfig
+
+from gesture.audio import extract_audio_features
+from gesture.config import compose_config
+from gesture.data.datamodule import GestureDataModule
+from gesture.data.demo import ensure_demo_dataset
+
+DEMO_MINUTES, DEMO_SEED = 4.0, 0
+WARM_REPEATS = 3
+WARM_TARGET = 0.02
+"""Warm setup should take at most this fraction of the cold setup's wall time (issue 3)."""
+PROFILE_ROWS = 5
+
+
+def data_config(root: Path, cache: Path) -> DictConfig:
+    """The demo experiment's `data` config, pointed at `root` and `cache`, without the builder."""
+    cfg = compose_config(
+        "train",
+        [
+            "+experiment=demo",
+            f"data.root={root}",
+            f"data.cache_dir={cache}",
+            "data.builder=null",
+            "paths.output_dir=unused",
+        ],
+    )
+    return cfg.data
+
+
+def timed_setup(cfg: DictConfig) -> float:
+    """Wall seconds of `setup("fit")` on a new DataModule built from `cfg`."""
+    datamodule: GestureDataModule = hydra.utils.instantiate(cfg)
+    start = time.perf_counter()
+    datamodule.setup("fit")
+    return time.perf_counter() - start
+
+
+def profile_summary(cfg: DictConfig) -> str:
+    """The functions with the most own time in one warm `setup("fit")`, as `name (seconds)` text."""
+    datamodule: GestureDataModule = hydra.utils.instantiate(cfg)
+    profiler = cProfile.Profile()
+    profiler.runcall(datamodule.setup, "fit")
+    stats = pstats.Stats(profiler, stream=io.StringIO())
+    rows = sorted(stats.stats.items(), key=lambda item: item[1][2], reverse=True)[:PROFILE_ROWS]
+    total = stats.total_tt
+    parts = [f"{_where(file, line, name)} {own:.3f} s" for (file, line, name), (_, _, own, _, _) in rows]
+    return f"profile of one warm setup ({total:.3f} s), most own time: " + "; ".join(parts)
+
+
+def _where(file: str, line: int, name: str) -> str:
+    """`file.py:line name` of a profiled function, or just the name of a built-in."""
+    return name if file == "~" else f"{Path(file).name}:{line} {name}"
+
+
+def feature_timings(wavs: list[Path], cfg: DictConfig) -> tuple[float, float]:
+    """`(first call s, steady s)`: one warm-up `extract_audio_features` call on `wavs[0]` (numba
+    compile or cache load included), then the wall seconds of extracting every file in `wavs`."""
+    settings = {"fps": int(cfg.fps), **dict(cfg.audio)}
+    start = time.perf_counter()
+    extract_audio_features(wavs[0], **settings)
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    for wav in wavs:
+        extract_audio_features(wav, **settings)
+    return first, time.perf_counter() - start
+
+
+def main() -> str:
+    """Run the measurement; a Markdown table of cold/warm setup and feature-extraction wall times."""
+    with tempfile.TemporaryDirectory(prefix="bench-data-") as folder:
+        tmp = Path(folder)
+        start = time.perf_counter()
+        root = ensure_demo_dataset(tmp / "demo", minutes=DEMO_MINUTES, seed=DEMO_SEED)
+        build = time.perf_counter() - start
+        cfg = data_config(root, tmp / "cache")
+        wavs = sorted(root.glob("*/wav/*.wav"))
+        hours = sum(soundfile.info(wav).duration for wav in wavs) / 3600
+        first_call, extraction = feature_timings(wavs, cfg)
+        cold = timed_setup(cfg)
+        warm = [timed_setup(cfg) for _ in range(WARM_REPEATS)]
+        ratio = warm[0] / cold
+        notes = [
+            f"Demo dataset: {len(wavs)} recordings, {hours * 60:.1f} min of audio in all splits "
+            f"(built in {build:.1f} s). Audio features: fps {cfg.fps}, {dict(cfg.audio)}.",
+            f"Feature extraction was warmed up before the cold setup, so cold excludes the numba compile "
+            f"(first call {first_call:.2f} s).",
+        ]
+        if ratio > WARM_TARGET:
+            notes.append(profile_summary(cfg))
+    verdict = "met" if ratio <= WARM_TARGET else "MISSED"
+    rows = [
+        ("setup(), cold cache (features computed and cached)", f"{cold:.3f} s"),
+        ("setup(), warm cache (a new DataModule, first time)", f"{warm[0]:.3f} s"),
+        (f"setup(), warm cache (best of {WARM_REPEATS} new DataModules)", f"{min(warm):.3f} s"),
+        ("first warm / cold", f"{ratio:.2%} (target <= {WARM_TARGET:.0%}: {verdict})"),
+        (
+            "extract_audio_features, first call (numba compile or cache load, lazy imports)",
+            f"{first_call:.2f} s",
+        ),
+        (f"extract_audio_features over {len(wavs)} WAVs after warm-up", f"{extraction:.2f} s"),
+        ("feature extraction per hour of audio", f"{extraction / hours:.1f} s/h"),
+    ]
+    lines = ["| measurement | value |", "|---|---|"]
+    lines += [f"| {name} | {value} |" for name, value in rows]
+    return "\n".join(lines + [""] + [f"- {note}" for note in notes])
+
+
+if __name__ == "__main__":
+    print(main())

@@ -1,0 +1,20 @@
+"""Composing the project's Hydra configs (`conf/`) from code: tests, `gesture.demo`, notebooks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+def compose_config(name: str, overrides: list[str]) -> DictConfig:
+    """Compose `conf/<name>.yaml` with Hydra overrides, outside a Hydra run.
+
+    There is no Hydra runtime here, so `paths.output_dir` (and anything else that reads
+    `${hydra:...}`) must be given as an override before it is resolved.
+    """
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name=name, overrides=overrides)

@@ -1,0 +1,102 @@
+"""`python -m gesture.demo` (what `make demo` runs): the whole journey on the embedded demo dataset.
+
+1. train `+experiment=demo` (the demo dataset is generated under data/demo on first use);
+2. generate BVH for the demo test split's speech with the best checkpoint;
+3. render one video (generated beside natural, with the speech) and a contact sheet;
+4. evaluate natural vs the demo model vs a mean-pose baseline: the GENEA objective table.
+
+Everything lands in one folder, `outputs/demo/<time>/` unless `--output` says otherwise. Extra
+arguments are Hydra overrides for the training, e.g. `python -m gesture.demo trainer.max_epochs=5`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from gesture.cli import run_reporting_input_errors
+from gesture.config import compose_config
+
+log = logging.getLogger(__name__)
+
+
+def write_mean_pose_baseline(checkpoint: Path, natural_dir: Path, output_dir: Path) -> Path:
+    """For every natural BVH, a BVH of the same length that holds the training mean pose."""
+    from gesture.inference import load_generator, write_motion
+    from gesture.motion import read_bvh
+
+    generator = load_generator(checkpoint)
+    mean = generator.pose_mean.cpu().numpy()
+    output_dir.mkdir(parents=True, exist_ok=True)
+    for natural in sorted(natural_dir.glob("*.bvh")):
+        frames = read_bvh(natural).num_frames
+        write_motion(generator.to_motion(np.tile(mean, (frames, 1))), output_dir / natural.name)
+    return output_dir
+
+
+def run_demo(output: Path, overrides: list[str]) -> dict:
+    """Train, generate, render and evaluate under `output`; returns the evaluation results."""
+    from gesture.evaluate import run as evaluate
+    from gesture.generate import generate
+    from gesture.train import train
+
+    train_dir = output / "train"
+    train_cfg = compose_config("train", ["+experiment=demo", f"paths.output_dir={train_dir}", *overrides])
+    train(train_cfg)
+    (checkpoint,) = sorted((train_dir / "checkpoints").glob("epoch_*.ckpt"))[-1:]
+    test_split = Path(train_cfg.data.root) / train_cfg.data.splits.test
+    generated = output / "generated"
+    generate(
+        compose_config(
+            "generate",
+            [
+                f"checkpoint={checkpoint}",
+                f"input={test_split / 'wav'}",
+                f"output={generated}",
+                "render=true",
+                f"natural={test_split / 'bvh'}",
+                f"paths.output_dir={output}",
+            ],
+        )
+    )
+    baseline = write_mean_pose_baseline(checkpoint, test_split / "bvh", output / "mean_pose")
+    report = output / "report"
+    results = evaluate(
+        compose_config(
+            "evaluate",
+            [
+                f"natural={test_split / 'bvh'}",
+                f"generated={{demo_model: {generated}, mean_pose: {baseline}}}",
+                f"output={report}",
+                f"paths.output_dir={output}",
+            ],
+        )
+    )
+    print(f"checkpoint: {checkpoint}")
+    print(f"generated BVH (open in Blender): {generated}")
+    print(f"videos and contact sheets: {sorted(p.name for p in generated.glob('*.mp4'))} in {generated}")
+    print(f"objective evaluation: {report / 'metrics.md'}")
+    print(f"watch training: tensorboard --logdir {train_dir / 'tensorboard'}")
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--output", type=Path, default=None, help="run folder (default outputs/demo/<time>)")
+    parser.add_argument("--debug", action="store_true", help="full tracebacks for input errors")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides for the training")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    output = args.output or Path("outputs") / "demo" / stamp
+    run_reporting_input_errors(lambda: run_demo(output, args.overrides), debug=args.debug)
+
+
+if __name__ == "__main__":
+    main()

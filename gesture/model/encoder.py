@@ -1,0 +1,129 @@
+"""The audio encoder: a Transformer encoder (Vaswani et al. 2017, post-norm) over audio features.
+
+Frames in, one latent vector z_t per frame out. Multi-head attention is written here rather than
+taken from `nn.MultiheadAttention` because the paper's head width (d_k = d_v = 64 with 8 heads, so an
+inner width of 512) is independent of the model width (128), which the stock layer cannot express.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gesture.model.positional import sinusoidal_positional_encoding
+
+
+def attention_key_mask(padding_mask: torch.Tensor) -> torch.Tensor:
+    """Which keys each query may attend to, `(B, 1, 1, T)` bool, True = attend.
+
+    Padding frames are excluded; a sequence that is padding throughout (an empty window at
+    inference) keeps all its keys, so that its rows are finite instead of NaN.
+    """
+    all_padding = padding_mask.all(dim=1, keepdim=True)
+    return (~padding_mask | all_padding)[:, None, None, :]
+
+
+class MultiHeadSelfAttention(nn.Module):
+    """Scaled dot-product self-attention with `num_heads` heads of width `key_dim` / `value_dim`.
+
+    Input and output `(B, T, model_dim)`; the heads work in `num_heads * key_dim` (queries, keys)
+    and `num_heads * value_dim` (values), projected back to `model_dim`.
+    """
+
+    def __init__(self, model_dim: int, num_heads: int, key_dim: int, value_dim: int, dropout: float) -> None:
+        super().__init__()
+        self.num_heads = num_heads
+        self.key_dim = key_dim
+        self.value_dim = value_dim
+        self.dropout = dropout
+        self.query = nn.Linear(model_dim, num_heads * key_dim)
+        self.key = nn.Linear(model_dim, num_heads * key_dim)
+        self.value = nn.Linear(model_dim, num_heads * value_dim)
+        self.output = nn.Linear(num_heads * value_dim, model_dim)
+
+    def _heads(self, x: torch.Tensor, width: int) -> torch.Tensor:
+        """`(B, T, heads*width)` -> `(B, heads, T, width)`."""
+        batch, frames, _ = x.shape
+        return x.view(batch, frames, self.num_heads, width).transpose(1, 2)
+
+    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
+        """`x (B, T, model_dim)`, `key_mask (B, 1, 1, T)` bool True = attend (or None) -> `(B, T, model_dim)`."""
+        batch, frames, _ = x.shape
+        attended = F.scaled_dot_product_attention(
+            self._heads(self.query(x), self.key_dim),
+            self._heads(self.key(x), self.key_dim),
+            self._heads(self.value(x), self.value_dim),
+            attn_mask=key_mask,
+            dropout_p=self.dropout if self.training else 0.0,
+        )
+        return self.output(attended.transpose(1, 2).reshape(batch, frames, self.num_heads * self.value_dim))
+
+
+class EncoderBlock(nn.Module):
+    """Self-attention then a ReLU feed-forward, each with dropout, a residual and a LayerNorm after it."""
+
+    def __init__(
+        self,
+        model_dim: int,
+        num_heads: int,
+        key_dim: int,
+        value_dim: int,
+        feedforward_dim: int,
+        dropout: float,
+    ) -> None:
+        super().__init__()
+        self.attention = MultiHeadSelfAttention(model_dim, num_heads, key_dim, value_dim, dropout)
+        self.attention_norm = nn.LayerNorm(model_dim)
+        self.feedforward = nn.Sequential(
+            nn.Linear(model_dim, feedforward_dim), nn.ReLU(), nn.Linear(feedforward_dim, model_dim)
+        )
+        self.feedforward_norm = nn.LayerNorm(model_dim)
+        self.dropout = nn.Dropout(dropout)
+
+    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
+        """`(B, T, model_dim)` -> `(B, T, model_dim)`."""
+        x = self.attention_norm(x + self.dropout(self.attention(x, key_mask)))
+        return self.feedforward_norm(x + self.dropout(self.feedforward(x)))
+
+
+class TransformerEncoder(nn.Module):
+    """Audio features `(B, T, audio_dim)` -> latent sequence z `(B, T, model_dim)`.
+
+    Linear embedding plus sinusoidal positions (frame 0 of the input is position 0), dropout, then
+    `num_blocks` encoder blocks. Attention is bidirectional within the input; padding frames are
+    never attended to.
+    """
+
+    def __init__(
+        self,
+        audio_dim: int,
+        model_dim: int,
+        num_blocks: int,
+        num_heads: int,
+        key_dim: int,
+        value_dim: int,
+        feedforward_dim: int,
+        dropout: float,
+    ) -> None:
+        super().__init__()
+        self.audio_dim = audio_dim
+        self.model_dim = model_dim
+        self.embedding = nn.Linear(audio_dim, model_dim)
+        self.dropout = nn.Dropout(dropout)
+        self.blocks = nn.ModuleList(
+            EncoderBlock(model_dim, num_heads, key_dim, value_dim, feedforward_dim, dropout)
+            for _ in range(num_blocks)
+        )
+
+    def forward(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """`audio (B, T, audio_dim)`, `padding_mask (B, T)` bool True = padding (or None) -> `(B, T, model_dim)`."""
+        frames = audio.shape[1]
+        positions = sinusoidal_positional_encoding(
+            frames, self.model_dim, device=audio.device, dtype=audio.dtype
+        )
+        x = self.dropout(self.embedding(audio) + positions)
+        key_mask = None if padding_mask is None else attention_key_mask(padding_mask)
+        for block in self.blocks:
+            x = block(x, key_mask)
+        return x

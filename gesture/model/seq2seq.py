@@ -1,0 +1,221 @@
+"""The hybrid seq2seq network of the paper: Transformer audio encoder + autoregressive LSTM decoder.
+
+Training (`forward`) feeds the decoder, at frame t, the pose of frame t-1: the ground truth where
+the teacher mask says so, else the model's own prediction, detached (the Dance Revolution
+curriculum). Inference (`generate`) feeds back its own predictions throughout, over any length.
+
+How `forward` stays exact and fast under a curriculum: self-fed inputs are detached, so they are
+constants to autograd and the result is the fused teacher-forced computation run on an input
+sequence in which the self-fed frames hold predicted poses. Those predictions are found first in a
+no-grad pass (teacher-forced spans in one fused LSTM call each, self-fed spans frame by frame), then
+the whole sequence runs through one fused LSTM call with gradients. Outputs and gradients equal
+frame-by-frame stepping with detached feedback up to float rounding.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from gesture.model.decoder import FrameStepper, LSTMDecoder
+from gesture.model.encoder import TransformerEncoder
+
+
+def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
+    """How the no-grad pass of a curriculum forward walks a `(T,)` teacher pattern (True =
+    teacher-forced; frame 0 counts as teacher-forced, it is fed the start pose).
+
+    Consecutive `(start, stop)` frame ranges covering 0 up to the last self-fed frame: each starts
+    at frame 0 or at a self-fed frame and stops at the next self-fed frame. Only a range's first
+    frame can be self-fed, so all its inputs are known when it starts and it runs in one call; the
+    prediction at its last frame is the input of frame `stop`. With p self-fed then q teacher-forced
+    frames this is p - 1 single frames, then one range of 1 + q frames, repeated.
+    """
+    self_fed = [t for t, teacher in enumerate(pattern.tolist()) if t > 0 and not teacher]
+    return list(zip([0, *self_fed[:-1]], self_fed, strict=True))
+
+
+def encoder_windows(length: int, window: int, overlap: int) -> list[tuple[int, int, int, int]]:
+    """How to encode `length` frames in windows of at most `window` frames: `[(window_start,
+    window_stop, keep_start, keep_stop), ...]`.
+
+    Windows start every `window - overlap` frames; each keeps the frames of its middle, so that
+    every kept frame has at least `overlap // 2` frames of context on each side (or all there is,
+    at the ends of the input). The kept ranges tile 0..length exactly.
+    """
+    stride = window - overlap
+    windows = []
+    window_start = 0
+    while True:
+        window_stop = min(window_start + window, length)
+        keep_start = 0 if window_start == 0 else window_start + overlap // 2
+        last = window_stop == length
+        keep_stop = length if last else window_stop - (overlap - overlap // 2)
+        windows.append((window_start, window_stop, keep_start, keep_stop))
+        if last:
+            return windows
+        window_start += stride
+
+
+class HybridSeq2Seq(nn.Module):
+    """Audio features `(B, T, audio_dim)` -> poses `(B, T, pose_dim)`.
+
+    `encoder_window` is the longest input the encoder sees at once (the training maximum, e.g.
+    900 frames = 30 s); longer inputs are encoded in windows overlapping by `encoder_overlap`
+    frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
+    in standardised feature space.
+    """
+
+    def __init__(
+        self,
+        encoder: TransformerEncoder,
+        decoder: LSTMDecoder,
+        encoder_window: int,
+        encoder_overlap: int,
+    ) -> None:
+        super().__init__()
+        if encoder.model_dim != decoder.encoding_dim:
+            raise ValueError(
+                f"seq2seq.py: the encoder's model_dim ({encoder.model_dim}) must equal the decoder's "
+                f"encoding_dim ({decoder.encoding_dim})"
+            )
+        if not 0 <= encoder_overlap < encoder_window:
+            raise ValueError(
+                f"seq2seq.py: need 0 <= encoder_overlap < encoder_window, got overlap={encoder_overlap}, "
+                f"window={encoder_window}"
+            )
+        self.encoder = encoder
+        self.decoder = decoder
+        self.encoder_window = encoder_window
+        self.encoder_overlap = encoder_overlap
+
+    def forward(
+        self,
+        audio: torch.Tensor,
+        poses: torch.Tensor,
+        padding_mask: torch.Tensor,
+        teacher_mask: torch.Tensor | None = None,
+        start_pose: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Training pass: `audio (B, T, audio_dim)`, ground-truth `poses (B, T, pose_dim)`,
+        `padding_mask (B, T)` bool True = padding, `teacher_mask (B, T)` bool or None,
+        `start_pose (B, pose_dim)` or None (zeros) -> predicted poses `(B, T, pose_dim)`.
+
+        The decoder input at frame t is `poses[:, t-1]` where `teacher_mask[:, t]` is True, else the
+        model's own prediction for frame t-1, detached; at t = 0 it is the start pose. The mask must
+        be the same for every sequence of the batch (the curriculum pattern); None means all True.
+        Inputs longer than `encoder_window` are encoded in windows, as in `generate`. Predictions at
+        padding frames are unspecified.
+        """
+        self._check_batch(audio, poses, padding_mask, teacher_mask, start_pose)
+        encoding = self.encode(audio, padding_mask)
+        start = poses.new_zeros(poses.shape[0], poses.shape[2]) if start_pose is None else start_pose
+        previous = torch.cat([start[:, None], poses[:, :-1]], dim=1)
+        if teacher_mask is not None and not bool(teacher_mask[0, 1:].all()):
+            with torch.no_grad():
+                previous = self._with_self_fed_poses(previous, encoding.detach(), teacher_mask[0])
+        predicted, _ = self.decoder.run(previous, encoding, self.decoder.initial_state(poses.shape[0], poses))
+        return predicted
+
+    def _with_self_fed_poses(
+        self, previous: torch.Tensor, encoding: torch.Tensor, pattern: torch.Tensor
+    ) -> torch.Tensor:
+        """Decoder inputs `(B, T, pose_dim)` with every self-fed frame t (`pattern[t]` False, t > 0)
+        replaced by the model's prediction for frame t-1. Call without gradients.
+
+        Walks `prediction_segments(pattern)`: a range of several frames (a teacher-forced span and
+        the self-fed frame before it) is one fused LSTM call, a single frame one `FrameStepper`
+        step. Frames from the last self-fed one on are not needed and not run.
+        """
+        previous = previous.clone()
+        segments = prediction_segments(pattern)
+        stepper = FrameStepper(self.decoder)
+        encoder_gates = stepper.encoder_gates(encoding[:, : segments[-1][1]])
+        state = self.decoder.initial_state(previous.shape[0], previous)
+        for start, stop in segments:
+            if stop - start == 1:
+                pose, state = stepper.step(previous[:, start], encoder_gates[:, start], state)
+            else:
+                predicted, state = self.decoder.run(previous[:, start:stop], encoding[:, start:stop], state)
+                pose = predicted[:, -1]
+            previous[:, stop] = pose
+        return previous
+
+    def encode(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """The latent sequence z for any length: `audio (B, T, audio_dim)`, `padding_mask (B, T)`
+        bool True = padding (or None) -> `(B, T, model_dim)`; windowed beyond `encoder_window` frames.
+        """
+        frames = audio.shape[1]
+        if frames <= self.encoder_window:
+            return self.encoder(audio, padding_mask)
+        pieces = []
+        for window_start, window_stop, keep_start, keep_stop in encoder_windows(
+            frames, self.encoder_window, self.encoder_overlap
+        ):
+            window_mask = None if padding_mask is None else padding_mask[:, window_start:window_stop]
+            encoded = self.encoder(audio[:, window_start:window_stop], window_mask)
+            pieces.append(encoded[:, keep_start - window_start : keep_stop - window_start])
+        return torch.cat(pieces, dim=1)
+
+    @torch.no_grad()
+    def generate(
+        self, audio: torch.Tensor, start_pose: torch.Tensor, padding_mask: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Fully autoregressive inference: `audio (B, T, audio_dim)` of any T, `start_pose
+        (B, pose_dim)`, `padding_mask (B, T)` bool or None -> poses `(B, T, pose_dim)`.
+
+        One decoder state runs across the whole input (no resets at encoder windows). Dropout acts
+        unless the caller puts the net in eval mode.
+        """
+        self._check_audio(audio, "generate")
+        self._check_pose(start_pose, audio.shape[0], "start_pose", "generate")
+        stepper = FrameStepper(self.decoder)
+        encoder_gates = stepper.encoder_gates(self.encode(audio, padding_mask))
+        state = self.decoder.initial_state(audio.shape[0], audio)
+        poses = audio.new_empty(audio.shape[0], audio.shape[1], self.decoder.pose_dim)
+        pose = start_pose
+        for t in range(audio.shape[1]):
+            pose, state = stepper.step(pose, encoder_gates[:, t], state)
+            poses[:, t] = pose
+        return poses
+
+    def _check_audio(self, audio: torch.Tensor, method: str) -> None:
+        if audio.dim() != 3 or audio.shape[1] == 0 or audio.shape[2] != self.encoder.audio_dim:
+            raise ValueError(
+                f"seq2seq.py: {method}: audio must be (B, T >= 1, {self.encoder.audio_dim}), got {tuple(audio.shape)}"
+            )
+
+    def _check_pose(self, pose: torch.Tensor, batch: int, name: str, method: str) -> None:
+        if tuple(pose.shape) != (batch, self.decoder.pose_dim):
+            raise ValueError(
+                f"seq2seq.py: {method}: {name} must be ({batch}, {self.decoder.pose_dim}), got {tuple(pose.shape)}"
+            )
+
+    def _check_batch(
+        self,
+        audio: torch.Tensor,
+        poses: torch.Tensor,
+        padding_mask: torch.Tensor,
+        teacher_mask: torch.Tensor | None,
+        start_pose: torch.Tensor | None,
+    ) -> None:
+        self._check_audio(audio, "forward")
+        batch, frames = audio.shape[:2]
+        if tuple(poses.shape) != (batch, frames, self.decoder.pose_dim):
+            raise ValueError(
+                f"seq2seq.py: forward: poses must be ({batch}, {frames}, {self.decoder.pose_dim}) "
+                f"to match audio, got {tuple(poses.shape)}"
+            )
+        for name, mask in (("padding_mask", padding_mask), ("teacher_mask", teacher_mask)):
+            if mask is not None and (tuple(mask.shape) != (batch, frames) or mask.dtype != torch.bool):
+                raise ValueError(
+                    f"seq2seq.py: forward: {name} must be bool ({batch}, {frames}), "
+                    f"got {mask.dtype} {tuple(mask.shape)}"
+                )
+        if teacher_mask is not None and not bool((teacher_mask == teacher_mask[:1]).all()):
+            raise ValueError(
+                "seq2seq.py: forward: teacher_mask must be the same for every sequence of the batch "
+                "(build it with gesture.training.curriculum.curriculum_teacher_mask and expand it)"
+            )
+        if start_pose is not None:
+            self._check_pose(start_pose, batch, "start_pose", "forward")

@@ -1,0 +1,80 @@
+"""`python -m gesture.train +experiment=NAME [overrides]`: compose the config, fit, report.
+
+Returns the value of `optimized_metric` so that Hydra sweepers (e.g. Optuna) can optimise it.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+import lightning as L
+from omegaconf import DictConfig, OmegaConf
+
+from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+def resolve_ckpt_path(cfg: DictConfig) -> str | None:
+    """`ckpt_path=last` means the newest `last.ckpt` of this experiment's runs."""
+    if cfg.ckpt_path in (None, "last"):
+        if cfg.ckpt_path is None:
+            return None
+        pattern = Path(cfg.paths.log_dir) / cfg.task_name / cfg.experiment_name
+        candidates = sorted(pattern.glob("**/checkpoints/last.ckpt"), key=lambda p: p.stat().st_mtime)
+        if not candidates:
+            raise InputError(f"ckpt_path=last: no last.ckpt under {pattern}")
+        return str(candidates[-1])
+    path = Path(cfg.ckpt_path)
+    if not path.is_file():
+        raise InputError(f"ckpt_path={path}: no such checkpoint file")
+    return str(path)
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Fit (and optionally test) the model described by `cfg`; returns the logged metrics."""
+    L.seed_everything(cfg.seed, workers=True)
+    datamodule = hydra.utils.instantiate(cfg.data, seed=cfg.seed)
+    datamodule.check_root()
+    model = hydra.utils.instantiate(cfg.model)
+    model.run_config = OmegaConf.to_container(cfg, resolve=True)
+    parameters = sum(p.numel() for p in model.net.parameters())
+    log.info("net: %.2f M parameters", parameters / 1e6)
+    callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
+    loggers = [hydra.utils.instantiate(c) for c in (cfg.get("logger") or {}).values()]
+    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    ckpt_path = resolve_ckpt_path(cfg)
+    if cfg.train:
+        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    if cfg.test:
+        best = trainer.checkpoint_callback.best_model_path if trainer.checkpoint_callback else None
+        trainer.test(model, datamodule=datamodule, ckpt_path=best or None)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+    if trainer.is_global_zero:
+        report_outputs(cfg, trainer)
+    return metrics
+
+
+def report_outputs(cfg: DictConfig, trainer: L.Trainer) -> None:
+    """Print where the run's checkpoints and TensorBoard logs are."""
+    checkpoint = trainer.checkpoint_callback
+    if checkpoint is not None and checkpoint.best_model_path:
+        print(f"best checkpoint: {checkpoint.best_model_path}")
+        print(f"last checkpoint: {Path(checkpoint.dirpath) / 'last.ckpt'}")
+    for logger in trainer.loggers:
+        print(f"{type(logger).__name__} logs: {logger.log_dir}")
+    print(f"watch: tensorboard --logdir {cfg.paths.log_dir}")
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    metrics = run_reporting_input_errors(lambda: train(cfg), debug=cfg.debug)
+    return metrics.get(cfg.optimized_metric)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,75 @@
+"""The Dance Revolution curriculum (Huang et al., ICLR 2021): a schedule of self-fed frames.
+
+Within each training sequence the decoder alternates p self-fed frames (its own previous output,
+detached) with q teacher-forced frames (the ground-truth previous pose); p grows with the epoch,
+p = min(floor(epoch * rate), max_self_fed), and p = 0 is plain teacher forcing. Because p is a
+function of the epoch alone, a resumed run picks up the same p.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import torch
+from lightning.pytorch import Callback, LightningModule, Trainer
+
+SELF_FED_METRIC = "curriculum/self_fed_frames"
+
+
+def curriculum_self_fed_frames(epoch: int, lam: float, p_max: int) -> int:
+    """p = min(floor(epoch * lam), p_max) self-fed frames per span at `epoch` (0-based).
+
+    `lam` is read as the decimal it was written as (0.29 is 29/100, not the float just below), so
+    that epoch 100 at rate 0.29 gives 29 rather than 28.
+    """
+    if epoch < 0 or lam < 0 or p_max < 0:
+        raise ValueError(
+            f"curriculum.py: epoch, rate and max_self_fed must be >= 0, got {epoch}, {lam}, {p_max}"
+        )
+    return min(math.floor(epoch * Fraction(repr(float(lam)))), p_max)
+
+
+def curriculum_teacher_mask(
+    length: int, p: int, q: int, device: torch.device | str | None = None
+) -> torch.Tensor:
+    """`(length,)` bool, True = teacher-forced: p self-fed frames, then q teacher-forced, repeated.
+
+    p = 0 gives all True; q = 0 (with p > 0) all False. The mask is the same for every sequence
+    of a batch (expand it to `(B, length)`).
+    """
+    if length < 0 or p < 0 or q < 0:
+        raise ValueError(f"curriculum.py: length, p and q must be >= 0, got {length}, {p}, {q}")
+    if p == 0:
+        return torch.ones(length, dtype=torch.bool, device=device)
+    return torch.arange(length, device=device) % (p + q) >= p
+
+
+class CurriculumCallback(Callback):
+    """Sets `pl_module.curriculum = (p, teacher_frames)` at the start of every training epoch.
+
+    p = `curriculum_self_fed_frames(trainer.current_epoch, rate, max_self_fed)`; it is logged as
+    `curriculum/self_fed_frames`. The LightningModule builds each batch's teacher mask from
+    `curriculum` with `curriculum_teacher_mask`.
+    """
+
+    def __init__(self, teacher_frames: int, rate: float, max_self_fed: int) -> None:
+        super().__init__()
+        if teacher_frames < 1:
+            raise ValueError(
+                f"curriculum.py: teacher_frames must be >= 1, got {teacher_frames} "
+                "(set callbacks.curriculum.teacher_frames)"
+            )
+        if rate < 0 or max_self_fed < 0:
+            raise ValueError(
+                f"curriculum.py: rate and max_self_fed must be >= 0, got {rate}, {max_self_fed} "
+                "(set callbacks.curriculum.rate / max_self_fed)"
+            )
+        self.teacher_frames = teacher_frames
+        self.rate = rate
+        self.max_self_fed = max_self_fed
+
+    def on_train_epoch_start(self, trainer: Trainer, pl_module: LightningModule) -> None:
+        p = curriculum_self_fed_frames(trainer.current_epoch, self.rate, self.max_self_fed)
+        pl_module.curriculum = (p, self.teacher_frames)
+        pl_module.log(SELF_FED_METRIC, float(p), on_step=False, on_epoch=True)

@@ -1,0 +1,207 @@
+"""`GestureModule`: L1 training of the seq2seq net on standardised poses, with a curriculum.
+
+The module holds the training split's normalisation statistics as buffers and writes, into every
+checkpoint, everything inference needs besides the weights: the pose-joint list, a one-frame
+template BVH of the skeleton, and the resolved run config (see docs/CONTRACTS.md).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+import lightning as L
+import numpy as np
+import torch
+
+from gesture.model.decoder import LSTMDecoder
+from gesture.model.encoder import TransformerEncoder
+from gesture.model.seq2seq import HybridSeq2Seq
+from gesture.training.curriculum import curriculum_teacher_mask
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT_VERSION = 1
+
+
+def masked_l1(prediction: torch.Tensor, target: torch.Tensor, padding_mask: torch.Tensor) -> torch.Tensor:
+    """Mean absolute error over the frames that are not padding.
+
+    prediction, target: (B, T, D); padding_mask: (B, T) bool, True on padded frames.
+    """
+    valid = (~padding_mask).unsqueeze(-1).to(prediction.dtype)
+    return ((prediction - target).abs() * valid).sum() / (valid.sum() * prediction.shape[-1]).clamp_min(1.0)
+
+
+class GestureModule(L.LightningModule):
+    """Trains a `HybridSeq2Seq` net with L1 on standardised poses.
+
+    Args:
+        encoder, decoder, encoder_window, encoder_overlap: the parts of the net (`HybridSeq2Seq`);
+            the config keeps them at the top of `model` so sweeps read `model.decoder.hidden_size=...`.
+        optimizer: a partial optimizer (Hydra `_partial_: true`), called with the parameters.
+        scheduler: optional partial LR scheduler, called with the optimizer; it steps on `val/loss`.
+        free_run_sentences: how many fixed val sentences to generate free-running each validation.
+        figure_joint: the joint whose height the validation figure plots.
+    """
+
+    def __init__(
+        self,
+        encoder: TransformerEncoder,
+        decoder: LSTMDecoder,
+        encoder_window: int,
+        encoder_overlap: int,
+        optimizer: Callable,
+        scheduler: Callable | None = None,
+        free_run_sentences: int = 4,
+        figure_joint: str = "b_r_wrist",
+    ):
+        super().__init__()
+        self.net = HybridSeq2Seq(encoder, decoder, encoder_window, encoder_overlap)
+        self.optimizer_factory = optimizer
+        self.scheduler_factory = scheduler
+        self.free_run_sentences = free_run_sentences
+        self.figure_joint = figure_joint
+        # (self-fed frames p, teacher-forced frames q); CurriculumCallback sets it every epoch.
+        self.curriculum: tuple[int, int] = (0, 1)
+        self.audio_dim = encoder.audio_dim
+        self.pose_dim = decoder.pose_dim
+        self.register_buffer("audio_mean", torch.zeros(self.audio_dim))
+        self.register_buffer("audio_std", torch.ones(self.audio_dim))
+        self.register_buffer("pose_mean", torch.zeros(self.pose_dim))
+        self.register_buffer("pose_std", torch.ones(self.pose_dim))
+        self.pose_joints: list[str] | None = None
+        self.template_bvh: str | None = None
+        self.run_config: dict = {}
+
+    # ----- data statistics and checkpoint contents -------------------------------------------------
+
+    def setup(self, stage: str) -> None:
+        datamodule = getattr(self.trainer, "datamodule", None)
+        if datamodule is None or datamodule.normalisation is None:
+            return
+        if (datamodule.audio_dim, datamodule.pose_dim) != (self.audio_dim, self.pose_dim):
+            raise ValueError(
+                f"the data gives {datamodule.audio_dim}-d audio features and {datamodule.pose_dim}-d poses, "
+                f"but the net expects {self.audio_dim} and {self.pose_dim} "
+                "(set model.encoder.audio_dim / model.decoder.pose_dim to match data.audio.n_mfcc and data.pose_joints)"
+            )
+        norm = datamodule.normalisation
+        for name in ("audio_mean", "audio_std", "pose_mean", "pose_std"):
+            getattr(self, name).copy_(torch.from_numpy(getattr(norm, name)))
+        self.pose_joints = list(datamodule.pose_joints)
+        self.template_bvh = datamodule.template_bvh
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["gesture"] = {
+            "format_version": CHECKPOINT_FORMAT_VERSION,
+            "pose_mean": self.pose_mean.detach().cpu(),
+            "pose_std": self.pose_std.detach().cpu(),
+            "audio_mean": self.audio_mean.detach().cpu(),
+            "audio_std": self.audio_std.detach().cpu(),
+            "pose_joints": list(self.pose_joints or []),
+            "template_bvh": self.template_bvh or "",
+            "config": self.run_config,
+        }
+
+    @classmethod
+    def from_checkpoint_content(cls, content: dict) -> GestureModule:
+        """Rebuild a module from a loaded checkpoint (`torch.load(..., weights_only=True)`): the
+        net is instantiated from the resolved config it carries, then the weights are loaded."""
+        import hydra
+
+        module = hydra.utils.instantiate(content["gesture"]["config"]["model"])
+        module.load_state_dict(content["state_dict"])
+        module.on_load_checkpoint(content)
+        return module
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        extra = checkpoint.get("gesture", {})
+        self.pose_joints = extra.get("pose_joints") or self.pose_joints
+        self.template_bvh = extra.get("template_bvh") or self.template_bvh
+        self.run_config = extra.get("config") or self.run_config
+
+    # ----- steps -------------------------------------------------------------------------------------
+
+    def teacher_mask(self, batch: dict) -> torch.Tensor | None:
+        """(B, T) bool teacher-forcing mask of the current curriculum; None for plain teacher forcing."""
+        self_fed, teacher = self.curriculum
+        if self_fed == 0:
+            return None
+        batch_size, length = batch["padding_mask"].shape
+        mask = curriculum_teacher_mask(length, self_fed, teacher).to(self.device)
+        return mask.unsqueeze(0).expand(batch_size, length)
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        prediction = self.net(batch["audio"], batch["poses"], batch["padding_mask"], self.teacher_mask(batch))
+        loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
+        self.log(
+            "train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=len(batch["names"])
+        )
+        return loss
+
+    def validation_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        prediction = self.net(batch["audio"], batch["poses"], batch["padding_mask"], None)
+        loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
+        self.log(
+            "val/loss", loss, on_epoch=True, prog_bar=True, sync_dist=True, batch_size=len(batch["names"])
+        )
+        return loss
+
+    def test_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        prediction = self.generate(batch["audio"], batch["padding_mask"])
+        loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
+        self.log("test/free_run_l1", loss, on_epoch=True, sync_dist=True, batch_size=len(batch["names"]))
+        return loss
+
+    def generate(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Free-running standardised poses (B, T, pose_dim) from standardised audio (B, T, audio_dim),
+        starting from the training mean pose (zero in standardised units)."""
+        start = audio.new_zeros((audio.shape[0], self.pose_dim))
+        return self.net.generate(audio, start, padding_mask)
+
+    def on_validation_epoch_end(self) -> None:
+        datamodule = getattr(self.trainer, "datamodule", None)
+        if self.free_run_sentences <= 0 or datamodule is None or self.trainer.sanity_checking:
+            return
+        batch = datamodule.free_run_batch()
+        batch = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in batch.items()}
+        with torch.no_grad():
+            generated = self.generate(batch["audio"], batch["padding_mask"])
+        free_l1 = masked_l1(generated, batch["poses"], batch["padding_mask"])
+        self.log("val/free_run_l1", free_l1, on_epoch=True, sync_dist=True)
+        if self.trainer.is_global_zero:
+            self._log_figure(generated[0, : batch["lengths"][0]], batch["poses"][0, : batch["lengths"][0]])
+
+    def _log_figure(self, generated: torch.Tensor, natural: torch.Tensor) -> None:
+        """Height of `figure_joint` over time, generated vs natural, to TensorBoard."""
+        experiment = getattr(self.logger, "experiment", None)
+        if not hasattr(experiment, "add_figure") or not self.template_bvh:
+            return
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from gesture.motion import from_pose_features, joint_positions, parse_bvh
+
+        template = parse_bvh(self.template_bvh, source="checkpoint template")
+        fig, ax = plt.subplots(figsize=(8, 3))
+        for label, poses in (("natural", natural), ("generated", generated)):
+            features = (poses * self.pose_std + self.pose_mean).cpu().numpy()
+            motion = from_pose_features(features, template, joints=self.pose_joints)
+            height = joint_positions(motion, joints=[self.figure_joint])[:, 0, 1]
+            ax.plot(np.arange(len(height)) / motion.fps, height, label=label)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"{self.figure_joint} height")
+        ax.legend(loc="upper right")
+        fig.tight_layout()
+        experiment.add_figure("val/free_run_joint_height", fig, global_step=self.global_step)
+        plt.close(fig)
+
+    def configure_optimizers(self):
+        optimizer = self.optimizer_factory(params=self.parameters())
+        if self.scheduler_factory is None:
+            return optimizer
+        scheduler = self.scheduler_factory(optimizer=optimizer)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss"}}

@@ -1,0 +1,156 @@
+"""Training end to end on the embedded demo dataset, as a user runs it (slow: real `fit` calls)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from gesture.training.module import GestureModule
+
+pytestmark = pytest.mark.slow
+
+REPO = Path(__file__).resolve().parents[1]
+# Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
+TEST_EPOCHS = 15
+
+
+def train_command(
+    log_dir: Path, demo_dataset: Path, cache: Path, *overrides: str, multirun: bool = False
+) -> list[str]:
+    return [
+        sys.executable, "-m", "gesture.train", *(["-m"] if multirun else []), "+experiment=demo",
+        f"paths.log_dir={log_dir}", f"data.root={demo_dataset}", f"data.cache_dir={cache}",
+        f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
+    ]  # fmt: skip
+
+
+def run(command: list[str], **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run(command, cwd=REPO, capture_output=True, text=True, env=env, timeout=900, **kwargs)
+
+
+@pytest.fixture(scope="session")
+def demo_runs(demo_dataset, tmp_path_factory):
+    """Two demo trainings: on the real pairing, and on audio shuffled across sentences (control)."""
+    base = tmp_path_factory.mktemp("runs")
+    results = {}
+    for name, extra in (
+        ("real", []),
+        ("shuffled", ["data.shuffle_train_audio=true", "experiment_name=demo_shuffled"]),
+    ):
+        done = run(train_command(base / name, demo_dataset, base / "cache" / name, *extra))
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+        results[name] = (base / name, done.stdout)
+    return results
+
+
+def test_demo_training_writes_checkpoints_and_tensorboard(demo_runs):
+    log_dir, stdout = demo_runs["real"]
+    assert "best checkpoint:" in stdout and "tensorboard --logdir" in stdout
+    assert list(log_dir.glob("train/demo/runs/*/checkpoints/last.ckpt"))
+    assert list(log_dir.glob("train/demo/runs/*/checkpoints/epoch_*.ckpt"))
+    assert list(log_dir.glob("train/demo/runs/*/tensorboard/events.out.tfevents.*"))
+
+
+def free_running_l1(checkpoint: Path, demo_dataset: Path, cache: Path) -> tuple[float, float]:
+    """(model, mean pose) free-running L1 over every validation sentence.
+
+    Each model sees audio standardised with its own checkpoint's statistics; its output is mapped
+    back to raw pose features and scored in the units of the real-pairing training statistics, so
+    models trained on different data are compared on one scale.
+    """
+    from tests.test_datamodule import make_datamodule
+
+    module = GestureModule.from_checkpoint_content(
+        torch.load(checkpoint, map_location="cpu", weights_only=True)
+    )
+    module.eval()
+    dm = make_datamodule(demo_dataset, cache)
+    dm.setup("fit")
+    norm = dm.normalisation
+    model_error, mean_error, count = 0.0, 0.0, 0
+    for sample in dm.datasets["val"].samples:
+        audio = (torch.from_numpy(sample.audio) - module.audio_mean) / module.audio_std
+        with torch.no_grad():
+            generated = module.generate(audio[None])[0] * module.pose_std + module.pose_mean
+        target = (sample.poses - norm.pose_mean) / norm.pose_std
+        scored = (generated.numpy() - norm.pose_mean) / norm.pose_std
+        model_error += float(np.abs(scored - target).sum())
+        mean_error += float(np.abs(target).sum())
+        count += target.size
+    return model_error / count, mean_error / count
+
+
+def test_demo_model_learns_from_the_audio(demo_runs, demo_dataset):
+    scores = {}
+    for name, (log_dir, _) in demo_runs.items():
+        (checkpoint,) = log_dir.glob("train/*/runs/*/checkpoints/epoch_*.ckpt")  # best by val/free_run_l1
+        scores[name] = free_running_l1(checkpoint, demo_dataset, log_dir.parent / "cache" / name)
+    real, mean_pose = scores["real"]
+    shuffled, _ = scores["shuffled"]
+    print(
+        f"free-running val L1: model {real:.4f}, shuffled-audio model {shuffled:.4f}, mean pose {mean_pose:.4f}"
+    )
+    assert real < mean_pose
+    assert real < shuffled
+    assert np.isfinite([real, shuffled, mean_pose]).all()
+
+
+def test_checkpoint_carries_what_inference_needs(demo_runs):
+    log_dir, _ = demo_runs["real"]
+    (checkpoint,) = log_dir.glob("train/demo/runs/*/checkpoints/last.ckpt")
+    content = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    extra = content["gesture"]
+    assert extra["format_version"] == 1
+    assert len(extra["pose_joints"]) == 56 and extra["pose_mean"].shape == (672,)
+    assert (
+        extra["template_bvh"].startswith("HIERARCHY")
+        and extra["config"]["model"]["decoder"]["hidden_size"] == 256
+    )
+
+
+def test_missing_genea_data_fails_at_once_without_traceback(tmp_path):
+    done = run([sys.executable, "-m", "gesture.train", "+experiment=genea22", f"data.root={tmp_path / 'missing'}",
+                f"paths.log_dir={tmp_path}"])  # fmt: skip
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    assert "genea-workshop" in done.stderr and "data.root=" in done.stderr
+
+
+def test_unknown_config_key_is_a_clear_error(tmp_path):
+    done = run(
+        [
+            sys.executable,
+            "-m",
+            "gesture.train",
+            "+experiment=demo",
+            "model.no_such_key=1",
+            f"paths.log_dir={tmp_path}",
+        ]
+    )
+    assert done.returncode != 0
+    assert "no_such_key" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_two_value_multirun_gives_two_result_folders(demo_dataset, tmp_path):
+    done = run(train_command(tmp_path, demo_dataset, tmp_path / "cache", "trainer.max_epochs=1",
+                             "model.decoder.hidden_size=32,48", "logger=csv", multirun=True))  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    jobs = sorted(tmp_path.glob("train/demo/multiruns/*/[0-9]*"))
+    assert [j.name for j in jobs] == ["0", "1"]
+    for job in jobs:
+        assert list(job.glob("checkpoints/last.ckpt"))
+
+
+def test_ddp_with_two_cpu_processes(demo_dataset, tmp_path):
+    done = run(train_command(tmp_path, demo_dataset, tmp_path / "cache", "trainer=ddp", "trainer.accelerator=cpu",
+                             "trainer.devices=2", "trainer.max_epochs=1", "logger=csv"))  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "world_size: 2" in done.stdout + done.stderr or "MEMBER: 2/2" in done.stdout + done.stderr
+    assert list(tmp_path.glob("train/demo/runs/*/checkpoints/last.ckpt"))
