@@ -1,0 +1,129 @@
+"""Benchmark: real-time factor of free-running generation at paper size (random weights, CPU).
+
+RTF = wall time / audio duration, per file. Measured in the same run: the naive per-frame loop
+(`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), the net's
+own `generate` (oneDNN off for its steps) and `gesture.inference.AutoregressiveDecoder` (the same
+results, checked here; transposed weight copies, the encoder's share of the first layer's gates
+precomputed, PyTorch's LSTM cell written out, inference mode), for one 60 s input and for 16
+one-minute inputs in one batch (the net's generate at batch 16 on 10 s, as it is slow). Each time
+includes encoding; each is the best of two rounds in which all cases take turns. The last row is one matrix-vector product over as many bytes as the decoder
+reads per frame: the memory-bandwidth floor of batch-1 decoding, which no exact fp32 method beats.
+Run as `python -m experiments.bench_generate [--threads N]` (default: torch's thread count). On a
+machine shared with other jobs use --threads 1: threads that wait for each other at every one of
+the per-frame products make multi-threaded stepping many times slower when a core is busy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import OmegaConf
+
+from gesture.inference import AutoregressiveDecoder, generate_poses
+from gesture.model.seq2seq import HybridSeq2Seq
+
+NET_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "model" / "net" / "hybrid_seq2seq.yaml"
+FPS, SECONDS, FILES, NAIVE_SECONDS, BATCHED_BASELINE_SECONDS, ROUNDS = 30, 60, 16, 5, 10, 2
+
+
+def naive_generate(net: HybridSeq2Seq, audio: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
+    """The per-frame loop with oneDNN on: `audio (B, T, A)`, `start_pose (B, P)` -> `(B, T, P)`."""
+    with torch.inference_mode():
+        encoding = net.encode(audio)
+        decoder = net.decoder
+        state = decoder.initial_state(audio.shape[0], audio)
+        pose, poses = start_pose, []
+        for t in range(audio.shape[1]):
+            hidden, state = decoder.lstm(decoder.lstm_input(pose, encoding[:, t])[:, None], state)
+            pose = decoder.output(hidden[:, 0])
+            poses.append(pose)
+    return torch.stack(poses, dim=1)
+
+
+def best_times(runs: dict[str, Callable[[], torch.Tensor]], rounds: int) -> tuple[dict[str, float], dict]:
+    """Best wall seconds of each run over `rounds` rounds that take turns (so that every run gets
+    the quiet moments of a shared machine alike), and each run's last result."""
+    best = dict.fromkeys(runs, float("inf"))
+    results = {}
+    for _ in range(rounds):
+        for name, run in runs.items():
+            start = time.perf_counter()
+            results[name] = run()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best, results
+
+
+def bandwidth_floor(weight_bytes: int, repeats: int = 20) -> float:
+    """Best seconds of one float32 matrix-vector product reading `weight_bytes` of matrix."""
+    matrix = torch.randn(weight_bytes // 4 // 1024, 1024)
+    vector = torch.randn(1024)
+    return best_times({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
+
+
+def main(threads: int | None = None) -> str:
+    """Run the measurement (on `threads` torch threads, None: the default); a Markdown table of
+    wall times, RTF per file and speed-ups."""
+    if threads is not None:
+        torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    net = hydra.utils.instantiate(OmegaConf.load(NET_CONFIG)).eval()
+    decoder = AutoregressiveDecoder(net.decoder)
+    frames = SECONDS * FPS
+    one = torch.randn(1, frames, net.encoder.audio_dim)
+    many = torch.randn(FILES, frames, net.encoder.audio_dim)
+    start_one, start_many = torch.zeros(1, net.decoder.pose_dim), torch.zeros(FILES, net.decoder.pose_dim)
+    naive_frames, batched_frames = NAIVE_SECONDS * FPS, BATCHED_BASELINE_SECONDS * FPS
+
+    times, results = best_times(
+        {
+            "naive": lambda: naive_generate(net, one[:, :naive_frames], start_one),
+            "reference": lambda: net.generate(one, start_one),
+            "fast": lambda: generate_poses(net, one, start_one, decoder=decoder),
+            "batched reference": lambda: net.generate(many[:, :batched_frames], start_many),
+            "batched fast": lambda: generate_poses(net, many, start_many, decoder=decoder),
+        },
+        ROUNDS,
+    )
+    difference = float((results["fast"] - results["reference"]).abs().max())
+    floor_s = bandwidth_floor(decoder.weight_bytes_per_frame())
+
+    def rtf(seconds: float, audio_seconds: float, files: int = 1) -> float:
+        return seconds / (audio_seconds * files)
+
+    baseline = rtf(times["reference"], SECONDS)
+    rows = [
+        ("naive loop, oneDNN on", 1, NAIVE_SECONDS, times["naive"], rtf(times["naive"], NAIVE_SECONDS)),
+        ("net.generate (baseline)", 1, SECONDS, times["reference"], baseline),
+        ("AutoregressiveDecoder", 1, SECONDS, times["fast"], rtf(times["fast"], SECONDS)),
+        ("net.generate, batched", FILES, BATCHED_BASELINE_SECONDS, times["batched reference"],
+         rtf(times["batched reference"], BATCHED_BASELINE_SECONDS, FILES)),
+        ("AutoregressiveDecoder, batched", FILES, SECONDS, times["batched fast"],
+         rtf(times["batched fast"], SECONDS, FILES)),
+    ]  # fmt: skip
+    lines = [
+        "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs net.generate batch 1 |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {n} | {f} | {a} | {w:.2f} | {r:.4f} | {baseline / r:.2f}x |" for n, f, a, w, r in rows]
+    weight_mb = decoder.weight_bytes_per_frame() / 1e6
+    lines += [
+        f"| bandwidth floor: {weight_mb:.1f} MB mat-vec per frame | 1 | {SECONDS} | {floor_s * frames:.2f} | "
+        f"{rtf(floor_s * frames, SECONDS):.4f} | {baseline / rtf(floor_s * frames, SECONDS):.2f}x |",
+        "",
+        f"Decoder weights read per frame: {weight_mb:.1f} MB; at batch 1 that is "
+        f"{weight_mb / 1e3 / (times['fast'] / frames):.1f} GB/s (the floor's mat-vec reaches "
+        f"{weight_mb / 1e3 / floor_s:.1f} GB/s). Largest difference AutoregressiveDecoder vs net.generate "
+        f"over {frames} frames: {difference:.1e}. Torch threads: {torch.get_num_threads()}.",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="generation speed at paper size")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own)")
+    print(main(parser.parse_args().threads))
