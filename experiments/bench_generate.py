@@ -2,10 +2,9 @@
 
 RTF = wall time / audio duration, per file. Measured in the same run: the naive per-frame loop
 (`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), the net's
-own `generate` (oneDNN off for its steps) and `gesture.inference.AutoregressiveDecoder` (the same
-results, checked here; transposed weight copies, the encoder's share of the first layer's gates
-precomputed, PyTorch's LSTM cell written out, inference mode), for one 60 s input and for 16
-one-minute inputs in one batch (the net's generate at batch 16 on 10 s, as it is slow). Each time
+own `generate` (what `gesture.generate` runs: one-frame steps on transposed weight copies, the
+encoder's share of the first layer's gates precomputed, oneDNN off), for one 60 s input and for 16
+one-minute inputs in one batch. Each time
 includes encoding; each is the best of two rounds in which all cases take turns. The last row is one matrix-vector product over as many bytes as the decoder
 reads per frame: the memory-bandwidth floor of batch-1 decoding, which no exact fp32 method beats.
 Run as `python -m experiments.bench_generate [--threads N]` (default: torch's thread count). On a
@@ -18,17 +17,14 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
-from pathlib import Path
 
-import hydra
 import torch
-from omegaconf import OmegaConf
 
-from gesture.inference import AutoregressiveDecoder, generate_poses
+from gesture.config import paper_net
+from gesture.model.decoder import FrameStepper
 from gesture.model.seq2seq import HybridSeq2Seq
 
-NET_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "model" / "net" / "hybrid_seq2seq.yaml"
-FPS, SECONDS, FILES, NAIVE_SECONDS, BATCHED_BASELINE_SECONDS, ROUNDS = 30, 60, 16, 5, 10, 2
+FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 2
 
 
 def naive_generate(net: HybridSeq2Seq, audio: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
@@ -71,54 +67,49 @@ def main(threads: int | None = None) -> str:
     if threads is not None:
         torch.set_num_threads(threads)
     torch.manual_seed(0)
-    net = hydra.utils.instantiate(OmegaConf.load(NET_CONFIG)).eval()
-    decoder = AutoregressiveDecoder(net.decoder)
+    net = paper_net().eval()
+    stepper = FrameStepper(net.decoder)
     frames = SECONDS * FPS
     one = torch.randn(1, frames, net.encoder.audio_dim)
     many = torch.randn(FILES, frames, net.encoder.audio_dim)
     start_one, start_many = torch.zeros(1, net.decoder.pose_dim), torch.zeros(FILES, net.decoder.pose_dim)
-    naive_frames, batched_frames = NAIVE_SECONDS * FPS, BATCHED_BASELINE_SECONDS * FPS
+    naive_frames = NAIVE_SECONDS * FPS
 
     times, results = best_times(
         {
             "naive": lambda: naive_generate(net, one[:, :naive_frames], start_one),
             "reference": lambda: net.generate(one, start_one),
-            "fast": lambda: generate_poses(net, one, start_one, decoder=decoder),
-            "batched reference": lambda: net.generate(many[:, :batched_frames], start_many),
-            "batched fast": lambda: generate_poses(net, many, start_many, decoder=decoder),
+            "batched reference": lambda: net.generate(many, start_many),
         },
         ROUNDS,
     )
-    difference = float((results["fast"] - results["reference"]).abs().max())
-    floor_s = bandwidth_floor(decoder.weight_bytes_per_frame())
+    difference = float((results["naive"] - results["reference"][:, :naive_frames]).abs().max())
+    floor_s = bandwidth_floor(stepper.weight_bytes_per_frame())
 
     def rtf(seconds: float, audio_seconds: float, files: int = 1) -> float:
         return seconds / (audio_seconds * files)
 
-    baseline = rtf(times["reference"], SECONDS)
+    baseline = rtf(times["naive"], NAIVE_SECONDS)
     rows = [
-        ("naive loop, oneDNN on", 1, NAIVE_SECONDS, times["naive"], rtf(times["naive"], NAIVE_SECONDS)),
-        ("net.generate (baseline)", 1, SECONDS, times["reference"], baseline),
-        ("AutoregressiveDecoder", 1, SECONDS, times["fast"], rtf(times["fast"], SECONDS)),
-        ("net.generate, batched", FILES, BATCHED_BASELINE_SECONDS, times["batched reference"],
-         rtf(times["batched reference"], BATCHED_BASELINE_SECONDS, FILES)),
-        ("AutoregressiveDecoder, batched", FILES, SECONDS, times["batched fast"],
-         rtf(times["batched fast"], SECONDS, FILES)),
+        ("naive loop, oneDNN on (baseline)", 1, NAIVE_SECONDS, times["naive"], baseline),
+        ("net.generate", 1, SECONDS, times["reference"], rtf(times["reference"], SECONDS)),
+        ("net.generate, batched", FILES, SECONDS, times["batched reference"],
+         rtf(times["batched reference"], SECONDS, FILES)),
     ]  # fmt: skip
     lines = [
-        "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs net.generate batch 1 |",
+        "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs naive loop |",
         "|---|---|---|---|---|---|",
     ]
     lines += [f"| {n} | {f} | {a} | {w:.2f} | {r:.4f} | {baseline / r:.2f}x |" for n, f, a, w, r in rows]
-    weight_mb = decoder.weight_bytes_per_frame() / 1e6
+    weight_mb = stepper.weight_bytes_per_frame() / 1e6
     lines += [
         f"| bandwidth floor: {weight_mb:.1f} MB mat-vec per frame | 1 | {SECONDS} | {floor_s * frames:.2f} | "
         f"{rtf(floor_s * frames, SECONDS):.4f} | {baseline / rtf(floor_s * frames, SECONDS):.2f}x |",
         "",
         f"Decoder weights read per frame: {weight_mb:.1f} MB; at batch 1 that is "
-        f"{weight_mb / 1e3 / (times['fast'] / frames):.1f} GB/s (the floor's mat-vec reaches "
-        f"{weight_mb / 1e3 / floor_s:.1f} GB/s). Largest difference AutoregressiveDecoder vs net.generate "
-        f"over {frames} frames: {difference:.1e}. Torch threads: {torch.get_num_threads()}.",
+        f"{weight_mb / 1e3 / (times['reference'] / frames):.1f} GB/s (the floor's mat-vec reaches "
+        f"{weight_mb / 1e3 / floor_s:.1f} GB/s). Largest difference net.generate vs the naive loop "
+        f"over {naive_frames} frames: {difference:.1e}. Torch threads: {torch.get_num_threads()}.",
     ]
     return "\n".join(lines)
 

@@ -18,3 +18,11 @@ def compose_config(name: str, overrides: list[str]) -> DictConfig:
     """
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name=name, overrides=overrides)
+
+
+def paper_net():
+    """The DSI net at the paper's size (the model of `+experiment=genea22`), random weights."""
+    import hydra
+
+    cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"])
+    return hydra.utils.instantiate(cfg.model).net

@@ -5,14 +5,9 @@ the skeleton template and the feature settings, all read from the checkpoint). I
 autoregressively from the training mean pose over audio of any length: one decoder state runs
 through the whole file, so long inputs come out as one continuous motion.
 
-Speed: the per-frame loop is the cost. `AutoregressiveDecoder` computes what stepping
-`LSTMDecoder.step` frame by frame computes (the net in eval mode; equal to float rounding) with
-less work per frame: the encoder's share of the first LSTM layer's gates is one matrix product per
-chunk of frames, the weights are kept transposed (the layout MKL runs fastest at small batch), the
-LSTM cell is PyTorch's own formula written out, oneDNN (slow for one-frame calls) is off, and
-autograd is skipped (inference mode). What remains per frame is reading every decoder weight once
-(about 90 MB at paper size), so memory bandwidth bounds batch-1 speed; batching files shares
-those reads.
+Speed: the per-frame loop is the cost (`HybridSeq2Seq.decode`: one-frame steps on transposed weight
+copies with oneDNN off); at batch 1 it is bounded by reading every decoder weight once per frame
+(about 90 MB at paper size), and batching files shares those reads.
 
 Files: each input file is encoded on its own (its own encoder windows), then a batch of files is
 decoded together, padded to the longest and cut back, so a file's motion does not depend on which
@@ -32,13 +27,11 @@ from pathlib import Path
 import hydra
 import numpy as np
 import torch
-import torch.nn.functional as F
 from scipy.ndimage import gaussian_filter1d
 from tqdm import tqdm
 
 from gesture.audio import extract_audio_features
 from gesture.errors import InputError
-from gesture.model.decoder import LSTMDecoder, LSTMState
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, from_pose_features, parse_bvh, to_pose_features, write_bvh
 from gesture.training.module import CHECKPOINT_FORMAT_VERSION, GestureModule
@@ -54,123 +47,12 @@ _UNREADABLE_CHECKPOINT = (
 )
 
 
-# The encoder's share of the first layer's gates is computed this many frames at a time: one large
-# product per chunk, while its memory (batch x chunk x 4 x hidden floats) stays bounded.
-GATE_CHUNK_FRAMES = 256
-
-
 class GenerationFailures(InputError):
     """Some input files could not be turned into motion; `written` lists the BVH files that were."""
 
     def __init__(self, message: str, written: list[Path]) -> None:
         super().__init__(message)
         self.written = written
-
-
-def _transposed(weight: torch.Tensor) -> torch.Tensor:
-    """A Linear weight `(out, in)` as a contiguous `(in, out)` copy: the layout in which small-batch
-    products `x @ W^T` run fastest on CPU (about 1.8x at batch 16 with MKL)."""
-    return weight.detach().t().contiguous()
-
-
-class AutoregressiveDecoder:
-    """Free-running decoding, equal to stepping `decoder.step` frame by frame in eval mode.
-
-    Built once per decoder: it keeps transposed copies of the decoder's weights (build a new one
-    after changing them). Results match the frame-by-frame loop to float rounding (the encoder's
-    share of the first layer's gates is summed apart from the pose's share, and the products run
-    on another memory layout).
-    """
-
-    def __init__(self, decoder: LSTMDecoder) -> None:
-        lstm = decoder.lstm
-        self.decoder = decoder
-        self.hidden_size = lstm.hidden_size
-        embedding_dim = decoder.pose_embedding.out_features
-        self.embedding_bias = decoder.pose_embedding.bias.detach()
-        self.embedding_weight = _transposed(decoder.pose_embedding.weight)
-        input_weight = lstm.weight_ih_l0.detach()
-        concatenated = decoder.encoding_projection is None
-        # The first layer's input is [embedded pose, z_t] ("concat") or embedded pose + projected z_t
-        # ("add"); its weight splits into a pose part (used every frame) and an encoder part.
-        self.pose_input_weight = _transposed(
-            input_weight[:, :embedding_dim] if concatenated else input_weight
-        )
-        self.encoder_input_weight = input_weight[:, embedding_dim:] if concatenated else input_weight
-        self.first_bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()
-        self.recurrent_weights = [
-            _transposed(getattr(lstm, f"weight_hh_l{k}")) for k in range(lstm.num_layers)
-        ]
-        self.input_weights = [
-            _transposed(getattr(lstm, f"weight_ih_l{k}")) for k in range(1, lstm.num_layers)
-        ]
-        self.biases = [
-            (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach()
-            for k in range(1, lstm.num_layers)
-        ]
-        self.output_bias = decoder.output.bias.detach()
-        self.output_weight = _transposed(decoder.output.weight)
-
-    def weight_bytes_per_frame(self) -> int:
-        """Bytes of weights every frame reads (what bounds the speed at batch 1)."""
-        weights = [self.embedding_weight, self.pose_input_weight, self.output_weight]
-        weights += self.recurrent_weights + self.input_weights
-        return sum(w.numel() * w.element_size() for w in weights)
-
-    def encoder_gates(self, encoding: torch.Tensor) -> torch.Tensor:
-        """The encoder's share of the first LSTM layer's gates, with both of its biases:
-        `encoding (B, T, encoding_dim)` -> `(B, T, 4 * hidden_size)`."""
-        if self.decoder.encoding_projection is not None:
-            encoding = self.decoder.encoding_projection(encoding)
-        return F.linear(encoding, self.encoder_input_weight, self.first_bias)
-
-    def __call__(self, encoding: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
-        """`encoding (B, T, encoding_dim)` (the encoder's z), `start_pose (B, pose_dim)` fed at
-        frame 0 -> poses `(B, T, pose_dim)`, each fed back as the next frame's previous pose."""
-        batch, frames = encoding.shape[:2]
-        with torch.inference_mode(), torch.backends.mkldnn.flags(enabled=False, allow_tf32=None):
-            hidden, cell = (list(s.unbind(0)) for s in self.decoder.initial_state(batch, encoding))
-            poses = encoding.new_empty(batch, frames, self.decoder.pose_dim)
-            pose = start_pose
-            for t in range(frames):
-                if t % GATE_CHUNK_FRAMES == 0:
-                    encoder_gates = self.encoder_gates(encoding[:, t : t + GATE_CHUNK_FRAMES])
-                embedded = torch.addmm(self.embedding_bias, pose, self.embedding_weight)
-                gates = torch.addmm(encoder_gates[:, t % GATE_CHUNK_FRAMES], embedded, self.pose_input_weight)
-                gates.addmm_(hidden[0], self.recurrent_weights[0])
-                hidden[0], cell[0] = self._cell(gates, cell[0])
-                for k in range(1, len(hidden)):
-                    gates = torch.addmm(self.biases[k - 1], hidden[k - 1], self.input_weights[k - 1])
-                    gates.addmm_(hidden[k], self.recurrent_weights[k])
-                    hidden[k], cell[k] = self._cell(gates, cell[k])
-                pose = torch.addmm(self.output_bias, hidden[-1], self.output_weight)
-                poses[:, t] = pose
-        return poses
-
-    def _cell(self, gates: torch.Tensor, cell: torch.Tensor) -> LSTMState:
-        """PyTorch's LSTM cell on pre-activation `gates (B, 4H)` (input, forget, cell, output) and the
-        previous `cell (B, H)` -> the new `(hidden, cell)`. Modifies `gates`."""
-        size = self.hidden_size
-        input_forget = gates[:, : 2 * size].sigmoid_()
-        candidate = gates[:, 2 * size : 3 * size].tanh_()
-        output = gates[:, 3 * size :].sigmoid_()
-        cell = torch.addcmul(input_forget[:, size:] * cell, input_forget[:, :size], candidate)
-        return output * cell.tanh(), cell
-
-
-def generate_poses(
-    net: HybridSeq2Seq,
-    audio: torch.Tensor,
-    start_pose: torch.Tensor,
-    padding_mask: torch.Tensor | None = None,
-    decoder: AutoregressiveDecoder | None = None,
-) -> torch.Tensor:
-    """`net.generate` through `AutoregressiveDecoder`: `audio (B, T, audio_dim)` standardised
-    features, `start_pose (B, pose_dim)`, `padding_mask (B, T)` bool True = padding (or None) ->
-    standardised poses `(B, T, pose_dim)`. The net must be in eval mode; pass `decoder` to reuse one."""
-    with torch.inference_mode():
-        encoding = net.encode(audio, padding_mask)
-    return (decoder or AutoregressiveDecoder(net.decoder))(encoding, start_pose)
 
 
 @dataclass
@@ -195,9 +77,6 @@ class Generator:
     audio_settings: dict
     smoothing_sigma: float = 0.0
 
-    def __post_init__(self) -> None:
-        self.decoder = AutoregressiveDecoder(self.net.decoder)
-
     def audio_features(self, audio_path: Path | str) -> np.ndarray:
         """Raw (unstandardised) speech features of a file: `(frames, audio_dim)` float32, frames =
         `feature_frame_count(samples, rate, fps)`. ValueError naming the file when it is unreadable
@@ -216,7 +95,7 @@ class Generator:
             encodings = [self._encode(features) for features in audio_features]
             padded = torch.nn.utils.rnn.pad_sequence(encodings, batch_first=True)
             start = padded.new_zeros(len(encodings), self.net.decoder.pose_dim)
-            poses = self.decoder(padded, start) * self.pose_std + self.pose_mean
+            poses = self.net.decode(padded, start) * self.pose_std + self.pose_mean
         return [poses[i, : len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
 
     def _encode(self, audio_features: np.ndarray) -> torch.Tensor:

@@ -14,6 +14,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
+from gesture.inference import read_checkpoint
+from gesture.training.module import GestureModule
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +36,28 @@ def resolve_ckpt_path(cfg: DictConfig) -> str | None:
     return str(path)
 
 
+def check_resume_checkpoint(model: GestureModule, ckpt_path: str) -> None:
+    """InputError naming `ckpt_path` when it is not a readable gesture checkpoint (missing,
+    truncated, another format) or its weights do not fit `model` (e.g. another pose width)."""
+    state = read_checkpoint(Path(ckpt_path)).get("state_dict")
+    if not isinstance(state, dict):
+        raise InputError(f"{ckpt_path}: the checkpoint holds no state_dict")
+    expected = model.state_dict()
+    for key in sorted(expected.keys() & state.keys()):
+        if tuple(state[key].shape) != tuple(expected[key].shape):
+            raise InputError(
+                f"{ckpt_path}: cannot resume: weight {key} has shape {tuple(state[key].shape)}, but the "
+                f"configured net (pose width {model.pose_dim}, audio width {model.audio_dim}) needs "
+                f"{tuple(expected[key].shape)}; resume with the data and model settings it was trained with"
+            )
+    missing, unexpected = sorted(expected.keys() - state.keys()), sorted(state.keys() - expected.keys())
+    if missing or unexpected:
+        raise InputError(
+            f"{ckpt_path}: cannot resume: its weights do not fit the configured net: missing "
+            f"{missing[:5]}, unexpected {unexpected[:5]}"
+        )
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Fit (and optionally test) the model described by `cfg`; returns the logged metrics."""
     L.seed_everything(cfg.seed, workers=True)
@@ -48,6 +72,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     ckpt_path = resolve_ckpt_path(cfg)
     if cfg.train:
+        if ckpt_path is not None:
+            check_resume_checkpoint(model, ckpt_path)
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     if cfg.test:

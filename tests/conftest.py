@@ -30,3 +30,20 @@ def demo_dataset(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("demo") / "demo"
     ensure_demo_dataset(root, minutes=2.0, seed=0)
     return root
+
+
+@pytest.fixture(scope="session")
+def demo_run(demo_dataset, tmp_path_factory) -> tuple[Path, str]:
+    """A demo training on `demo_dataset` as a user runs it: (its log folder, its stdout)."""
+    from tests.demo_training import train_demo
+
+    log_dir = tmp_path_factory.mktemp("runs") / "real"
+    return log_dir, train_demo(log_dir, demo_dataset)
+
+
+@pytest.fixture(scope="session")
+def demo_checkpoint(demo_run) -> Path:
+    """The best checkpoint of the session's demo training."""
+    from tests.demo_training import best_checkpoint
+
+    return best_checkpoint(demo_run[0])

@@ -60,11 +60,16 @@ def test_collate_pads_and_masks():
         np.zeros(2, np.float32), np.ones(2, np.float32), np.zeros(3, np.float32), 2 * np.ones(3, np.float32)
     )
     samples = [
-        SentenceSample("a", 0, 5, np.ones((5, 2), np.float32), np.full((5, 3), 4.0, np.float32)),
-        SentenceSample("b", 10, 13, np.ones((3, 2), np.float32), np.full((3, 3), 4.0, np.float32)),
+        SentenceSample(
+            "a", 0, 5, np.ones((5, 2), np.float32), np.full((5, 3), 4.0, np.float32), np.zeros(3, np.float32)
+        ),
+        SentenceSample(
+            "b", 10, 13, np.ones((3, 2), np.float32), np.full((3, 3), 4.0, np.float32), np.ones(3, np.float32)
+        ),
     ]
     batch = collate_sentences([SentenceDataset(samples, norm)[i] for i in range(2)])
     assert batch["audio"].shape == (2, 5, 2) and batch["poses"].shape == (2, 5, 3)
     assert batch["padding_mask"].tolist() == [[False] * 5, [False] * 3 + [True] * 2]
     assert torch.all(batch["poses"][1, :3] == 2.0) and torch.all(batch["poses"][1, 3:] == 0.0)
     assert batch["lengths"].tolist() == [5, 3]
+    assert batch["start_pose"].tolist() == [[0.0] * 3, [0.5] * 3]

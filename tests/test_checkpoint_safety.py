@@ -23,7 +23,9 @@ class RunsCode:
 def test_malicious_checkpoint_is_refused_without_running_code(tmp_path):
     marker = tmp_path / "code_ran"
     checkpoint = tmp_path / "tampered.ckpt"
-    torch.save({"state_dict": {}, "gesture": {"format_version": 1, "payload": RunsCode(str(marker))}}, checkpoint)
+    torch.save(
+        {"state_dict": {}, "gesture": {"format_version": 1, "payload": RunsCode(str(marker))}}, checkpoint
+    )
     with pytest.raises(ValueError, match="tampered.ckpt"):
         load_generator(checkpoint)
     assert not marker.exists(), "unpickling ran the planted code"

@@ -31,7 +31,9 @@ def mutations(draw, text: str) -> str:
             break
         at = draw(st.integers(0, len(text) - 1))
         if kind == "replace":
-            text = text[:at] + draw(st.sampled_from(list("0123456789.-e{}\n\t :abcXYZnaNinf"))) + text[at + 1 :]
+            text = (
+                text[:at] + draw(st.sampled_from(list("0123456789.-e{}\n\t :abcXYZnaNinf"))) + text[at + 1 :]
+            )
         elif kind == "delete":
             text = text[:at] + text[at + draw(st.integers(1, 40)) :]
         elif kind == "insert":
@@ -64,7 +66,11 @@ def test_mutated_bvh_parses_or_raises_value_error(shared_data):
 
 @pytest.mark.parametrize(
     "relative",
-    ["genea2023_bvhview/trn_2023_v0_009_main-agent.tsv", "diffusestylegesture_tts/tts_align_process.tsv", "gesticulator_demo/jeremy_howard.json"],
+    [
+        "genea2023_bvhview/trn_2023_v0_009_main-agent.tsv",
+        "diffusestylegesture_tts/tts_align_process.tsv",
+        "gesticulator_demo/jeremy_howard.json",
+    ],
 )
 def test_mutated_transcript_parses_or_raises_value_error(shared_data, tmp_path, relative):
     original = (shared_data / relative).read_text()

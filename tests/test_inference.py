@@ -21,7 +21,7 @@ from gesture.audio import extract_audio_features, feature_frame_count, read_audi
 from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
 from gesture.generate import generate
-from gesture.inference import AutoregressiveDecoder, GenerationFailures, generate_poses, load_generator
+from gesture.inference import GenerationFailures, load_generator
 from gesture.model.seq2seq import encoder_windows
 from gesture.motion import GENEA_56, Motion, format_bvh, joint_positions, read_bvh, to_pose_features
 
@@ -136,34 +136,6 @@ def expected_frames(path: Path) -> int:
 def joint_steps(motion: Motion) -> np.ndarray:
     """`(frames - 1,)` largest joint displacement from each frame to the next, cm."""
     return np.linalg.norm(np.diff(joint_positions(motion), axis=0), axis=2).max(axis=1)
-
-
-# ----- the fast decoding path equals the net's own generate -----------------------------------------
-
-
-@pytest.mark.parametrize("conditioning", ["concat", "add"])
-def test_fast_decoder_equals_net_generate(conditioning):
-    torch.manual_seed(1)
-    net = build_net(run_config(**{"model.decoder.conditioning": conditioning}))
-    audio = torch.randn(3, 400, net.encoder.audio_dim)
-    start = 0.3 * torch.randn(3, net.decoder.pose_dim)
-    padding = torch.zeros(3, 400, dtype=torch.bool)
-    padding[1, 250:] = True
-    expected = net.generate(audio, start, padding)
-    produced = generate_poses(net, audio, start, padding)
-    assert expected.abs().max() > 0.1
-    torch.testing.assert_close(produced, expected, rtol=0, atol=1e-5)
-
-
-def test_fast_decoder_equals_net_generate_at_paper_width():
-    torch.manual_seed(2)
-    net = build_net(run_config(tiny=False, **{"model.encoder_window": 20, "model.encoder_overlap": 6}))
-    audio = torch.randn(2, 40, net.encoder.audio_dim)
-    start = torch.zeros(2, net.decoder.pose_dim)
-    decoder = AutoregressiveDecoder(net.decoder)
-    torch.testing.assert_close(
-        generate_poses(net, audio, start, decoder=decoder), net.generate(audio, start), rtol=0, atol=1e-5
-    )
 
 
 # ----- real speech through the generate command -------------------------------------------------------

@@ -12,46 +12,21 @@ import pytest
 import torch
 
 from gesture.training.module import GestureModule
+from tests.demo_training import best_checkpoint, run, train_command, train_demo
 
 pytestmark = pytest.mark.slow
 
-REPO = Path(__file__).resolve().parents[1]
-# Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
-TEST_EPOCHS = 15
+
+@pytest.fixture(scope="module")
+def shuffled_run(demo_dataset, tmp_path_factory) -> Path:
+    """The control: the same training on audio shuffled across sentences."""
+    log_dir = tmp_path_factory.mktemp("runs") / "shuffled"
+    train_demo(log_dir, demo_dataset, "data.shuffle_train_audio=true", "experiment_name=demo_shuffled")
+    return log_dir
 
 
-def train_command(
-    log_dir: Path, demo_dataset: Path, cache: Path, *overrides: str, multirun: bool = False
-) -> list[str]:
-    return [
-        sys.executable, "-m", "gesture.train", *(["-m"] if multirun else []), "+experiment=demo",
-        f"paths.log_dir={log_dir}", f"data.root={demo_dataset}", f"data.cache_dir={cache}",
-        f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
-    ]  # fmt: skip
-
-
-def run(command: list[str], **kwargs) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.run(command, cwd=REPO, capture_output=True, text=True, env=env, timeout=900, **kwargs)
-
-
-@pytest.fixture(scope="session")
-def demo_runs(demo_dataset, tmp_path_factory):
-    """Two demo trainings: on the real pairing, and on audio shuffled across sentences (control)."""
-    base = tmp_path_factory.mktemp("runs")
-    results = {}
-    for name, extra in (
-        ("real", []),
-        ("shuffled", ["data.shuffle_train_audio=true", "experiment_name=demo_shuffled"]),
-    ):
-        done = run(train_command(base / name, demo_dataset, base / "cache" / name, *extra))
-        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-        results[name] = (base / name, done.stdout)
-    return results
-
-
-def test_demo_training_writes_checkpoints_and_tensorboard(demo_runs):
-    log_dir, stdout = demo_runs["real"]
+def test_demo_training_writes_checkpoints_and_tensorboard(demo_run):
+    log_dir, stdout = demo_run
     assert "best checkpoint:" in stdout and "tensorboard --logdir" in stdout
     assert list(log_dir.glob("train/demo/runs/*/checkpoints/last.ckpt"))
     assert list(log_dir.glob("train/demo/runs/*/checkpoints/epoch_*.ckpt"))
@@ -87,13 +62,9 @@ def free_running_l1(checkpoint: Path, demo_dataset: Path, cache: Path) -> tuple[
     return model_error / count, mean_error / count
 
 
-def test_demo_model_learns_from_the_audio(demo_runs, demo_dataset):
-    scores = {}
-    for name, (log_dir, _) in demo_runs.items():
-        (checkpoint,) = log_dir.glob("train/*/runs/*/checkpoints/epoch_*.ckpt")  # best by val/free_run_l1
-        scores[name] = free_running_l1(checkpoint, demo_dataset, log_dir.parent / "cache" / name)
-    real, mean_pose = scores["real"]
-    shuffled, _ = scores["shuffled"]
+def test_demo_model_learns_from_the_audio(demo_checkpoint, shuffled_run, demo_dataset, tmp_path):
+    real, mean_pose = free_running_l1(demo_checkpoint, demo_dataset, tmp_path / "cache")
+    shuffled, _ = free_running_l1(best_checkpoint(shuffled_run), demo_dataset, tmp_path / "cache")
     print(
         f"free-running val L1: model {real:.4f}, shuffled-audio model {shuffled:.4f}, mean pose {mean_pose:.4f}"
     )
@@ -102,10 +73,8 @@ def test_demo_model_learns_from_the_audio(demo_runs, demo_dataset):
     assert np.isfinite([real, shuffled, mean_pose]).all()
 
 
-def test_checkpoint_carries_what_inference_needs(demo_runs):
-    log_dir, _ = demo_runs["real"]
-    (checkpoint,) = log_dir.glob("train/demo/runs/*/checkpoints/last.ckpt")
-    content = torch.load(checkpoint, map_location="cpu", weights_only=True)
+def test_checkpoint_carries_what_inference_needs(demo_checkpoint):
+    content = torch.load(demo_checkpoint, map_location="cpu", weights_only=True)
     extra = content["gesture"]
     assert extra["format_version"] == 1
     assert len(extra["pose_joints"]) == 56 and extra["pose_mean"].shape == (672,)

@@ -9,3 +9,7 @@ log_every_n_steps: 10
 deterministic: false
 # The DataModule's length-bucketed batch sampler shards itself across processes.
 use_distributed_sampler: false
+# Checkpoints go to a temporary file beside the target and are renamed into place, so a killed
+# run never leaves a partial last.ckpt (gesture/training/checkpoint_io.py).
+plugins:
+  - _target_: gesture.training.checkpoint_io.AtomicCheckpointIO

@@ -23,13 +23,19 @@ class Normalisation:
 
 @dataclass(frozen=True)
 class SentenceSample:
-    """One sentence of one recording: frames [start, end) of its cached arrays."""
+    """One sentence of one recording: frames [start, end) of its cached arrays.
+
+    `previous_pose` is the recording's pose just before the sentence (frame start - 1, or the
+    first frame at the very start): the decoder's input at the sentence's first frame, so that it
+    learns to continue from where the motion is rather than to jump from a fixed pose.
+    """
 
     recording: str
     start: int
     end: int
     audio: np.ndarray  # (frames, audio_dim) float32, raw features
     poses: np.ndarray | None  # (frames, pose_dim) float32, raw pose features
+    previous_pose: np.ndarray | None = None  # (pose_dim,) float32, raw pose features
 
     @property
     def length(self) -> int:
@@ -37,8 +43,9 @@ class SentenceSample:
 
 
 class SentenceDataset(Dataset):
-    """Standardised sentence samples: each item is a dict with `audio` (T, audio_dim) and
-    `poses` (T, pose_dim) float32 tensors (poses absent for audio-only splits), and `name`."""
+    """Standardised sentence samples: each item is a dict with `audio` (T, audio_dim), `poses`
+    (T, pose_dim) and `start_pose` (pose_dim,) float32 tensors (both absent for audio-only
+    splits), and `name`."""
 
     def __init__(self, samples: Sequence[SentenceSample], normalisation: Normalisation):
         self.samples = list(samples)
@@ -59,14 +66,18 @@ class SentenceDataset(Dataset):
         }
         if s.poses is not None:
             item["poses"] = torch.from_numpy((s.poses - self.norm.pose_mean) / self.norm.pose_std)
+            item["start_pose"] = torch.from_numpy(
+                (s.previous_pose - self.norm.pose_mean) / self.norm.pose_std
+            )
         return item
 
 
 def collate_sentences(items: list[dict]) -> dict:
     """Pad a list of samples to the longest one.
 
-    Returns `audio` (B, T, audio_dim), `poses` (B, T, pose_dim) when present, `padding_mask`
-    (B, T) bool with True on padded frames, `lengths` (B,) int64 and `names`.
+    Returns `audio` (B, T, audio_dim), `poses` (B, T, pose_dim) and `start_pose` (B, pose_dim)
+    when present, `padding_mask` (B, T) bool with True on padded frames, `lengths` (B,) int64
+    and `names`.
     """
     lengths = torch.tensor([len(item["audio"]) for item in items], dtype=torch.int64)
     longest = int(lengths.max())
@@ -78,6 +89,7 @@ def collate_sentences(items: list[dict]) -> dict:
     }
     if all("poses" in item for item in items):
         batch["poses"] = _pad([item["poses"] for item in items], longest)
+        batch["start_pose"] = torch.stack([item["start_pose"] for item in items])
     return batch
 
 

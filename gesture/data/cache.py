@@ -15,6 +15,7 @@ import hashlib
 import io
 import json
 import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ import numpy as np
 
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
+from gesture.errors import InputError
 from gesture.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
@@ -136,6 +138,23 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
         return None
 
 
+def ensure_cache_dir(cache_dir: Path) -> None:
+    """Create the cache folder (and parents) if needed; InputError naming it when it cannot be
+    created (a file in the way, no permission) or written."""
+    try:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError(
+            f"{cache_dir}: cannot create the feature cache folder (data.cache_dir): a file is in the way"
+        ) from None
+    except OSError as error:
+        raise InputError(
+            f"{cache_dir}: cannot create the feature cache folder (data.cache_dir): {error.strerror or error}"
+        ) from None
+    if not os.access(cache_dir, os.W_OK | os.X_OK):
+        raise InputError(f"{cache_dir}: the feature cache folder (data.cache_dir) is not writable")
+
+
 def cached_recordings(
     recordings: list[Recording],
     cache_dir: Path,
@@ -149,7 +168,7 @@ def cached_recordings(
     """
     from tqdm.auto import tqdm
 
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    ensure_cache_dir(cache_dir)
     digests = FileDigests(cache_dir)
     settings_key = settings_digest(settings)
     found: dict[str, CachedRecording] = {}

@@ -185,8 +185,12 @@ class GestureDataModule(L.LightningDataModule):
                 end = min(end, frames)
                 if end - start < self.min_sentence_frames:
                     continue
-                poses = entry.poses[start:end] if entry.poses is not None else None
-                samples.append(SentenceSample(entry.name, start, end, entry.audio[start:end], poses))
+                poses = previous = None
+                if entry.poses is not None:
+                    poses, previous = entry.poses[start:end], entry.poses[max(start - 1, 0)]
+                samples.append(
+                    SentenceSample(entry.name, start, end, entry.audio[start:end], poses, previous)
+                )
         return samples
 
     def setup(self, stage: str | None = None) -> None:
@@ -223,6 +227,7 @@ class GestureDataModule(L.LightningDataModule):
                     sample.start + frames,
                     donor.audio[:frames],
                     sample.poses[:frames],
+                    sample.previous_pose,
                 )
             )
         return shuffled

@@ -99,8 +99,9 @@ class FrameStepper:
     """One-frame decoder steps without gradients, on a snapshot of an `LSTMDecoder`'s weights.
 
     Same arithmetic as `LSTMDecoder.step` (PyTorch's LSTM cell) up to float rounding, but faster
-    on CPU: every weight is copied once, transposed to a contiguous `(in, out)` layout, which makes
-    the small-batch matrix products 2-3x faster than `F.linear` on the `(out, in)` weights; and the
+    on CPU: every weight is copied once, transposed to a contiguous `(in, out)` layout, in which a
+    batch-8 matrix product with a 1024 x 4096 weight took 0.7 ms against 1.7 ms for `F.linear` on
+    the `(out, in)` weight (one core, weight in cache; a whole step ran ~1.6x faster); and the
     encoder's share of the first layer's gates is computed for all frames in one product
     (`encoder_gates`). Build a new stepper after the weights change (e.g. every training step).
     """
@@ -132,7 +133,9 @@ class FrameStepper:
             self.pose_input_weight = transposed(first_input)
             self.encoder_input_weight = copied(first_input)
         self.first_bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()
-        self.recurrent_weights = [transposed(getattr(lstm, f"weight_hh_l{k}")) for k in range(self.num_layers)]
+        self.recurrent_weights = [
+            transposed(getattr(lstm, f"weight_hh_l{k}")) for k in range(self.num_layers)
+        ]
         self.input_weights = [transposed(getattr(lstm, f"weight_ih_l{k}")) for k in range(1, self.num_layers)]
         self.biases = [
             (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach()
@@ -140,6 +143,12 @@ class FrameStepper:
         ]
         self.output_weight = transposed(decoder.output.weight)
         self.output_bias = copied(decoder.output.bias)
+
+    def weight_bytes_per_frame(self) -> int:
+        """Bytes of weights every step reads (what bounds the speed of batch-1 stepping)."""
+        weights = [self.embedding_weight, self.pose_input_weight, self.output_weight]
+        weights += self.recurrent_weights + self.input_weights
+        return sum(w.numel() * w.element_size() for w in weights)
 
     @torch.no_grad()
     def encoder_gates(self, encoding: torch.Tensor) -> torch.Tensor:
@@ -165,7 +174,9 @@ class FrameStepper:
             self._cell(gates, state[1][k], hidden[k], cell[k])
         return torch.addmm(self.output_bias, hidden[-1], self.output_weight), (hidden, cell)
 
-    def _cell(self, gates: torch.Tensor, cell: torch.Tensor, hidden_out: torch.Tensor, cell_out: torch.Tensor) -> None:
+    def _cell(
+        self, gates: torch.Tensor, cell: torch.Tensor, hidden_out: torch.Tensor, cell_out: torch.Tensor
+    ) -> None:
         """PyTorch's LSTM cell: pre-activation `gates (B, 4H)` in the order input, forget, cell,
         output, and the previous `cell (B, H)`; writes the new hidden and cell states. Overwrites `gates`."""
         size = self.hidden_size
@@ -173,4 +184,4 @@ class FrameStepper:
         gates[:, 3 * size :].sigmoid_()
         candidate = gates[:, 2 * size : 3 * size].tanh_()
         torch.addcmul(gates[:, size : 2 * size] * cell, gates[:, :size], candidate, out=cell_out)
-        torch.mul(gates[:, 3 * size :], cell_out.tanh(), out=hidden_out)
+        torch.tanh(cell_out, out=hidden_out).mul_(gates[:, 3 * size :])

@@ -7,9 +7,10 @@ curriculum). Inference (`generate`) feeds back its own predictions throughout, o
 How `forward` stays exact and fast under a curriculum: self-fed inputs are detached, so they are
 constants to autograd and the result is the fused teacher-forced computation run on an input
 sequence in which the self-fed frames hold predicted poses. Those predictions are found first in a
-no-grad pass (teacher-forced spans in one fused LSTM call each, self-fed spans frame by frame), then
-the whole sequence runs through one fused LSTM call with gradients. Outputs and gradients equal
-frame-by-frame stepping with detached feedback up to float rounding.
+no-grad pass (each teacher-forced span, with the self-fed frame before it, in one fused LSTM call;
+the other self-fed frames one at a time), then the whole sequence runs through one fused LSTM call
+with gradients. Outputs and gradients equal frame-by-frame stepping with detached feedback up to
+float rounding (tests/test_model_seq2seq.py checks 1e-5).
 """
 
 from __future__ import annotations
@@ -169,14 +170,27 @@ class HybridSeq2Seq(nn.Module):
         """
         self._check_audio(audio, "generate")
         self._check_pose(start_pose, audio.shape[0], "start_pose", "generate")
+        return self.decode(self.encode(audio, padding_mask), start_pose)
+
+    @torch.no_grad()
+    def decode(
+        self, encoding: torch.Tensor, start_pose: torch.Tensor, chunk_frames: int = 256
+    ) -> torch.Tensor:
+        """The autoregressive loop of `generate`: `encoding (B, T, model_dim)` (from `encode`, e.g.
+        of several files padded together), `start_pose (B, pose_dim)` -> poses `(B, T, pose_dim)`.
+
+        The encoder's share of the first layer's gates is computed `chunk_frames` frames at a time,
+        so memory stays bounded on long inputs; one decoder state runs through all T frames.
+        """
         stepper = FrameStepper(self.decoder)
-        encoder_gates = stepper.encoder_gates(self.encode(audio, padding_mask))
-        state = self.decoder.initial_state(audio.shape[0], audio)
-        poses = audio.new_empty(audio.shape[0], audio.shape[1], self.decoder.pose_dim)
+        state = self.decoder.initial_state(encoding.shape[0], encoding)
+        poses = encoding.new_empty(encoding.shape[0], encoding.shape[1], self.decoder.pose_dim)
         pose = start_pose
-        for t in range(audio.shape[1]):
-            pose, state = stepper.step(pose, encoder_gates[:, t], state)
-            poses[:, t] = pose
+        for chunk in range(0, encoding.shape[1], chunk_frames):
+            gates = stepper.encoder_gates(encoding[:, chunk : chunk + chunk_frames])
+            for offset in range(gates.shape[1]):
+                pose, state = stepper.step(pose, gates[:, offset], state)
+                poses[:, chunk + offset] = pose
         return poses
 
     def _check_audio(self, audio: torch.Tensor, method: str) -> None:

@@ -133,7 +133,13 @@ class GestureModule(L.LightningModule):
         return mask.unsqueeze(0).expand(batch_size, length)
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        prediction = self.net(batch["audio"], batch["poses"], batch["padding_mask"], self.teacher_mask(batch))
+        prediction = self.net(
+            batch["audio"],
+            batch["poses"],
+            batch["padding_mask"],
+            self.teacher_mask(batch),
+            batch["start_pose"],
+        )
         loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
         self.log(
             "train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=len(batch["names"])
@@ -141,7 +147,9 @@ class GestureModule(L.LightningModule):
         return loss
 
     def validation_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        prediction = self.net(batch["audio"], batch["poses"], batch["padding_mask"], None)
+        prediction = self.net(
+            batch["audio"], batch["poses"], batch["padding_mask"], None, batch["start_pose"]
+        )
         loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
         self.log(
             "val/loss", loss, on_epoch=True, prog_bar=True, sync_dist=True, batch_size=len(batch["names"])

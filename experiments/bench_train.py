@@ -1,0 +1,111 @@
+"""Benchmark: seconds per training step of the paper-size net, teacher forcing against a 10/10 curriculum.
+
+One step = forward + L1 + backward + Adam step, batch 8 x 300 frames, random inputs. Three ways to
+run the decoder, measured in the same run: plain teacher forcing (one fused LSTM call); the
+Dance Revolution curriculum with p = 10 self-fed and q = 10 teacher-forced frames through the
+net's exact fast path (a no-grad pass that finds the self-fed poses, then one fused call with
+gradients); and the same curriculum stepped frame by frame with gradients (the naive baseline).
+Run as `python -m experiments.bench_train [--device cuda] [--steps N]`; torch's default thread count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+
+from gesture.config import paper_net
+from gesture.model.seq2seq import HybridSeq2Seq
+from gesture.training.curriculum import curriculum_teacher_mask
+
+BATCH, FRAMES, SELF_FED, TEACHER = 8, 300, 10, 10
+
+
+def naive_curriculum_forward(
+    net: HybridSeq2Seq, audio: torch.Tensor, poses: torch.Tensor, pattern: torch.Tensor
+) -> torch.Tensor:
+    """The baseline: every frame one `decoder.step` with gradients; frame t is fed `poses[:, t-1]`
+    where `pattern[t]`, else the previous prediction, detached (zeros at t = 0) -> `(B, T, P)`."""
+    encoding = net.encoder(audio)
+    state = net.decoder.initial_state(audio.shape[0], audio)
+    predictions: list[torch.Tensor] = []
+    for t in range(audio.shape[1]):
+        if t == 0:
+            previous = poses.new_zeros(poses.shape[0], poses.shape[2])
+        else:
+            previous = poses[:, t - 1] if pattern[t] else predictions[-1].detach()
+        pose, state = net.decoder.step(previous, encoding[:, t], state)
+        predictions.append(pose)
+    return torch.stack(predictions, dim=1)
+
+
+def training_step(
+    net: HybridSeq2Seq,
+    optimizer: torch.optim.Optimizer,
+    forward: Callable[[], torch.Tensor],
+    target: torch.Tensor,
+) -> float:
+    """Wall seconds of one step: forward, L1, backward, Adam step."""
+    start = time.perf_counter()
+    optimizer.zero_grad(set_to_none=True)
+    loss = (forward() - target).abs().mean()
+    loss.backward()
+    optimizer.step()
+    if target.is_cuda:
+        torch.cuda.synchronize()
+    return time.perf_counter() - start
+
+
+def main(device: str = "cpu", steps: int = 3) -> str:
+    """Run the measurement; a Markdown table of seconds per step and ratios to teacher forcing."""
+    if device == "cuda" and not torch.cuda.is_available():
+        return "bench_train: SKIPPED, --device cuda asked for but no CUDA device is available"
+    torch.manual_seed(0)
+    net = paper_net().to(device).train()
+    audio = torch.randn(BATCH, FRAMES, net.encoder.audio_dim, device=device)
+    poses = torch.randn(BATCH, FRAMES, net.decoder.pose_dim, device=device)
+    padding = torch.zeros(BATCH, FRAMES, dtype=torch.bool, device=device)
+    pattern = curriculum_teacher_mask(FRAMES, SELF_FED, TEACHER, device=device)
+    teacher_mask = pattern[None].expand(BATCH, FRAMES)
+    modes = [
+        ("teacher forcing (fused LSTM)", lambda: net(audio, poses, padding)),
+        (f"curriculum {SELF_FED}/{TEACHER}, fast path", lambda: net(audio, poses, padding, teacher_mask)),
+        (
+            f"curriculum {SELF_FED}/{TEACHER}, naive stepping",
+            lambda: naive_curriculum_forward(net, audio, poses, pattern),
+        ),
+    ]
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
+    times: dict[str, list[float]] = {name: [] for name, _ in modes}
+    # Round robin, so that a burst of load from other processes hits every mode alike; the first
+    # round warms up (Adam state, allocator, oneDNN primitives) and is not counted.
+    for round_index in range(steps + 1):
+        for name, forward in modes:
+            seconds = training_step(net, optimizer, forward, poses)
+            if round_index > 0:
+                times[name].append(seconds)
+    baseline = statistics.median(times[modes[0][0]])
+    lines = [
+        f"Training step, paper-size net ({sum(p.numel() for p in net.parameters()) / 1e6:.1f} M parameters), "
+        f"batch {BATCH} x {FRAMES} frames, {device}, {torch.get_num_threads()} torch threads; "
+        f"median and min of {steps} steps per mode, run round robin after a warm-up round",
+        "",
+        "| mode | median s/step | min s/step | x teacher forcing |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {name} | {statistics.median(seconds):.3f} | {min(seconds):.3f} | {statistics.median(seconds) / baseline:.2f}x |"
+        for name, seconds in times.items()
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    parser.add_argument("--steps", type=int, default=3, help="timed steps per mode, after one warm-up step")
+    arguments = parser.parse_args()
+    print(main(arguments.device, arguments.steps))

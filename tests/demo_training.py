@@ -1,0 +1,40 @@
+"""Running the real training command on the demo dataset from tests (shared by several test files)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+# Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
+TEST_EPOCHS = 15
+
+
+def train_command(
+    log_dir: Path, demo_dataset: Path, cache: Path, *overrides: str, multirun: bool = False
+) -> list[str]:
+    return [
+        sys.executable, "-m", "gesture.train", *(["-m"] if multirun else []), "+experiment=demo",
+        f"paths.log_dir={log_dir}", f"data.root={demo_dataset}", f"data.cache_dir={cache}",
+        f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
+    ]  # fmt: skip
+
+
+def run(command: list[str], **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run(command, cwd=REPO, capture_output=True, text=True, env=env, timeout=900, **kwargs)
+
+
+def train_demo(log_dir: Path, demo_dataset: Path, *overrides: str) -> str:
+    """Train `+experiment=demo` into `log_dir` (cache beside it); returns the command's stdout."""
+    done = run(train_command(log_dir, demo_dataset, log_dir.parent / f"{log_dir.name}_cache", *overrides))
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return done.stdout
+
+
+def best_checkpoint(log_dir: Path) -> Path:
+    """The best (by val/free_run_l1) checkpoint of the one run under `log_dir`."""
+    (checkpoint,) = log_dir.glob("train/*/runs/*/checkpoints/epoch_*.ckpt")
+    return checkpoint

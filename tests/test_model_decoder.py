@@ -1,0 +1,104 @@
+"""The LSTM decoder: fused spans equal frame-by-frame steps; conditioning modes."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from gesture.model.decoder import FrameStepper, LSTMDecoder
+
+
+def small_decoder(conditioning: str) -> LSTMDecoder:
+    torch.manual_seed(0)
+    return LSTMDecoder(
+        pose_dim=7,
+        encoding_dim=4,
+        pose_embedding_dim=5,
+        hidden_size=9,
+        num_layers=3,
+        conditioning=conditioning,
+    )
+
+
+@pytest.mark.parametrize("conditioning", ["concat", "add"])
+def test_fused_run_equals_stepping_and_carries_the_state(conditioning: str) -> None:
+    decoder = small_decoder(conditioning)
+    previous, encoding = torch.randn(2, 13, 7), torch.randn(2, 13, 4)
+    state = decoder.initial_state(2, previous)
+    fused_head, state_head = decoder.run(previous[:, :6], encoding[:, :6], state)
+    fused_tail, fused_state = decoder.run(previous[:, 6:], encoding[:, 6:], state_head)
+    stepped = []
+    for t in range(13):
+        pose, state = decoder.step(previous[:, t], encoding[:, t], state)
+        stepped.append(pose)
+    torch.testing.assert_close(
+        torch.cat([fused_head, fused_tail], 1), torch.stack(stepped, 1), atol=1e-6, rtol=1e-5
+    )
+    torch.testing.assert_close(fused_state, state, atol=1e-6, rtol=1e-5)
+
+
+def test_conditioning_sets_the_lstm_input_width() -> None:
+    assert small_decoder("concat").lstm.input_size == 5 + 4
+    add = small_decoder("add")
+    assert add.lstm.input_size == 5
+    assert add.encoding_projection is not None and add.encoding_projection.out_features == 5
+
+
+def test_conditioning_changes_with_the_encoding() -> None:
+    for conditioning in ("concat", "add"):
+        decoder = small_decoder(conditioning)
+        previous = torch.randn(2, 5, 7)
+        state = decoder.initial_state(2, previous)
+        first, _ = decoder.run(previous, torch.zeros(2, 5, 4), state)
+        second, _ = decoder.run(previous, torch.ones(2, 5, 4), state)
+        assert not torch.allclose(first, second)
+
+
+def test_unknown_conditioning_is_refused() -> None:
+    with pytest.raises(ValueError, match="conditioning"):
+        small_decoder("film")
+
+
+def test_step_switches_onednn_off_only_for_itself() -> None:
+    decoder = small_decoder("concat")
+    seen = []
+    decoder.lstm.register_forward_pre_hook(lambda *_: seen.append(torch.backends.mkldnn.enabled))
+    enabled_before = torch.backends.mkldnn.enabled
+    decoder.step(torch.randn(2, 7), torch.randn(2, 4), decoder.initial_state(2, torch.zeros(1)))
+    assert seen == [False]
+    assert torch.backends.mkldnn.enabled == enabled_before
+
+
+@pytest.mark.parametrize("conditioning", ["concat", "add"])
+def test_frame_stepper_equals_decoder_steps(conditioning: str) -> None:
+    decoder = small_decoder(conditioning)
+    stepper = FrameStepper(decoder)
+    encoding = torch.randn(2, 6, 4)
+    gates = stepper.encoder_gates(encoding)
+    assert gates.shape == (2, 6, 4 * 9)
+    reference_state = fast_state = decoder.initial_state(2, encoding)
+    reference_pose = fast_pose = torch.randn(2, 7)
+    for t in range(6):
+        before = tuple(s.clone() for s in fast_state)
+        fast_pose, new_state = stepper.step(fast_pose, gates[:, t], fast_state)
+        torch.testing.assert_close(fast_state, before)
+        fast_state = new_state
+        with torch.no_grad():
+            reference_pose, reference_state = decoder.step(reference_pose, encoding[:, t], reference_state)
+        torch.testing.assert_close(fast_pose, reference_pose, atol=1e-6, rtol=1e-5)
+        torch.testing.assert_close(fast_state, reference_state, atol=1e-6, rtol=1e-5)
+
+
+def test_frame_stepper_keeps_a_snapshot_of_the_weights() -> None:
+    decoder = small_decoder("concat")
+    stepper = FrameStepper(decoder)
+    encoding, pose = torch.randn(2, 4), torch.randn(2, 7)
+    state = decoder.initial_state(2, encoding)
+    before, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
+    with torch.no_grad():
+        decoder.output.bias.add_(1.0)
+    after, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
+    torch.testing.assert_close(before, after)
+    assert not torch.allclose(
+        FrameStepper(decoder).step(pose, stepper.encoder_gates(encoding), state)[0], before
+    )

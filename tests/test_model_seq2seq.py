@@ -1,0 +1,269 @@
+"""The hybrid seq2seq net: size at paper config, the exact-and-fast curriculum forward against a
+naive frame-by-frame loop (outputs and gradients), and windowed free-running generation."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from gesture.config import paper_net
+from gesture.model.decoder import LSTMDecoder
+from gesture.model.encoder import TransformerEncoder
+from gesture.model.seq2seq import HybridSeq2Seq, encoder_windows, prediction_segments
+
+
+def small_net(
+    conditioning: str = "concat", dropout: float = 0.0, window: int = 40, overlap: int = 10
+) -> HybridSeq2Seq:
+    torch.manual_seed(0)
+    encoder = TransformerEncoder(
+        audio_dim=6,
+        model_dim=8,
+        num_blocks=2,
+        num_heads=2,
+        key_dim=5,
+        value_dim=3,
+        feedforward_dim=16,
+        dropout=dropout,
+    )
+    decoder = LSTMDecoder(
+        pose_dim=7,
+        encoding_dim=8,
+        pose_embedding_dim=5,
+        hidden_size=9,
+        num_layers=3,
+        conditioning=conditioning,
+    )
+    return HybridSeq2Seq(encoder, decoder, encoder_window=window, encoder_overlap=overlap)
+
+
+def pattern_of(length: int, p: int, q: int) -> torch.Tensor:
+    """p self-fed then q teacher-forced frames, repeated (written out here, apart from the library)."""
+    return torch.tensor([p == 0 or t % (p + q) >= p for t in range(length)])
+
+
+def reference_forward(
+    net: HybridSeq2Seq,
+    audio: torch.Tensor,
+    poses: torch.Tensor,
+    padding_mask: torch.Tensor | None,
+    pattern: torch.Tensor,
+    start_pose: torch.Tensor,
+) -> torch.Tensor:
+    """The naive loop: every frame a one-frame call of the same LSTM, feeding the ground truth of
+    frame t-1 where pattern[t] is True, else the previous output, detached."""
+    encoding = net.encoder(audio, padding_mask)
+    return reference_decode(net, encoding, poses, pattern, start_pose)
+
+
+def reference_decode(
+    net: HybridSeq2Seq,
+    encoding: torch.Tensor,
+    poses: torch.Tensor | None,
+    pattern: torch.Tensor,
+    start_pose: torch.Tensor,
+) -> torch.Tensor:
+    decoder = net.decoder
+    batch, frames = encoding.shape[:2]
+    state = (
+        torch.zeros(decoder.lstm.num_layers, batch, decoder.lstm.hidden_size),
+        torch.zeros(decoder.lstm.num_layers, batch, decoder.lstm.hidden_size),
+    )
+    outputs: list[torch.Tensor] = []
+    for t in range(frames):
+        if t == 0:
+            previous = start_pose
+        elif pattern[t]:
+            previous = poses[:, t - 1]
+        else:
+            previous = outputs[-1].detach()
+        hidden, state = decoder.lstm(decoder.lstm_input(previous, encoding[:, t])[:, None], state)
+        outputs.append(decoder.output(hidden[:, 0]))
+    return torch.stack(outputs, dim=1)
+
+
+def outputs_and_gradients(net: HybridSeq2Seq, run) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    net.zero_grad()
+    output = run()
+    weights = torch.linspace(-1.0, 1.0, output.numel()).view_as(output)
+    (output * weights).sum().backward()
+    return output.detach(), [p.grad.clone() for p in net.parameters()]
+
+
+def batch(frames: int = 29, seed: int = 3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    generator = torch.Generator().manual_seed(seed)
+    audio = torch.randn(3, frames, 6, generator=generator)
+    poses = torch.randn(3, frames, 7, generator=generator)
+    padding = torch.zeros(3, frames, dtype=torch.bool)
+    padding[1, frames - 6 :] = True
+    padding[2, frames - 1 :] = True
+    return audio, poses, padding
+
+
+def test_paper_size_net_has_about_24m_parameters() -> None:
+    net = paper_net()
+    assert isinstance(net, HybridSeq2Seq)
+    count = sum(p.numel() for p in net.parameters())
+    print(f"paper-size HybridSeq2Seq: {count:,} parameters")
+
+    def linear(inputs: int, outputs: int) -> int:
+        return inputs * outputs + outputs
+
+    inner = 8 * 64
+    block = 3 * linear(128, inner) + linear(inner, 128) + linear(128, 1024) + linear(1024, 128) + 2 * 2 * 128
+    lstm = sum(4 * 1024 * (inputs + 1024) + 2 * 4 * 1024 for inputs in (200 + 128, 1024, 1024))
+    expected = linear(40, 128) + 2 * block + linear(672, 200) + lstm + linear(1024, 672)
+    assert count == expected
+    assert 23.5e6 < count < 25e6
+
+
+@pytest.mark.parametrize("conditioning", ["concat", "add"])
+@pytest.mark.parametrize(
+    ("p", "q"),
+    [(0, 10), (1, 1), (3, 2), (4, 7), (10, 3), (2, 30), (5, 0)],
+    ids=[
+        "p0",
+        "p1q1",
+        "p3q2-cut-teacher",
+        "p4q7-cut-teacher",
+        "p10q3-cut-self-fed",
+        "one-self-fed-span",
+        "all-self-fed",
+    ],
+)
+def test_curriculum_forward_equals_frame_by_frame_stepping(conditioning: str, p: int, q: int) -> None:
+    net = small_net(conditioning)
+    audio, poses, padding = batch()
+    pattern = pattern_of(29, p, q)
+    teacher_mask = pattern[None].expand(3, 29)
+    start = torch.randn(3, 7, generator=torch.Generator().manual_seed(9))
+    fast, fast_grads = outputs_and_gradients(net, lambda: net(audio, poses, padding, teacher_mask, start))
+    naive, naive_grads = outputs_and_gradients(
+        net, lambda: reference_forward(net, audio, poses, padding, pattern, start)
+    )
+    torch.testing.assert_close(fast, naive, atol=1e-5, rtol=0)
+    for fast_grad, naive_grad in zip(fast_grads, naive_grads, strict=True):
+        torch.testing.assert_close(fast_grad, naive_grad, atol=1e-5, rtol=0)
+
+
+def test_self_fed_frames_change_what_follows_them() -> None:
+    net = small_net()
+    audio, poses, padding = batch()
+    teacher = net(audio, poses, padding, None)
+    pattern = pattern_of(29, 3, 4)
+    curriculum = net(audio, poses, padding, pattern[None].expand(3, 29))
+    first_self_fed = 1  # frame 0 is fed the start pose either way
+    torch.testing.assert_close(curriculum[:, :first_self_fed], teacher[:, :first_self_fed])
+    assert not torch.allclose(curriculum[:, first_self_fed:], teacher[:, first_self_fed:])
+    torch.testing.assert_close(net(audio, poses, padding, torch.ones(3, 29, dtype=torch.bool)), teacher)
+
+
+def test_curriculum_forward_with_dropout_uses_the_encoder_once() -> None:
+    net = small_net(dropout=0.3).train()
+    audio, poses, padding = batch()
+    pattern = pattern_of(29, 2, 3)
+    torch.manual_seed(5)
+    fast = net(audio, poses, padding, pattern[None].expand(3, 29))
+    torch.manual_seed(5)
+    naive = reference_forward(net, audio, poses, padding, pattern, torch.zeros(3, 7))
+    torch.testing.assert_close(fast, naive, atol=1e-5, rtol=0)
+
+
+def test_teacher_mask_must_be_the_same_across_the_batch() -> None:
+    net = small_net()
+    audio, poses, padding = batch()
+    mask = pattern_of(29, 2, 2)[None].repeat(3, 1)
+    mask[1, 5] = ~mask[1, 5]
+    with pytest.raises(ValueError, match="same for every sequence"):
+        net(audio, poses, padding, mask)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda a, p, m: (a[..., :5], p, m), "audio must be"),
+        (lambda a, p, m: (a, p[:, :-1], m), "poses must be"),
+        (lambda a, p, m: (a[:, :0], p[:, :0], m[:, :0]), "T >= 1"),
+        (lambda a, p, m: (a, p, m.float()), "padding_mask must be bool"),
+    ],
+)
+def test_bad_inputs_are_refused(change, message: str) -> None:
+    net = small_net()
+    audio, poses, padding = change(*batch())
+    with pytest.raises(ValueError, match=message):
+        net(audio, poses, padding)
+
+
+def test_generate_equals_the_naive_free_running_loop() -> None:
+    net = small_net().eval()
+    audio, poses, padding = batch()
+    start = torch.randn(3, 7, generator=torch.Generator().manual_seed(4))
+    generated = net.generate(audio, start, padding)
+    with torch.no_grad():
+        naive = reference_forward(net, audio, poses, padding, torch.zeros(29, dtype=torch.bool), start)
+        self_fed_forward = net(audio, poses, padding, torch.zeros(3, 29, dtype=torch.bool), start)
+    torch.testing.assert_close(generated, naive, atol=1e-5, rtol=0)
+    torch.testing.assert_close(generated, self_fed_forward, atol=1e-5, rtol=0)
+
+
+def test_long_inputs_are_windowed_for_the_encoder_and_continuous_for_the_decoder() -> None:
+    net = small_net(window=20, overlap=6).eval()
+    frames = 95
+    audio = torch.randn(2, frames, 6, generator=torch.Generator().manual_seed(2))
+    start = torch.zeros(2, 7)
+    with torch.no_grad():
+        encoding = net.encode(audio)
+        for window_start, window_stop, keep_start, keep_stop in encoder_windows(frames, 20, 6):
+            alone = net.encoder(audio[:, window_start:window_stop])
+            torch.testing.assert_close(
+                encoding[:, keep_start:keep_stop],
+                alone[:, keep_start - window_start : keep_stop - window_start],
+            )
+        naive = reference_decode(net, encoding, None, torch.zeros(frames, dtype=torch.bool), start)
+    generated = net.generate(audio, start)
+    assert generated.shape == (2, frames, 7)
+    torch.testing.assert_close(generated, naive, atol=1e-5, rtol=0)
+    with torch.no_grad():
+        torch.testing.assert_close(net.encode(audio[:, :20]), net.encoder(audio[:, :20]))
+
+
+def test_long_inputs_with_padding_stay_finite() -> None:
+    net = small_net(window=20, overlap=6).eval()
+    padding = torch.zeros(2, 70, dtype=torch.bool)
+    padding[1, 25:] = True
+    assert torch.isfinite(net.generate(torch.randn(2, 70, 6), torch.zeros(2, 7), padding)).all()
+
+
+@pytest.mark.parametrize(("window", "overlap"), [(20, 6), (20, 7), (900, 150), (10, 0), (5, 4)])
+def test_encoder_windows_tile_the_input_and_keep_context_at_seams(window: int, overlap: int) -> None:
+    for length in range(1, 4 * window):
+        windows = encoder_windows(length, window, overlap)
+        kept = [t for _, _, keep_start, keep_stop in windows for t in range(keep_start, keep_stop)]
+        assert kept == list(range(length))
+        for window_start, window_stop, keep_start, keep_stop in windows:
+            assert 0 < window_stop - window_start <= window
+            assert window_start <= keep_start < keep_stop <= window_stop
+            for t in range(keep_start, keep_stop):
+                left, right = t - window_start, window_stop - 1 - t
+                assert window_start == 0 or left >= overlap // 2
+                assert window_stop == length or right >= overlap // 2
+
+
+def test_prediction_segments_run_each_known_input_range_in_one_call() -> None:
+    pattern = torch.tensor([False, False, False, True, True, False, True, False, False, True])
+    assert prediction_segments(pattern) == [(0, 1), (1, 2), (2, 5), (5, 7), (7, 8)]
+    pattern = pattern_of(50, 10, 10)
+    segments = prediction_segments(pattern)
+    assert [stop - start for start, stop in segments] == [1] * 9 + [11] + [1] * 9 + [11] + [1] * 9
+    for start, stop in segments:
+        assert not pattern[stop]
+        assert start == 0 or not pattern[start]
+        assert pattern[start + 1 : stop].all()
+
+
+def test_net_settings_are_checked() -> None:
+    encoder = TransformerEncoder(6, 8, 1, 2, 4, 4, 16, 0.0)
+    with pytest.raises(ValueError, match="encoding_dim"):
+        HybridSeq2Seq(encoder, LSTMDecoder(7, 9, 5, 9, 1), 40, 10)
+    with pytest.raises(ValueError, match="encoder_overlap"):
+        HybridSeq2Seq(encoder, LSTMDecoder(7, 8, 5, 9, 1), 40, 40)
