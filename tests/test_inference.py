@@ -176,7 +176,7 @@ def test_generate_command_renders_the_first_file(shared_data, checkpoint, tmp_pa
 
 
 def test_three_minute_input_is_one_continuous_motion(shared_data, audio_stats, tmp_path):
-    windows = {"model.encoder_window": 300, "model.encoder_overlap": 100}
+    windows = {"model.encoder_window": 120, "model.encoder_overlap": 30}
     generator = load_generator(
         save_checkpoint(tmp_path / "windowed.ckpt", run_config(**windows), audio_stats)
     )
@@ -191,8 +191,13 @@ def test_three_minute_input_is_one_continuous_motion(shared_data, audio_stats, t
     assert np.median(steps) > 0
     assert steps.max() <= 6 * np.median(steps)
     net = generator.net
-    seams = [keep - 1 for _, _, keep, _ in encoder_windows(5400, net.encoder_window, net.encoder_overlap)[1:]]
-    assert len(seams) > 20
+    overlap = net.encoder_overlap
+    seams = [
+        t
+        for start, _ in encoder_windows(5400, net.encoder_window, overlap)[1:]
+        for t in range(start, start + overlap)
+    ]
+    assert len(seams) > 20 * overlap
     elsewhere = np.delete(steps, seams)
     assert steps[seams].max() <= 1.5 * np.quantile(elsewhere, 0.999)
 

@@ -9,7 +9,7 @@ import torch
 from gesture.config import paper_net
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
-from gesture.model.seq2seq import HybridSeq2Seq, encoder_windows, prediction_segments
+from gesture.model.seq2seq import HybridSeq2Seq, crossfade_weights, encoder_windows, prediction_segments
 
 
 def small_net(
@@ -213,12 +213,17 @@ def test_long_inputs_are_windowed_for_the_encoder_and_continuous_for_the_decoder
     start = torch.zeros(2, 7)
     with torch.no_grad():
         encoding = net.encode(audio)
-        for window_start, window_stop, keep_start, keep_stop in encoder_windows(frames, 20, 6):
-            alone = net.encoder(audio[:, window_start:window_stop])
-            torch.testing.assert_close(
-                encoding[:, keep_start:keep_stop],
-                alone[:, keep_start - window_start : keep_stop - window_start],
-            )
+        windows = encoder_windows(frames, 20, 6)
+        alone = [net.encoder(audio[:, first:last]) for first, last in windows]
+        for (first, last), (next_first, _), z, z_next in zip(
+            windows, windows[1:], alone, alone[1:], strict=False
+        ):
+            # Outside the overlaps a frame's encoding is its window's own; inside, a blend of both.
+            torch.testing.assert_close(encoding[:, first + 6 : next_first], z[:, 6 : next_first - first])
+            mixed = encoding[:, next_first:last]
+            lower = torch.minimum(z[:, next_first - first :], z_next[:, : last - next_first]) - 1e-6
+            upper = torch.maximum(z[:, next_first - first :], z_next[:, : last - next_first]) + 1e-6
+            assert bool(((mixed >= lower) & (mixed <= upper)).all())
         naive = reference_decode(net, encoding, None, torch.zeros(frames, dtype=torch.bool), start)
     generated = net.generate(audio, start)
     assert generated.shape == (2, frames, 7)
@@ -234,19 +239,27 @@ def test_long_inputs_with_padding_stay_finite() -> None:
     assert torch.isfinite(net.generate(torch.randn(2, 70, 6), torch.zeros(2, 7), padding)).all()
 
 
-@pytest.mark.parametrize(("window", "overlap"), [(20, 6), (20, 7), (900, 150), (10, 0), (5, 4)])
-def test_encoder_windows_tile_the_input_and_keep_context_at_seams(window: int, overlap: int) -> None:
-    for length in range(1, 4 * window):
+@pytest.mark.parametrize(("window", "overlap"), [(20, 6), (20, 7), (900, 150), (10, 1), (10, 5)])
+def test_encoder_windows_overlap_by_exactly_overlap_and_weights_sum_to_one(window: int, overlap: int) -> None:
+    for length in range(window + 1, 4 * window):
         windows = encoder_windows(length, window, overlap)
-        kept = [t for _, _, keep_start, keep_stop in windows for t in range(keep_start, keep_stop)]
-        assert kept == list(range(length))
-        for window_start, window_stop, keep_start, keep_stop in windows:
-            assert 0 < window_stop - window_start <= window
-            assert window_start <= keep_start < keep_stop <= window_stop
-            for t in range(keep_start, keep_stop):
-                left, right = t - window_start, window_stop - 1 - t
-                assert window_start == 0 or left >= overlap // 2
-                assert window_stop == length or right >= overlap // 2
+        assert windows[0][0] == 0 and windows[-1][1] == length
+        total = torch.zeros(length)
+        for (start, stop), (next_start, _) in zip(windows, windows[1:], strict=False):
+            assert stop - start == window and stop - next_start == overlap
+        for start, stop in windows:
+            assert 0 < stop - start <= window
+            total[start:stop] += crossfade_weights(start, stop, length, overlap)
+        torch.testing.assert_close(total, torch.ones(length))
+
+
+def test_windowed_encoding_has_no_seam() -> None:
+    net = small_net(window=20, overlap=6).eval()
+    audio = torch.randn(1, 200, 6, generator=torch.Generator().manual_seed(4)).cumsum(1) * 0.05
+    with torch.no_grad():
+        steps = net.encode(audio).diff(dim=1).norm(dim=-1)[0]
+    seams = [start for start, _ in encoder_windows(200, 20, 6)[1:]]
+    assert steps[seams].max() < 3 * steps.median()
 
 
 def test_prediction_segments_run_each_known_input_range_in_one_call() -> None:

@@ -36,26 +36,31 @@ def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
     return list(zip([0, *self_fed[:-1]], self_fed, strict=True))
 
 
-def encoder_windows(length: int, window: int, overlap: int) -> list[tuple[int, int, int, int]]:
-    """How to encode `length` frames in windows of at most `window` frames: `[(window_start,
-    window_stop, keep_start, keep_stop), ...]`.
+def encoder_windows(length: int, window: int, overlap: int) -> list[tuple[int, int]]:
+    """How to encode `length` frames in windows of at most `window` frames: `[(start, stop), ...]`.
 
-    Windows start every `window - overlap` frames; each keeps the frames of its middle, so that
-    every kept frame has at least `overlap // 2` frames of context on each side (or all there is,
-    at the ends of the input). The kept ranges tile 0..length exactly.
+    Windows start every `window - overlap` frames, so consecutive windows share exactly `overlap`
+    frames (the last one may be shorter); together they cover 0..length.
     """
     stride = window - overlap
-    windows = []
-    window_start = 0
-    while True:
-        window_stop = min(window_start + window, length)
-        keep_start = 0 if window_start == 0 else window_start + overlap // 2
-        last = window_stop == length
-        keep_stop = length if last else window_stop - (overlap - overlap // 2)
-        windows.append((window_start, window_stop, keep_start, keep_stop))
-        if last:
-            return windows
-        window_start += stride
+    windows = [(0, min(window, length))]
+    while windows[-1][1] < length:
+        start = windows[-1][0] + stride
+        windows.append((start, min(start + window, length)))
+    return windows
+
+
+def crossfade_weights(start: int, stop: int, length: int, overlap: int) -> torch.Tensor:
+    """`(stop - start,)` weights of one window's encoding: ramping linearly from 0 to 1 over the
+    `overlap` frames it shares with the previous window, and from 1 to 0 over those it shares
+    with the next, so that the weights of all windows sum to 1 on every frame."""
+    weights = torch.ones(stop - start)
+    ramp = (torch.arange(overlap) + 0.5) / overlap
+    if start > 0:
+        weights[:overlap] = ramp
+    if stop < length:
+        weights[-overlap:] = weights[-overlap:] * ramp.flip(0)
+    return weights
 
 
 class HybridSeq2Seq(nn.Module):
@@ -80,10 +85,10 @@ class HybridSeq2Seq(nn.Module):
                 f"seq2seq.py: the encoder's model_dim ({encoder.model_dim}) must equal the decoder's "
                 f"encoding_dim ({decoder.encoding_dim})"
             )
-        if not 0 <= encoder_overlap < encoder_window:
+        if not 0 < encoder_overlap <= encoder_window // 2:
             raise ValueError(
-                f"seq2seq.py: need 0 <= encoder_overlap < encoder_window, got overlap={encoder_overlap}, "
-                f"window={encoder_window}"
+                f"seq2seq.py: need 0 < encoder_overlap <= encoder_window / 2 (each frame in at most two "
+                f"windows), got overlap={encoder_overlap}, window={encoder_window}"
             )
         self.encoder = encoder
         self.decoder = decoder
@@ -144,19 +149,18 @@ class HybridSeq2Seq(nn.Module):
 
     def encode(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
         """The latent sequence z for any length: `audio (B, T, audio_dim)`, `padding_mask (B, T)`
-        bool True = padding (or None) -> `(B, T, model_dim)`; windowed beyond `encoder_window` frames.
+        bool True = padding (or None) -> `(B, T, model_dim)`; beyond `encoder_window` frames, windows
+        overlapping by `encoder_overlap` frames are cross-faded (`crossfade_weights`).
         """
         frames = audio.shape[1]
         if frames <= self.encoder_window:
             return self.encoder(audio, padding_mask)
-        pieces = []
-        for window_start, window_stop, keep_start, keep_stop in encoder_windows(
-            frames, self.encoder_window, self.encoder_overlap
-        ):
-            window_mask = None if padding_mask is None else padding_mask[:, window_start:window_stop]
-            encoded = self.encoder(audio[:, window_start:window_stop], window_mask)
-            pieces.append(encoded[:, keep_start - window_start : keep_stop - window_start])
-        return torch.cat(pieces, dim=1)
+        encoding = audio.new_zeros(audio.shape[0], frames, self.encoder.model_dim)
+        for start, stop in encoder_windows(frames, self.encoder_window, self.encoder_overlap):
+            window_mask = None if padding_mask is None else padding_mask[:, start:stop]
+            weights = crossfade_weights(start, stop, frames, self.encoder_overlap).to(audio)
+            encoding[:, start:stop] += self.encoder(audio[:, start:stop], window_mask) * weights[:, None]
+        return encoding
 
     @torch.no_grad()
     def generate(
