@@ -27,8 +27,10 @@ def demo_dataset(tmp_path_factory) -> Path:
     """A small embedded demo dataset (about 2 minutes of training speech), built once per session."""
     from gesture.data.demo import ensure_demo_dataset
 
+    from tests.demo_training import DEMO_MINUTES
+
     root = tmp_path_factory.mktemp("demo") / "demo"
-    ensure_demo_dataset(root, minutes=2.0, seed=0)
+    ensure_demo_dataset(root, minutes=DEMO_MINUTES, seed=0)
     return root
 
 

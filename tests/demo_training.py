@@ -10,6 +10,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 # Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
 TEST_EPOCHS = 15
+# The session's demo dataset (tests/conftest.py `demo_dataset`): the builder then finds it complete.
+DEMO_MINUTES = 2.0
 
 
 def train_command(
@@ -18,12 +20,13 @@ def train_command(
     return [
         sys.executable, "-m", "gesture.train", *(["-m"] if multirun else []), "+experiment=demo",
         f"paths.log_dir={log_dir}", f"data.root={demo_dataset}", f"data.cache_dir={cache}",
-        f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
+        f"data.builder.minutes={DEMO_MINUTES}", f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
     ]  # fmt: skip
 
 
 def run(command: list[str], **kwargs) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # One thread: small nets step faster without thread hand-offs, and the test machine is shared.
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(command, cwd=REPO, capture_output=True, text=True, env=env, timeout=900, **kwargs)
 
 

@@ -268,7 +268,8 @@ def frechet_distance(mean_a: np.ndarray, cov_a: np.ndarray, mean_b: np.ndarray, 
     eigenvalues = np.linalg.eigvalsh((product + product.T) / 2)
     cross_trace = float(np.sqrt(np.clip(eigenvalues, 0.0, None)).sum())
     difference = mean_a - mean_b
-    return float(difference @ difference + np.trace(cov_a) + np.trace(cov_b) - 2.0 * cross_trace)
+    distance = float(difference @ difference + np.trace(cov_a) + np.trace(cov_b) - 2.0 * cross_trace)
+    return max(distance, 0.0)  # never below 0; rounding can leave -1e-12 for identical sets
 
 
 def gaussian(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,277 @@
+"""Killed runs: a SIGKILLed training resumes where its last.ckpt stopped (epoch, step, curriculum),
+a SIGKILLed caching run leaves no partial cache entry, and checkpoints, BVH and MP4 files are
+written to a temporary file beside the target and renamed into place."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import numpy as np
+import pytest
+import torch
+
+import gesture.data.datamodule as datamodule_module
+import gesture.io
+from gesture.config import compose_config
+from gesture.data.demo_skeleton import demo_skeleton
+from gesture.errors import InputError
+from gesture.motion import Motion, read_bvh, write_bvh
+from gesture.render import render_contact_sheet, render_video
+from gesture.training.checkpoint_io import AtomicCheckpointIO
+from gesture.training.curriculum import SELF_FED_METRIC, curriculum_self_fed_frames
+
+REPO = Path(__file__).resolve().parents[1]
+TINY_NET = [
+    "model.decoder.hidden_size=16", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
+    "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.decoder.pose_embedding_dim=16",
+    "model.encoder.feedforward_dim=32",
+]  # fmt: skip
+POLL_S = 0.02
+WAIT_S = 240.0
+
+
+def environment() -> dict[str, str]:
+    """Unbuffered output and one thread (small nets on a shared machine run far faster so)."""
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
+
+
+def wait_for(condition, process: subprocess.Popen) -> None:
+    """Poll `condition()` until it holds; fail if `process` ends first or WAIT_S passes."""
+    deadline = time.monotonic() + WAIT_S
+    while not condition():
+        if process.poll() is not None:
+            raise AssertionError(f"the process ended (status {process.returncode}) before the condition held")
+        if time.monotonic() > deadline:
+            process.kill()
+            raise AssertionError(f"the condition did not hold within {WAIT_S} s")
+        time.sleep(POLL_S)
+
+
+def kill(process: subprocess.Popen) -> None:
+    os.kill(process.pid, signal.SIGKILL)
+    assert process.wait(timeout=60) == -signal.SIGKILL
+
+
+# ----- training -------------------------------------------------------------------------------------
+
+
+def train_command(demo_dataset: Path, log_dir: Path, cache: Path, *overrides: str) -> list[str]:
+    return [
+        sys.executable, "-m", "gesture.train", "+experiment=demo", f"data.root={demo_dataset}",
+        "data.builder=null", f"data.cache_dir={cache}", f"paths.log_dir={log_dir}", "logger=csv",
+        "data.val_free_run_sentences=2", *TINY_NET, *overrides,
+    ]  # fmt: skip
+
+
+def epoch_metrics(metrics_csv: Path, name: str) -> dict[int, float]:
+    """epoch -> value of an epoch-level metric in a CSVLogger metrics.csv."""
+    with metrics_csv.open() as f:
+        return {int(row["epoch"]): float(row[name]) for row in csv.DictReader(f) if row.get(name)}
+
+
+@pytest.mark.slow
+def test_killed_training_resumes_at_the_saved_epoch_step_and_curriculum(demo_dataset, tmp_path):
+    log_dir, cache = tmp_path / "logs", tmp_path / "cache"
+    first = subprocess.Popen(
+        train_command(demo_dataset, log_dir, cache, "trainer.max_epochs=100"),
+        cwd=REPO, env=environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    wait_for(lambda: any(log_dir.glob("train/demo/runs/*/checkpoints/last.ckpt")), first)
+    kill(first)
+    (killed_run,) = log_dir.glob("train/demo/runs/*")
+    saved = torch.load(killed_run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    epoch, step = saved["epoch"], saved["global_step"]
+    assert step > 0
+
+    done = subprocess.run(
+        train_command(demo_dataset, log_dir, cache, "ckpt_path=last", f"trainer.max_epochs={epoch + 3}"),
+        cwd=REPO, env=environment(), capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    (resumed_run,) = set(log_dir.glob("train/demo/runs/*")) - {killed_run}
+    metrics = resumed_run / "csv" / "version_0" / "metrics.csv"
+    self_fed = epoch_metrics(metrics, SELF_FED_METRIC)
+    assert sorted(self_fed) == [epoch + 1, epoch + 2], "the epochs continue after the saved one"
+    curriculum = compose_config("train", ["+experiment=demo", "paths.output_dir=unused"]).callbacks.curriculum
+    for resumed_epoch, p in self_fed.items():
+        assert p == curriculum_self_fed_frames(resumed_epoch, curriculum.rate, curriculum.max_self_fed)
+    assert self_fed[epoch + 1] > 0, "the curriculum is not back at plain teacher forcing"
+    with metrics.open() as f:
+        steps = [int(row["step"]) for row in csv.DictReader(f) if row.get("train/loss_step")]
+    assert min(steps) > step, "the global step continues from the saved one"
+    final = torch.load(resumed_run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    assert final["epoch"] == epoch + 2
+    assert final["global_step"] == step * (epoch + 3) // (epoch + 1), "every epoch has the same steps"
+
+
+# ----- the feature cache ----------------------------------------------------------------------------
+
+# A caching run whose features take a while and whose second cache entry stalls between being
+# written to its temporary file and being renamed (the parent kills it there).
+SLOW_CACHING = """
+import os, sys, time
+from pathlib import Path
+import hydra
+import gesture.data.datamodule as datamodule_module
+from gesture.config import compose_config
+
+root, cache = sys.argv[1], Path(sys.argv[2])
+features = datamodule_module.extract_audio_features
+def slow_features(*args, **kwargs):
+    time.sleep(0.2)
+    return features(*args, **kwargs)
+datamodule_module.extract_audio_features = slow_features
+rename = os.replace
+def stalled_rename(source, target):
+    if str(target).endswith(".npz") and any(cache.glob("*.npz")):
+        time.sleep(600)
+    rename(source, target)
+os.replace = stalled_rename
+overrides = ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null",
+             "paths.output_dir=unused"]
+hydra.utils.instantiate(compose_config("train", overrides).data).prepare_data()
+"""
+
+
+def make_datamodule(root: Path, cache: Path):
+    overrides = ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null"]
+    return hydra.utils.instantiate(compose_config("train", [*overrides, "paths.output_dir=unused"]).data)
+
+
+def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
+    demo_dataset, tmp_path, monkeypatch
+):
+    cache = tmp_path / "cache"
+    script = tmp_path / "slow_caching.py"
+    script.write_text(SLOW_CACHING)
+    child = subprocess.Popen(
+        [sys.executable, str(script), str(demo_dataset), str(cache)],
+        cwd=REPO, env=environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    wait_for(lambda: any(cache.glob("*.npz")) and any(cache.glob(".*.tmp")), child)
+    kill(child)
+
+    entries = sorted(cache.glob("*.npz"))
+    assert len(entries) == 1 and len(list(cache.glob(".*.tmp"))) == 1
+    with np.load(entries[0], allow_pickle=False) as entry:
+        assert entry["audio"].shape[1] == 40 and entry["poses"].shape == (entry["audio"].shape[0], 672)
+
+    calls = []
+    features = datamodule_module.extract_audio_features
+    monkeypatch.setattr(
+        datamodule_module,
+        "extract_audio_features",
+        lambda path, **kw: calls.append(path) or features(path, **kw),
+    )
+    datamodule = make_datamodule(demo_dataset, cache)
+    datamodule.prepare_data()
+    recordings = [r for split in datamodule.splits for r in datamodule._split_recordings(split)]
+    assert len(calls) == len(recordings) - 1, "only the recordings without a whole entry are computed"
+    assert len(set(calls)) == len(calls)
+    assert len(list(cache.glob("*.npz"))) == len(recordings)
+
+
+# ----- atomic files -----------------------------------------------------------------------------------
+
+
+def leftovers(folder: Path) -> list[Path]:
+    """Temporary files (`.NAME.XXXX.tmp`) left in a folder."""
+    return sorted(folder.glob(".*.tmp"))
+
+
+def failing_fsync(fd: int) -> None:
+    raise OSError(28, "No space left on device")
+
+
+def record_renames(monkeypatch) -> list[tuple[Path, Path]]:
+    """Record every os.replace(source, target) (and still rename)."""
+    renames: list[tuple[Path, Path]] = []
+    rename = os.replace
+
+    def recording(source, target):
+        renames.append((Path(source), Path(target)))
+        rename(source, target)
+
+    monkeypatch.setattr(os, "replace", recording)
+    return renames
+
+
+def assert_written_beside_and_renamed(renames: list[tuple[Path, Path]], target: Path) -> None:
+    (source,) = [s for s, t in renames if t == target]
+    assert source.parent == target.parent and source.name.startswith(f".{target.name}.")
+
+
+def test_checkpoints_are_written_beside_the_target_and_renamed(tmp_path, monkeypatch):
+    target = tmp_path / "checkpoints" / "last.ckpt"
+    io = AtomicCheckpointIO()
+    renames = record_renames(monkeypatch)
+    io.save_checkpoint({"epoch": 3, "weights": torch.arange(5.0)}, target)
+    assert_written_beside_and_renamed(renames, target)
+    assert torch.load(target, weights_only=True)["epoch"] == 3
+
+    monkeypatch.setattr(gesture.io.os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="No space left"):
+        io.save_checkpoint({"epoch": 4, "weights": torch.arange(5.0)}, target)
+    assert torch.load(target, weights_only=True)["epoch"] == 3, "a failed save keeps the previous checkpoint"
+    assert leftovers(target.parent) == []
+
+
+def test_training_configs_save_checkpoints_atomically(tmp_path):
+    for trainer in ("cpu", "gpu", "ddp"):
+        cfg = compose_config(
+            "train",
+            [
+                "+experiment=demo",
+                f"trainer={trainer}",
+                "trainer.accelerator=cpu",
+                f"paths.output_dir={tmp_path}",
+            ],
+        )
+        built = hydra.utils.instantiate(cfg.trainer, logger=False, enable_progress_bar=False)
+        assert isinstance(built.strategy.checkpoint_io, AtomicCheckpointIO), trainer
+
+
+def rest_pose(frames: int) -> Motion:
+    skeleton = demo_skeleton()
+    values = np.zeros((frames, skeleton.num_channels))
+    for joint in range(skeleton.num_joints):
+        columns, axes = skeleton.position_columns(joint)
+        values[:, columns] = skeleton.offsets[joint, axes]
+    return Motion(skeleton=skeleton, frame_time=1 / 30, values=values)
+
+
+def test_bvh_files_are_written_beside_the_target_and_renamed(tmp_path, monkeypatch):
+    target = tmp_path / "out.bvh"
+    renames = record_renames(monkeypatch)
+    write_bvh(rest_pose(5), target)
+    assert_written_beside_and_renamed(renames, target)
+
+    monkeypatch.setattr(gesture.io.os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="No space left"):
+        write_bvh(rest_pose(9), target)
+    assert read_bvh(target).num_frames == 5, "a failed write keeps the previous file"
+    assert leftovers(tmp_path) == []
+
+
+def test_videos_and_sheets_are_written_beside_the_target_and_renamed(tmp_path, monkeypatch):
+    video, sheet = tmp_path / "out.mp4", tmp_path / "out.png"
+    renames = record_renames(monkeypatch)
+    render_video(rest_pose(6), None, video)
+    render_contact_sheet(rest_pose(6), sheet, frames=2)
+    assert_written_beside_and_renamed(renames, video)
+    assert_written_beside_and_renamed(renames, sheet)
+    before = video.read_bytes()
+
+    not_audio = tmp_path / "speech.wav"
+    not_audio.write_bytes(b"not audio at all")
+    with pytest.raises(InputError, match="ffmpeg could not write"):
+        render_video(rest_pose(6), not_audio, video)
+    assert video.read_bytes() == before, "a failed render keeps the previous video"
+    assert leftovers(tmp_path) == []
