@@ -9,6 +9,8 @@ defaults:
   - logger: tensorboard
   - trainer: default
   - hydra: default
+  # hparams_search=optuna turns a multirun into an Optuna search (pip install -e ".[optuna]").
+  - hparams_search: null
 
 task_name: train
 experiment_name: default

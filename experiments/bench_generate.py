@@ -109,7 +109,8 @@ def main(threads: int | None = None) -> str:
         f"Decoder weights read per frame: {weight_mb:.1f} MB; at batch 1 that is "
         f"{weight_mb / 1e3 / (times['reference'] / frames):.1f} GB/s (the floor's mat-vec reaches "
         f"{weight_mb / 1e3 / floor_s:.1f} GB/s). Largest difference net.generate vs the naive loop "
-        f"over {naive_frames} frames: {difference:.1e}. Torch threads: {torch.get_num_threads()}.",
+        f"over {naive_frames} frames: {difference:.1e} (random weights, and each frame feeds the next, "
+        f"so float rounding compounds; tests/test_model_seq2seq.py checks equality within 1e-5 on small nets). Torch threads: {torch.get_num_threads()}.",
     ]
     return "\n".join(lines)
 

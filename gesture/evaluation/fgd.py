@@ -34,9 +34,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from gesture.cli import run_reporting_input_errors
-from gesture.io import atomic_write_bytes
 from gesture.errors import InputError
 from gesture.evaluation.positions import load_positions_folder
+from gesture.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
