@@ -10,6 +10,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 # Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
 TEST_EPOCHS = 15
+# A net small enough that a training epoch takes a second (for tests of behaviour, not of learning).
+TINY_NET = [
+    "model.decoder.hidden_size=16", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
+    "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.decoder.pose_embedding_dim=16",
+    "model.encoder.feedforward_dim=32",
+]  # fmt: skip
 # The session's demo dataset (tests/conftest.py `demo_dataset`): the builder then finds it complete.
 DEMO_MINUTES = 2.0
 
@@ -24,9 +30,14 @@ def train_command(
     ]  # fmt: skip
 
 
+def environment() -> dict[str, str]:
+    """Unbuffered output and one thread: small nets step faster without thread hand-offs, and the
+    test machine may be shared."""
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
+
+
 def run(command: list[str], **kwargs) -> subprocess.CompletedProcess:
-    # One thread: small nets step faster without thread hand-offs, and the test machine is shared.
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
+    env = environment()
     return subprocess.run(command, cwd=REPO, capture_output=True, text=True, env=env, timeout=900, **kwargs)
 
 

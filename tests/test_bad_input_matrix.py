@@ -25,15 +25,11 @@ from scipy.signal import resample_poly
 
 from gesture.audio import feature_frame_count
 from gesture.motion import GENEA_56, joint_positions, read_bvh
+from tests.demo_training import TINY_NET, environment
 
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_NET = [
-    "model.decoder.hidden_size=16", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
-    "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.decoder.pose_embedding_dim=16",
-    "model.encoder.feedforward_dim=32",
-]  # fmt: skip
 # A checkpoint of another pose width: the first 50 of the 56 pose joints (12 numbers each).
 NARROW_JOINTS = GENEA_56[:50]
 NARROW = [
@@ -46,9 +42,13 @@ TRAIN_RECORDING = "trn_demo_001"
 def run(*command: str) -> subprocess.CompletedProcess:
     """Run `python -m ...` in the repository, unbuffered, on one thread (small nets on a shared
     machine run many times faster without thread hand-offs)."""
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-m", *command], cwd=REPO, capture_output=True, text=True, env=env, timeout=300
+        [sys.executable, "-m", *command],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        env=environment(),
+        timeout=300,
     )
 
 

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import csv
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,14 +11,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.demo_training import TINY_NET, environment
+
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_NET = [
-    "model.decoder.hidden_size=16", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
-    "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.decoder.pose_embedding_dim=16",
-    "model.encoder.feedforward_dim=32",
-]  # fmt: skip
 EPOCHS = 2
 
 
@@ -31,8 +27,7 @@ def train(demo_dataset: Path, log_dir: Path, cache: Path, seed: int) -> Path:
         "trainer=cpu", "trainer.deterministic=true", "data.num_workers=0", f"trainer.max_epochs={EPOCHS}",
         "data.val_free_run_sentences=2", *TINY_NET,
     ]  # fmt: skip
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
-    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(command, cwd=REPO, env=environment(), capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     (run,) = log_dir.glob("train/demo/runs/*")
     return run

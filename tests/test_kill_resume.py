@@ -26,20 +26,11 @@ from gesture.motion import Motion, read_bvh, write_bvh
 from gesture.render import render_contact_sheet, render_video
 from gesture.training.checkpoint_io import AtomicCheckpointIO
 from gesture.training.curriculum import SELF_FED_METRIC, curriculum_self_fed_frames
+from tests.demo_training import TINY_NET, environment
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_NET = [
-    "model.decoder.hidden_size=16", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
-    "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.decoder.pose_embedding_dim=16",
-    "model.encoder.feedforward_dim=32",
-]  # fmt: skip
 POLL_S = 0.02
 WAIT_S = 240.0
-
-
-def environment() -> dict[str, str]:
-    """Unbuffered output and one thread (small nets on a shared machine run far faster so)."""
-    return {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1"}
 
 
 def wait_for(condition, process: subprocess.Popen) -> None:
