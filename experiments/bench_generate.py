@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.profiling import operator_profile
 from gesture.config import paper_net
 from gesture.model.decoder import FrameStepper
 from gesture.model.seq2seq import HybridSeq2Seq
@@ -50,6 +51,8 @@ def best_times(runs: dict[str, Callable[[], torch.Tensor]], rounds: int) -> tupl
         for name, run in runs.items():
             start = time.perf_counter()
             results[name] = run()
+            if results[name].is_cuda:
+                torch.cuda.synchronize()
             best[name] = min(best[name], time.perf_counter() - start)
     return best, results
 
@@ -61,18 +64,21 @@ def bandwidth_floor(weight_bytes: int, repeats: int = 20) -> float:
     return best_times({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
 
 
-def main(threads: int | None = None) -> str:
-    """Run the measurement (on `threads` torch threads, None: the default); a Markdown table of
-    wall times, RTF per file and speed-ups."""
+def main(threads: int | None = None, device: str = "cpu") -> str:
+    """Run the measurement (on `threads` torch threads, None: the default; on `device`); a
+    Markdown table of wall times, RTF per file and speed-ups."""
+    if device == "cuda" and not torch.cuda.is_available():
+        return "bench_generate: SKIPPED, --device cuda asked for but no CUDA device is available"
     if threads is not None:
         torch.set_num_threads(threads)
     torch.manual_seed(0)
-    net = paper_net().eval()
+    net = paper_net().eval().to(device)
     stepper = FrameStepper(net.decoder)
     frames = SECONDS * FPS
-    one = torch.randn(1, frames, net.encoder.audio_dim)
-    many = torch.randn(FILES, frames, net.encoder.audio_dim)
-    start_one, start_many = torch.zeros(1, net.decoder.pose_dim), torch.zeros(FILES, net.decoder.pose_dim)
+    one = torch.randn(1, frames, net.encoder.audio_dim, device=device)
+    many = torch.randn(FILES, frames, net.encoder.audio_dim, device=device)
+    start_one = torch.zeros(1, net.decoder.pose_dim, device=device)
+    start_many = torch.zeros(FILES, net.decoder.pose_dim, device=device)
     naive_frames = NAIVE_SECONDS * FPS
 
     times, results = best_times(
@@ -112,10 +118,19 @@ def main(threads: int | None = None) -> str:
         f"over {naive_frames} frames: {difference:.1e} (random weights, and each frame feeds the next, "
         f"so float rounding compounds; tests/test_model_seq2seq.py checks equality within 1e-5 on small nets). Torch threads: {torch.get_num_threads()}.",
     ]
+    lines += [
+        "",
+        f"Where batch-1 generation of {NAIVE_SECONDS} s spends its time (torch.profiler): the per-frame "
+        "matrix products, each reading a weight matrix from memory.",
+        "",
+        operator_profile(lambda: net.generate(one[:, :naive_frames], start_one)),
+    ]
     return "\n".join(lines)
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="generation speed at paper size")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own)")
-    print(main(parser.parse_args().threads))
+    parser.add_argument("--device", default="cpu", help="cpu or cuda (skipped when no GPU is present)")
+    args = parser.parse_args()
+    print(main(args.threads, args.device))

@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.profiling import operator_profile
 from gesture.config import paper_net
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.training.curriculum import curriculum_teacher_mask
@@ -99,6 +100,12 @@ def main(device: str = "cpu", steps: int = 3) -> str:
     lines += [
         f"| {name} | {statistics.median(seconds):.3f} | {min(seconds):.3f} | {statistics.median(seconds) / baseline:.2f}x |"
         for name, seconds in times.items()
+    ]
+    lines += [
+        "",
+        f"Where a curriculum {SELF_FED}/{TEACHER} training step spends its time (torch.profiler, one step):",
+        "",
+        operator_profile(lambda: training_step(net, optimizer, modes[1][1], poses)),
     ]
     return "\n".join(lines)
 
