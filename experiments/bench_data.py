@@ -24,7 +24,7 @@ import soundfile
 from omegaconf import DictConfig
 
 from gesture.audio import extract_audio_features
-from gesture.config import compose_config
+from gesture.config import demo_data_config
 from gesture.data.datamodule import GestureDataModule
 from gesture.data.demo import ensure_demo_dataset
 
@@ -33,21 +33,6 @@ WARM_REPEATS = 3
 WARM_TARGET = 0.02
 """Warm setup should take at most this fraction of the cold setup's wall time (issue 3)."""
 PROFILE_ROWS = 5
-
-
-def data_config(root: Path, cache: Path) -> DictConfig:
-    """The demo experiment's `data` config, pointed at `root` and `cache`, without the builder."""
-    cfg = compose_config(
-        "train",
-        [
-            "+experiment=demo",
-            f"data.root={root}",
-            f"data.cache_dir={cache}",
-            "data.builder=null",
-            "paths.output_dir=unused",
-        ],
-    )
-    return cfg.data
 
 
 def timed_setup(cfg: DictConfig) -> float:
@@ -95,7 +80,7 @@ def main() -> str:
         start = time.perf_counter()
         root = ensure_demo_dataset(tmp / "demo", minutes=DEMO_MINUTES, seed=DEMO_SEED)
         build = time.perf_counter() - start
-        cfg = data_config(root, tmp / "cache")
+        cfg = demo_data_config(root, tmp / "cache")
         wavs = sorted(root.glob("*/wav/*.wav"))
         hours = sum(soundfile.info(wav).duration for wav in wavs) / 3600
         first_call, extraction = feature_timings(wavs, cfg)

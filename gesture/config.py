@@ -26,3 +26,14 @@ def paper_net():
 
     cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"])
     return hydra.utils.instantiate(cfg.model).net
+
+
+def demo_data_config(root: Path, cache: Path, *overrides: str) -> DictConfig:
+    """The demo experiment's `data` config pointed at an existing dataset `root` and a feature cache
+    `cache` (no builder: nothing is generated), with further `data.*` overrides."""
+    cfg = compose_config(
+        "train",
+        ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null",
+         "paths.output_dir=unused", *overrides],
+    )  # fmt: skip
+    return cfg.data

@@ -13,23 +13,12 @@ import soundfile as sf
 import torch
 
 import gesture.data.datamodule as datamodule_module
-from gesture.config import compose_config
+from gesture.config import compose_config, demo_data_config
 from gesture.errors import InputError
 
 
 def make_datamodule(root: Path, cache: Path, *overrides: str):
-    cfg = compose_config(
-        "train",
-        [
-            "+experiment=demo",
-            f"data.root={root}",
-            f"data.cache_dir={cache}",
-            "data.builder=null",
-            "paths.output_dir=unused",
-            *overrides,
-        ],
-    )
-    return hydra.utils.instantiate(cfg.data)
+    return hydra.utils.instantiate(demo_data_config(root, cache, *overrides))
 
 
 @pytest.fixture(scope="module")
