@@ -23,7 +23,7 @@ test-fast:
 	$(PY) -m pytest -q -m "not slow"
 
 bench:
-	$(PY) -m experiments.run_benchmarks
+	$(PY) -m experiments.run_benchmarks $(BENCH_ARGS)
 
 lint:
 	$(PY) -m ruff check gesture tests experiments

@@ -61,3 +61,7 @@ hydra:
     dir: ${output}
   job:
     chdir: false
+  # An output folder that cannot be made is a one-line error (exit 2), not a traceback.
+  callbacks:
+    run_folder:
+      _target_: gesture.hydra_callbacks.RunFolderCheck

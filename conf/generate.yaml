@@ -23,6 +23,13 @@ device: cpu
 # steps at which the threads wait for each other: on a busy machine, or for a small model, 1 thread
 # can be much faster.
 threads: null
+# How the decoder's LSTM matrices are stored: float32 (the net's own arithmetic) or int8 (CPU
+# only; reads ~3x fewer bytes per frame, so batch-1 decoding is ~2x faster; the motion is close to,
+# not equal to, float32's; experiments/RESULTS.md measures both).
+decoder_weights: float32
+# On a CUDA device, this many frame steps are recorded as one CUDA graph and replayed (no per-frame
+# launch overhead); 0 = plain per-frame steps. Ignored on CPU.
+cuda_graph_frames: 32
 # Seeds torch before generating (the net runs in eval mode, so generation is deterministic).
 seed: 1234
 # Gaussian smoothing of the pose features over time, in frames (standard deviation); 0 = off.

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments.targets import BenchReport
 from gesture.config import compose_config
 from gesture.data.batching import BucketBatchSampler, padding_fraction
 from gesture.data.segmentation import segment_sentences, sentence_frame_span
@@ -89,11 +90,13 @@ def table_rows(name: str, lengths: np.ndarray, cfg: DictConfig) -> list[str]:
     ]
 
 
-def main() -> str:
+def main() -> BenchReport:
     """Run the measurement; a Markdown table of padding fractions and batch-building times."""
     tsvs = sorted(TRANSCRIPTS.glob("*.tsv"))
     if not tsvs:
-        return f"bench_batching: SKIPPED, no transcripts found at {TRANSCRIPTS} (they live in ../shared/data beside the checkout)"
+        return BenchReport(
+            f"bench_batching: SKIPPED, no transcripts found at {TRANSCRIPTS} (they live in ../shared/data beside the checkout)"
+        )
     cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"]).data
     lengths = sentence_lengths(tsvs, cfg)
     pooled = np.random.default_rng(POOL_SEED).choice(lengths, size=POOLED_SENTENCES, replace=True)
@@ -111,7 +114,7 @@ def main() -> str:
     ]
     lines += table_rows("4 transcripts", lengths, cfg)
     lines += table_rows(f"pooled x{POOLED_SENTENCES}", pooled, cfg)
-    return "\n".join(lines)
+    return BenchReport("\n".join(lines))
 
 
 if __name__ == "__main__":

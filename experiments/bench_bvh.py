@@ -12,11 +12,14 @@ from pathlib import Path
 import bvhio
 import numpy as np
 
+from experiments.targets import BenchReport, Target
 from gesture.motion import joint_positions, read_bvh
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SAMPLE = SHARED_DATA / "zeggs_unifiedgesture" / "067_Speech_2_x_1_0.bvh"
 OUR_REPEATS = 3
+SPEED_UP_TARGET = 5.0
+"""Parse + FK should be at least this many times faster than bvhio (issue 8)."""
 
 
 def bvhio_positions(path: Path) -> tuple[np.ndarray, float, float]:
@@ -47,10 +50,12 @@ def our_positions(path: Path) -> tuple[np.ndarray, float, float]:
     return positions, min(parse_times), min(fk_times)
 
 
-def main() -> str:
+def main() -> BenchReport:
     """Run the measurement; a Markdown table of wall times and the speed-up over bvhio."""
     if not SAMPLE.is_file():
-        return f"bench_bvh: SKIPPED, sample file not found at {SAMPLE} (it lives in ../shared/data beside the checkout)"
+        return BenchReport(
+            f"bench_bvh: SKIPPED, sample file not found at {SAMPLE} (it lives in ../shared/data beside the checkout)"
+        )
     ours, our_parse, our_fk = our_positions(SAMPLE)
     theirs, their_parse, their_fk = bvhio_positions(SAMPLE)
     difference = float(np.abs(ours - theirs).max())
@@ -67,7 +72,11 @@ def main() -> str:
         "|---|---|---|---|",
     ]
     lines += [f"| {name} | {mine:.3f} | {other:.3f} | {other / mine:.1f}x |" for name, mine, other in rows]
-    return "\n".join(lines)
+    speed_up = (their_parse + their_fk) / (our_parse + our_fk)
+    target = Target(
+        "BVH parse + FK, speed-up over bvhio", speed_up, SPEED_UP_TARGET, "{:.1f}x", higher_is_better=True
+    )
+    return BenchReport("\n".join(lines), [target])
 
 
 if __name__ == "__main__":

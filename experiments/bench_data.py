@@ -23,6 +23,7 @@ import hydra
 import soundfile
 from omegaconf import DictConfig
 
+from experiments.targets import BenchReport, Target
 from gesture.audio import extract_audio_features
 from gesture.config import demo_data_config
 from gesture.data.datamodule import GestureDataModule
@@ -73,7 +74,7 @@ def feature_timings(wavs: list[Path], cfg: DictConfig) -> tuple[float, float]:
     return first, time.perf_counter() - start
 
 
-def main() -> str:
+def main() -> BenchReport:
     """Run the measurement; a Markdown table of cold/warm setup and feature-extraction wall times."""
     with tempfile.TemporaryDirectory(prefix="bench-data-") as folder:
         tmp = Path(folder)
@@ -110,7 +111,9 @@ def main() -> str:
     ]
     lines = ["| measurement | value |", "|---|---|"]
     lines += [f"| {name} | {value} |" for name, value in rows]
-    return "\n".join(lines + [""] + [f"- {note}" for note in notes])
+    limit = "" if ratio <= WARM_TARGET else notes[-1]
+    target = Target("warm setup() / cold setup()", ratio, WARM_TARGET, "{:.2%}", limit=limit)
+    return BenchReport("\n".join(lines + [""] + [f"- {note}" for note in notes]), [target])
 
 
 if __name__ == "__main__":

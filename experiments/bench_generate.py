@@ -1,15 +1,20 @@
-"""Benchmark: real-time factor of free-running generation at paper size (random weights, CPU).
+"""Benchmark: real-time factor of free-running generation at paper size (random weights).
 
 RTF = wall time / audio duration, per file. Measured in the same run: the naive per-frame loop
-(`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), the net's
-own `generate` (what `gesture.generate` runs: one-frame steps on transposed weight copies, the
-encoder's share of the first layer's gates precomputed, oneDNN off), for one 60 s input and for 16
-one-minute inputs in one batch. Each time
-includes encoding; each is the best of two rounds in which all cases take turns. The last row is one matrix-vector product over as many bytes as the decoder
-reads per frame: the memory-bandwidth floor of batch-1 decoding, which no exact fp32 method beats.
-Run as `python -m experiments.bench_generate [--threads N]` (default: torch's thread count). On a
-machine shared with other jobs use --threads 1: threads that wait for each other at every one of
-the per-frame products make multi-threaded stepping many times slower when a core is busy.
+(`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), then what
+`gesture.generate` runs (`gesture.model.decoding.build_decoding`: one-frame steps on transposed
+weight copies built once, the encoder's share of the first layer's gates precomputed, oneDNN off)
+with float32 weights and with `decoder_weights=int8` (CPU), for one 60 s input and for 16 one-minute
+inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs of 32 frames. Each
+time includes encoding; each is the best of two rounds in which all cases take turns.
+The floor of batch-1 decoding is reading the decoder's weights once per frame: the bandwidth is
+measured by one matrix-vector product over as many bytes as the float32 decoder reads per frame,
+and each decoding's floor is its bytes per frame at that bandwidth. int8 results differ from
+float32 ones; the table gives by how much, relative to the spread of the float32 poses.
+Run as `python -m experiments.bench_generate [--threads N] [--device cuda]` (default: torch's
+thread count). On a machine shared with other jobs use --threads 1: threads that wait for each
+other at every one of the per-frame products make multi-threaded stepping many times slower when
+a core is busy.
 """
 
 from __future__ import annotations
@@ -20,12 +25,17 @@ from collections.abc import Callable
 
 import torch
 
-from experiments.profiling import operator_profile
+from experiments.profiling import operator_summary, operator_table, profile_operators
+from experiments.targets import BenchReport, Target
 from gesture.config import paper_net
-from gesture.model.decoder import FrameStepper
+from gesture.model.decoding import Decoding, build_decoding, build_stepper
+from gesture.model.int8_stepper import int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
 
 FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 2
+GRAPH_FRAMES = 32
+RTF_TARGET, BATCHED_TARGET = 0.03, 0.01
+"""Batch-1 RTF and batched RTF per file should be at most these (issue 5)."""
 
 
 def naive_generate(net: HybridSeq2Seq, audio: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
@@ -57,80 +67,183 @@ def best_times(runs: dict[str, Callable[[], torch.Tensor]], rounds: int) -> tupl
     return best, results
 
 
-def bandwidth_floor(weight_bytes: int, repeats: int = 20) -> float:
-    """Best seconds of one float32 matrix-vector product reading `weight_bytes` of matrix."""
-    matrix = torch.randn(weight_bytes // 4 // 1024, 1024)
-    vector = torch.randn(1024)
-    return best_times({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
+def bandwidth(weight_bytes: int, device: str, repeats: int = 20) -> float:
+    """Bytes per second of the best float32 matrix-vector product over `weight_bytes` of matrix."""
+    matrix = torch.randn(weight_bytes // 4 // 1024, 1024, device=device)
+    vector = torch.randn(1024, device=device)
+    seconds = best_times({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
+    return weight_bytes / seconds
 
 
-def main(threads: int | None = None, device: str = "cpu") -> str:
+def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int, str]]:
+    """The decodings to time, by name: each function, the weight bytes it reads per frame and its
+    weights ("float32" or "int8")."""
+    cases = {"float32": ("float32", 0)}
+    if device == "cpu" and int8_engine_available():
+        cases["int8"] = ("int8", 0)
+    if device == "cuda":
+        cases[f"float32, CUDA graphs of {GRAPH_FRAMES} frames"] = ("float32", GRAPH_FRAMES)
+    return {
+        name: (
+            build_decoding(net, weights, frames),
+            build_stepper(net.decoder, weights).weight_bytes_per_frame(),
+            weights,
+        )
+        for name, (weights, frames) in cases.items()
+    }
+
+
+@torch.inference_mode()
+def one_step_error(net: HybridSeq2Seq, weights: str, audio: torch.Tensor, start_pose: torch.Tensor) -> float:
+    """Mean over frames of `|step - reference step| / |reference step|`: a `weights` stepper's
+    one-frame prediction from the float32 stepper's own pose and state, against the float32
+    prediction (the error of one step, before autoregression compounds it)."""
+    reference, stepper = build_stepper(net.decoder, "float32"), build_stepper(net.decoder, weights)
+    encoding = net.encode(audio)
+    gates, other_gates = reference.encoder_gates(encoding), stepper.encoder_gates(encoding)
+    pose, state = start_pose, net.decoder.initial_state(audio.shape[0], audio)
+    errors = []
+    for t in range(audio.shape[1]):
+        other, _ = stepper.step(pose, other_gates[:, t], state)
+        pose, state = reference.step(pose, gates[:, t], state)
+        errors.append(float((other - pose).norm() / pose.norm()))
+    return sum(errors) / len(errors)
+
+
+def relative_rms(poses: torch.Tensor, reference: torch.Tensor) -> float:
+    """RMS of `poses - reference` over the mean per-feature standard deviation of `reference`."""
+    spread = reference.flatten(0, 1).std(dim=0).mean()
+    return float((poses - reference).pow(2).mean().sqrt() / spread)
+
+
+def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     """Run the measurement (on `threads` torch threads, None: the default; on `device`); a
-    Markdown table of wall times, RTF per file and speed-ups."""
+    Markdown table of wall times, RTF per file and speed-ups, and the RTF targets."""
     if device == "cuda" and not torch.cuda.is_available():
-        return "bench_generate: SKIPPED, --device cuda asked for but no CUDA device is available"
+        return BenchReport("bench_generate: SKIPPED, --device cuda asked for but no CUDA device is available")
     if threads is not None:
         torch.set_num_threads(threads)
     torch.manual_seed(0)
     net = paper_net().eval().to(device)
-    stepper = FrameStepper(net.decoder)
-    frames = SECONDS * FPS
+    frames, naive_frames = SECONDS * FPS, NAIVE_SECONDS * FPS
     one = torch.randn(1, frames, net.encoder.audio_dim, device=device)
     many = torch.randn(FILES, frames, net.encoder.audio_dim, device=device)
     start_one = torch.zeros(1, net.decoder.pose_dim, device=device)
     start_many = torch.zeros(FILES, net.decoder.pose_dim, device=device)
-    naive_frames = NAIVE_SECONDS * FPS
+    cases = decodings(net, device)
 
-    times, results = best_times(
-        {
-            "naive": lambda: naive_generate(net, one[:, :naive_frames], start_one),
-            "reference": lambda: net.generate(one, start_one),
-            "batched reference": lambda: net.generate(many, start_many),
-        },
-        ROUNDS,
-    )
-    difference = float((results["naive"] - results["reference"][:, :naive_frames]).abs().max())
-    floor_s = bandwidth_floor(stepper.weight_bytes_per_frame())
+    def generate(decode: Decoding, audio: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        with torch.inference_mode():
+            return decode(net.encode(audio), start)
 
-    def rtf(seconds: float, audio_seconds: float, files: int = 1) -> float:
-        return seconds / (audio_seconds * files)
+    runs: dict[str, Callable[[], torch.Tensor]] = {
+        "naive": lambda: naive_generate(net, one[:, :naive_frames], start_one)
+    }
+    for name, (decode, _, _) in cases.items():
+        runs[name] = lambda decode=decode: generate(decode, one, start_one)
+        runs[f"{name}, batched"] = lambda decode=decode: generate(decode, many, start_many)
+    times, results = best_times(runs, ROUNDS)
+    float32_bytes = cases["float32"][1]
+    bytes_per_second = bandwidth(float32_bytes, device)
 
-    baseline = rtf(times["naive"], NAIVE_SECONDS)
-    rows = [
-        ("naive loop, oneDNN on (baseline)", 1, NAIVE_SECONDS, times["naive"], baseline),
-        ("net.generate", 1, SECONDS, times["reference"], rtf(times["reference"], SECONDS)),
-        ("net.generate, batched", FILES, SECONDS, times["batched reference"],
-         rtf(times["batched reference"], SECONDS, FILES)),
-    ]  # fmt: skip
+    def rtf(name: str, audio_seconds: float = SECONDS, files: int = 1) -> float:
+        return times[name] / (audio_seconds * files)
+
+    def floor_rtf(weight_bytes: int) -> float:
+        return weight_bytes / bytes_per_second * FPS
+
+    baseline = rtf("naive", NAIVE_SECONDS)
     lines = [
-        "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs naive loop |",
-        "|---|---|---|---|---|---|",
+        "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs naive loop "
+        "| weights read per frame | batch-1 floor RTF | one-step error | free-running difference |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| naive loop, oneDNN on (baseline) | 1 | {NAIVE_SECONDS} | {times['naive']:.2f} | {baseline:.4f} | 1.00x | "
+        f"{float32_bytes / 1e6:.1f} MB | | | {relative_rms(results['naive'], results['float32'][:, :naive_frames]):.1e} |",
     ]
-    lines += [f"| {n} | {f} | {a} | {w:.2f} | {r:.4f} | {baseline / r:.2f}x |" for n, f, a, w, r in rows]
-    weight_mb = stepper.weight_bytes_per_frame() / 1e6
+    for name, (_, weight_bytes, weights) in cases.items():
+        step_error = one_step_error(net, weights, one[:, :naive_frames], start_one)
+        for label, files in ((name, 1), (f"{name}, batched", FILES)):
+            value = rtf(label, files=files)
+            floor = f"{floor_rtf(weight_bytes):.4f}" if files == 1 else ""
+            reference = results["float32" if files == 1 else "float32, batched"]
+            lines.append(
+                f"| {label} | {files} | {SECONDS} | {times[label]:.2f} | {value:.4f} | {baseline / value:.2f}x | "
+                f"{weight_bytes / 1e6:.1f} MB | {floor} | {step_error:.1e} | {relative_rms(results[label], reference):.1e} |"
+            )
     lines += [
-        f"| bandwidth floor: {weight_mb:.1f} MB mat-vec per frame | 1 | {SECONDS} | {floor_s * frames:.2f} | "
-        f"{rtf(floor_s * frames, SECONDS):.4f} | {baseline / rtf(floor_s * frames, SECONDS):.2f}x |",
         "",
-        f"Decoder weights read per frame: {weight_mb:.1f} MB; at batch 1 that is "
-        f"{weight_mb / 1e3 / (times['reference'] / frames):.1f} GB/s (the floor's mat-vec reaches "
-        f"{weight_mb / 1e3 / floor_s:.1f} GB/s). Largest difference net.generate vs the naive loop "
-        f"over {naive_frames} frames: {difference:.1e} (random weights, and each frame feeds the next, "
-        f"so float rounding compounds; tests/test_model_seq2seq.py checks equality within 1e-5 on small nets). Torch threads: {torch.get_num_threads()}.",
+        f"Measured bandwidth (float32 mat-vec over {float32_bytes / 1e6:.1f} MB): {bytes_per_second / 1e9:.1f} GB/s; "
+        f"float32 batch-1 decoding reads its weights at {float32_bytes * frames / times['float32'] / 1e9:.1f} GB/s. "
+        f"One-step error: the mean over {naive_frames} frames of |pose - float32 pose| / |float32 pose| for one step "
+        "from the float32 decoding's own pose and state. Free-running difference: the RMS difference from the float32 "
+        "decoding's poses over their mean per-feature standard deviation, after the whole input. With random weights "
+        "the poses barely vary, and every frame feeds the next, so even float rounding (the naive loop's oneDNN "
+        "kernels against ours) compounds to a visible free-running difference; on the trained demo model, int8's "
+        "free-running difference is a few percent (tests/test_inference.py bounds it on a small checkpoint). "
+        f"Torch threads: {torch.get_num_threads()}.",
     ]
-    lines += [
-        "",
-        f"Where batch-1 generation of {NAIVE_SECONDS} s spends its time (torch.profiler): the per-frame "
-        "matrix products, each reading a weight matrix from memory.",
-        "",
-        operator_profile(lambda: net.generate(one[:, :naive_frames], start_one)),
-    ]
-    return "\n".join(lines)
+    profile_frames = naive_frames
+    profiles = {
+        name: profile_operators(lambda decode=decode: generate(decode, one[:, :profile_frames], start_one))
+        for name, (decode, _, _) in cases.items()
+    }
+    for name, operators in profiles.items():
+        lines += [
+            "",
+            f"Where batch-1 generation of {NAIVE_SECONDS} s with {name} decoding spends its time (torch.profiler):",
+            "",
+            operator_table(operators),
+        ]
+    return BenchReport(
+        "\n".join(lines), generation_targets(cases, rtf, floor_rtf, bytes_per_second, profiles, device)
+    )
+
+
+def generation_targets(
+    cases: dict[str, tuple[Decoding, int, str]],
+    rtf: Callable[..., float],
+    floor_rtf: Callable[[int], float],
+    bytes_per_second: float,
+    profiles: dict,
+    device: str,
+) -> list[Target]:
+    """The batch-1 and batched RTF targets of every decoding, each with what bounds it."""
+    targets = []
+    multiply_adds = cases["float32"][1] / 4  # per frame and file: one per float32 weight
+    for name, (_, weight_bytes, _) in cases.items():
+        floor = floor_rtf(weight_bytes)
+        overhead = rtf(name) - floor
+        batch_one = (
+            f"reading {weight_bytes / 1e6:.1f} MB of weights per frame at the measured {bytes_per_second / 1e9:.1f} GB/s "
+            f"sets a floor of RTF {floor:.4f}; the other {max(overhead, 0):.4f} is the per-frame operators' own cost; "
+            f"profile: {operator_summary(profiles[name])}"
+        )
+        batched_rtf = rtf(f"{name}, batched", files=FILES)
+        operations = 2 * multiply_adds * FPS / batched_rtf  # per second of wall time
+        batched = (
+            f"{FILES} files share each weight read, so the per-frame matrix products' arithmetic bounds it: "
+            f"{operations / 1e9:.0f} G operations per second (a multiply and an add per weight, file and frame) "
+            f"on {torch.get_num_threads()} threads, "
+            f"{batched_rtf / rtf(name):.2f}x the batch-1 cost per file"
+        )
+        targets += [
+            Target(f"batch-1 RTF, {name} ({device})", rtf(name), RTF_TARGET, "{:.4f}", limit=batch_one),
+            Target(
+                f"batched RTF per file, {name} ({device})",
+                batched_rtf,
+                BATCHED_TARGET,
+                "{:.4f}",
+                limit=batched,
+            ),
+        ]
+    return targets
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="generation speed at paper size")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own)")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda (skipped when no GPU is present)")
+    parser.add_argument(
+        "--device", choices=["cpu", "cuda"], default="cpu", help="cuda is skipped when no GPU is present"
+    )
     args = parser.parse_args()
     print(main(args.threads, args.device))

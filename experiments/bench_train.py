@@ -5,6 +5,7 @@ run the decoder, measured in the same run: plain teacher forcing (one fused LSTM
 Dance Revolution curriculum with p = 10 self-fed and q = 10 teacher-forced frames through the
 net's exact fast path (a no-grad pass that finds the self-fed poses, then one fused call with
 gradients); and the same curriculum stepped frame by frame with gradients (the naive baseline).
+On CUDA the fast path's self-fed steps replay CUDA graphs, and a fourth row runs them without.
 Run as `python -m experiments.bench_train [--device cuda] [--steps N]`; torch's default thread count.
 """
 
@@ -17,12 +18,15 @@ from collections.abc import Callable
 
 import torch
 
-from experiments.profiling import operator_profile
+from experiments.profiling import operator_summary, operator_table, profile_operators
+from experiments.targets import BenchReport, Target
 from gesture.config import paper_net
-from gesture.model.seq2seq import HybridSeq2Seq
+from gesture.model.seq2seq import HybridSeq2Seq, prediction_segments
 from gesture.training.curriculum import curriculum_teacher_mask
 
 BATCH, FRAMES, SELF_FED, TEACHER = 8, 300, 10, 10
+CURRICULUM_TARGET = 1.5
+"""A curriculum step should cost at most this many teacher-forced steps (issue 4)."""
 
 
 def naive_curriculum_forward(
@@ -43,6 +47,22 @@ def naive_curriculum_forward(
     return torch.stack(predictions, dim=1)
 
 
+def eager_look_ahead(
+    net: HybridSeq2Seq,
+    audio: torch.Tensor,
+    poses: torch.Tensor,
+    padding: torch.Tensor,
+    teacher_mask: torch.Tensor,
+) -> torch.Tensor:
+    """The fast path with the look-ahead's self-fed steps as one step call per frame (CUDA only:
+    elsewhere that is the fast path itself)."""
+    net.cuda_graph_look_ahead = False
+    try:
+        return net(audio, poses, padding, teacher_mask)
+    finally:
+        net.cuda_graph_look_ahead = True
+
+
 def training_step(
     net: HybridSeq2Seq,
     optimizer: torch.optim.Optimizer,
@@ -60,10 +80,24 @@ def training_step(
     return time.perf_counter() - start
 
 
-def main(device: str = "cpu", steps: int = 3) -> str:
+def look_ahead_seconds(
+    net: HybridSeq2Seq, audio: torch.Tensor, poses: torch.Tensor, pattern: torch.Tensor
+) -> float:
+    """Wall seconds of the curriculum's no-grad look-ahead alone (finding the self-fed poses)."""
+    with torch.no_grad():
+        encoding = net.encoder(audio)
+        previous = torch.cat([poses.new_zeros(poses.shape[0], 1, poses.shape[2]), poses[:, :-1]], dim=1)
+        start = time.perf_counter()
+        net._with_self_fed_poses(previous, encoding, pattern)
+        if audio.is_cuda:
+            torch.cuda.synchronize()
+    return time.perf_counter() - start
+
+
+def main(device: str = "cpu", steps: int = 3) -> BenchReport:
     """Run the measurement; a Markdown table of seconds per step and ratios to teacher forcing."""
     if device == "cuda" and not torch.cuda.is_available():
-        return "bench_train: SKIPPED, --device cuda asked for but no CUDA device is available"
+        return BenchReport("bench_train: SKIPPED, --device cuda asked for but no CUDA device is available")
     torch.manual_seed(0)
     net = paper_net().to(device).train()
     audio = torch.randn(BATCH, FRAMES, net.encoder.audio_dim, device=device)
@@ -79,6 +113,13 @@ def main(device: str = "cpu", steps: int = 3) -> str:
             lambda: naive_curriculum_forward(net, audio, poses, pattern),
         ),
     ]
+    if device == "cuda":
+        modes.append(
+            (
+                f"curriculum {SELF_FED}/{TEACHER}, fast path without CUDA graphs",
+                lambda: eager_look_ahead(net, audio, poses, padding, teacher_mask),
+            )
+        )
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
     times: dict[str, list[float]] = {name: [] for name, _ in modes}
     # Round robin, so that a burst of load from other processes hits every mode alike; the first
@@ -89,6 +130,8 @@ def main(device: str = "cpu", steps: int = 3) -> str:
             if round_index > 0:
                 times[name].append(seconds)
     baseline = statistics.median(times[modes[0][0]])
+    curriculum = statistics.median(times[modes[1][0]]) / baseline
+    look_ahead = statistics.median(look_ahead_seconds(net, audio, poses, pattern) for _ in range(steps))
     lines = [
         f"Training step, paper-size net ({sum(p.numel() for p in net.parameters()) / 1e6:.1f} M parameters), "
         f"batch {BATCH} x {FRAMES} frames, {device}, {torch.get_num_threads()} torch threads; "
@@ -101,13 +144,27 @@ def main(device: str = "cpu", steps: int = 3) -> str:
         f"| {name} | {statistics.median(seconds):.3f} | {min(seconds):.3f} | {statistics.median(seconds) / baseline:.2f}x |"
         for name, seconds in times.items()
     ]
+    segments = prediction_segments(pattern)
+    stepped = sum(stop - start == 1 for start, stop in segments)
+    operators = profile_operators(lambda: training_step(net, optimizer, modes[1][1], poses))
+    limit = (
+        f"the exact look-ahead, a no-grad pass that steps {stepped} self-fed frames one at a time at batch {BATCH} "
+        f"(each step reads every decoder weight) and runs {len(segments) - stepped} teacher-forced spans fused, "
+        f"takes {look_ahead:.2f} s = {look_ahead / baseline:.2f} teacher-forced steps; profile: {operator_summary(operators)}"
+    )
     lines += [
+        "",
+        f"The no-grad look-ahead alone (median of {steps}): {look_ahead:.3f} s, {look_ahead / baseline:.2f}x a "
+        f"teacher-forced step; {stepped} frames stepped one at a time, {len(segments) - stepped} fused spans.",
         "",
         f"Where a curriculum {SELF_FED}/{TEACHER} training step spends its time (torch.profiler, one step):",
         "",
-        operator_profile(lambda: training_step(net, optimizer, modes[1][1], poses)),
+        operator_table(operators),
     ]
-    return "\n".join(lines)
+    name = f"training step, curriculum {SELF_FED}/{TEACHER} / teacher forcing ({device})"
+    return BenchReport(
+        "\n".join(lines), [Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit)]
+    )
 
 
 if __name__ == "__main__":

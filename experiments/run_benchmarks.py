@@ -1,8 +1,11 @@
 """`make bench`: run every `experiments/bench_*.py` and write `experiments/RESULTS.md`.
 
-Each benchmark module has `main() -> str` returning a Markdown table of measured wall times and
-ratios against a baseline measured in the same run. Pass names to run a subset:
-`python -m experiments.run_benchmarks bvh train`.
+Each benchmark module has `main() -> BenchReport`: a Markdown section of measured wall times and
+ratios against a baseline measured in the same run, and the targets it measured. RESULTS.md opens
+with every target of the run (goal, measured value, met or missed, and what limits it, in numbers
+from the same run), then one section per benchmark. Pass names to run a subset:
+`python -m experiments.run_benchmarks bvh train`. `--device cuda` runs the benchmarks that take a
+device (training step, generation) on the GPU; each says SKIPPED when no CUDA device is present.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import importlib
+import inspect
 import os
 import platform
 import sys
@@ -17,6 +21,8 @@ import time
 from pathlib import Path
 
 import torch
+
+from experiments.targets import Target, targets_table
 
 HERE = Path(__file__).resolve().parent
 
@@ -41,19 +47,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("names", nargs="*", help="benchmarks to run (default: all), e.g. bvh train")
     parser.add_argument("--output", type=Path, default=HERE / "RESULTS.md")
+    parser.add_argument(
+        "--device", choices=["cpu", "cuda"], default="cpu", help="for the benchmarks that take one"
+    )
     args = parser.parse_args()
     names = args.names or sorted(p.stem.removeprefix("bench_") for p in HERE.glob("bench_*.py"))
-    sections = [f"# Benchmark results\n\n{machine_summary()}"]
+    sections: list[str] = []
+    targets: list[Target] = []
     for name in names:
         start = time.perf_counter()
         module = importlib.import_module(f"experiments.bench_{name}")
-        table = module.main()
+        takes_device = "device" in inspect.signature(module.main).parameters
+        report = module.main(device=args.device) if takes_device else module.main()
         took = time.perf_counter() - start
-        print(f"## {name} ({took:.0f} s)\n{table}\n", flush=True)
+        print(f"## {name} ({took:.0f} s)\n{report}\n", flush=True)
+        targets += report.targets
         sections.append(
-            f"## {name}\n\n{module.__doc__.strip()}\n\n{table}\n\n(benchmark took {took:.0f} s)\n"
+            f"## {name}\n\n{module.__doc__.strip()}\n\n{report}\n\n(benchmark took {took:.0f} s)\n"
         )
-    args.output.write_text("\n".join(sections))
+    summary = f"## Targets\n\nWritten from this run's measurements; the sections below hold the tables and profiles.\n\n{targets_table(targets)}\n"
+    args.output.write_text("\n".join([f"# Benchmark results\n\n{machine_summary()}", summary, *sections]))
     print(f"wrote {args.output}", file=sys.stderr)
 
 

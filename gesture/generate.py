@@ -28,7 +28,13 @@ def generate(cfg: DictConfig) -> list[Path]:
     torch.manual_seed(cfg.seed)
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    generator = load_generator(cfg.checkpoint, device=cfg.device, smoothing_sigma=cfg.smoothing_sigma)
+    generator = load_generator(
+        cfg.checkpoint,
+        device=cfg.device,
+        smoothing_sigma=cfg.smoothing_sigma,
+        decoder_weights=cfg.decoder_weights,
+        cuda_graph_frames=cfg.cuda_graph_frames,
+    )
     inputs = audio_inputs(cfg.input, cfg.extensions)
     try:
         written = generator.generate_files(inputs, Path(cfg.output), cfg.batch_size, progress=cfg.progress)

@@ -5,9 +5,11 @@ the skeleton template and the feature settings, all read from the checkpoint). I
 autoregressively from the training mean pose over audio of any length: one decoder state runs
 through the whole file, so long inputs come out as one continuous motion.
 
-Speed: the per-frame loop is the cost (`HybridSeq2Seq.decode`: one-frame steps on transposed weight
-copies with oneDNN off); at batch 1 it is bounded by reading every decoder weight once per frame
-(about 90 MB at paper size), and batching files shares those reads.
+Speed: the per-frame loop is the cost (`gesture.model.decoding`: one-frame steps on transposed weight
+copies with oneDNN off, built once per Generator); at batch 1 it is bounded by reading every decoder
+weight once per frame (about 90 MB at paper size), and batching files shares those reads.
+`decoder_weights="int8"` reads about 3x fewer bytes per frame on CPU, with results close to, not
+equal to, float32; on CUDA, `cuda_graph_frames` frame steps are replayed as one CUDA graph.
 
 Files: each input file is encoded on its own (its own encoder windows), then a batch of files is
 decoded together, padded to the longest and cut back, so a file's motion does not depend on which
@@ -32,6 +34,7 @@ from tqdm import tqdm
 
 from gesture.audio import extract_audio_features
 from gesture.errors import InputError
+from gesture.model.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, from_pose_features, parse_bvh, to_pose_features, write_bvh
 from gesture.training.module import CHECKPOINT_FORMAT_VERSION, GestureModule
@@ -63,7 +66,8 @@ class Generator:
     `(pose_dim,)` float32 tensors; `template` is the one-frame skeleton motion that unselected
     joints copy; `audio_settings` are `extract_audio_features`' keyword settings;
     `smoothing_sigma` > 0 smooths the pose features over time with a Gaussian of that standard
-    deviation in frames before they become joint rotations.
+    deviation in frames before they become joint rotations; `decoding` runs the autoregressive
+    loop (`gesture.model.decoding.build_decoding`; None: `net.decode` in float32).
     """
 
     net: HybridSeq2Seq
@@ -76,6 +80,7 @@ class Generator:
     fps: int
     audio_settings: dict
     smoothing_sigma: float = 0.0
+    decoding: Decoding | None = None
 
     def audio_features(self, audio_path: Path | str) -> np.ndarray:
         """Raw (unstandardised) speech features of a file: `(frames, audio_dim)` float32, frames =
@@ -95,7 +100,8 @@ class Generator:
             encodings = [self._encode(features) for features in audio_features]
             padded = torch.nn.utils.rnn.pad_sequence(encodings, batch_first=True)
             start = padded.new_zeros(len(encodings), self.net.decoder.pose_dim)
-            poses = self.net.decode(padded, start) * self.pose_std + self.pose_mean
+            decode = self.net.decode if self.decoding is None else self.decoding
+            poses = decode(padded, start) * self.pose_std + self.pose_mean
         return [poses[i, : len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
 
     def _encode(self, audio_features: np.ndarray) -> torch.Tensor:
@@ -160,15 +166,23 @@ class Generator:
 
 
 def load_generator(
-    checkpoint_path: Path | str, device: str | torch.device = "cpu", smoothing_sigma: float = 0.0
+    checkpoint_path: Path | str,
+    device: str | torch.device = "cpu",
+    smoothing_sigma: float = 0.0,
+    decoder_weights: str = "float32",
+    cuda_graph_frames: int = 0,
 ) -> Generator:
     """Read a checkpoint written by `gesture.train` into a `Generator` on `device` (see
-    `Generator` for `smoothing_sigma`).
+    `Generator` for `smoothing_sigma`, `gesture.model.decoding` for `decoder_weights` ("float32"
+    or "int8", CPU only) and `cuda_graph_frames` (frame steps per CUDA graph; 0 = none; used on
+    CUDA devices only)).
 
     InputError naming the file when it is missing, truncated or not a checkpoint, lacks the
     "gesture" entry, has another format version, or its weights, statistics, joint list and
-    config disagree (e.g. another pose width).
+    config disagree (e.g. another pose width); InputError for a device that is not there or not a
+    device, and for decoding settings this device cannot run.
     """
+    _check_device_settings(device, decoder_weights, cuda_graph_frames)
     path = Path(checkpoint_path)
     checkpoint = read_checkpoint(path, device)
     extra = checkpoint["gesture"]
@@ -186,8 +200,29 @@ def load_generator(
         fps=int(_entry(data, "fps", int, path)),
         audio_settings=dict(_entry(data, "audio", dict, path)),
         smoothing_sigma=float(smoothing_sigma),
+        decoding=build_decoding(net, decoder_weights, cuda_graph_frames),
         **stats,
     )
+
+
+def _check_device_settings(device: str | torch.device, weights: str, cuda_graph_frames: int) -> None:
+    """InputError for settings that cannot run: an unknown device name, unknown weights, int8 off
+    the CPU, a negative `cuda_graph_frames`, a CUDA device on a machine without one."""
+    try:
+        device = torch.device(device)
+    except RuntimeError as error:
+        raise InputError(f"device must be cpu, cuda or cuda:N, got {str(device)!r} ({error})") from None
+    if weights not in DECODER_WEIGHTS:
+        raise InputError(f"decoder_weights must be one of {list(DECODER_WEIGHTS)}, got {weights!r}")
+    if weights == "int8" and device.type != "cpu":
+        raise InputError(f"decoder_weights=int8 runs on CPU only, not on device {device}; use float32 there")
+    if cuda_graph_frames < 0:
+        raise InputError(f"cuda_graph_frames must be 0 (off) or more, got {cuda_graph_frames}")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise InputError(
+            f"device={device} asked for, but no CUDA device is available (torch {torch.__version__}); "
+            "use device=cpu"
+        )
 
 
 def generate_motion(checkpoint_path: Path | str, audio_path: Path | str, device: str = "cpu") -> Motion:

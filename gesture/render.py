@@ -1,7 +1,9 @@
 """Stick-figure renderings of motion: an MP4 with the speech, and a PNG contact sheet.
 
 Front view: world x to the right and y up, seen from +z (the GENEA and demo skeletons face +z, so
-the person's left hand is on the viewer's right). Each joint is joined to its parent (true forward
+the person's left hand is on the viewer's right; for GENEA 2022 the organisers' mean positions of
+the natural test motion show it, tests/test_render.py). A skeleton that faces elsewhere is drawn
+from the side or the back. Each joint is joined to its parent (true forward
 kinematics, `gesture.motion.joint_positions`); a root with a single child is a world reference
 node (GENEA's `body_world`) and its bone is not drawn. Bones below the hands and the head are drawn
 thinner. The camera framing is fixed for the whole clip (and shared by both panels when natural

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import hydra
 import lightning as L
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.cli import run_reporting_input_errors
@@ -18,6 +19,15 @@ from gesture.inference import read_checkpoint
 from gesture.training.module import GestureModule
 
 log = logging.getLogger(__name__)
+
+
+def check_accelerator(accelerator: str | None) -> None:
+    """InputError when the trainer asks for a GPU (`gpu`/`cuda`) on a machine without a CUDA device."""
+    if accelerator in ("gpu", "cuda") and not torch.cuda.is_available():
+        raise InputError(
+            f"trainer.accelerator={accelerator} asked for, but no CUDA device is available "
+            f"(torch {torch.__version__}); use trainer=cpu (or trainer.accelerator=auto)"
+        )
 
 
 def resolve_ckpt_path(cfg: DictConfig) -> str | None:
@@ -69,6 +79,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     log.info("net: %.2f M parameters", parameters / 1e6)
     callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
     loggers = [hydra.utils.instantiate(c) for c in (cfg.get("logger") or {}).values()]
+    check_accelerator(cfg.trainer.get("accelerator"))
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     ckpt_path = resolve_ckpt_path(cfg)
     if cfg.train:

@@ -233,7 +233,7 @@ BAD_TRAINING_DATA = {
     "binary BVH": BadData(binary_bvh, "not UTF-8 text"),
     "truncated BVH": BadData(truncated_bvh, r"found \d+ \(truncated file\?\)"),
     "BVH at 120 fps": BadData(bvh_at_120_fps, r"120\.00 fps.*resample the BVH to 30 fps"),
-    "BVH of another skeleton": BadData(renamed_joint_bvh, r"b_r_wrist.*not in this skeleton.*skeleton mismatch"),
+    "BVH of another skeleton": BadData(renamed_joint_bvh, r"2 of 56 joints are not in this skeleton \(b_r_wrist_twist, b_r_wrist;.*skeleton mismatch"),
     "NaN in BVH": BadData(nan_in_bvh, r"line \d+: 'nan' is not a finite number"),
     "NaN in WAV": BadData(nan_in_wav, "non-finite samples"),
     "WAV that is not audio": BadData(not_audio_wav, "not a readable audio file"),
@@ -272,6 +272,29 @@ def test_unwritable_cache_folder(dataset, cache, tmp_path):
     assert_error(
         done, blocker, r"cannot create the feature cache folder \(data\.cache_dir\): a file is in the way"
     )
+
+
+@pytest.mark.parametrize("multirun", [False, True], ids=["run", "sweep"])
+def test_run_folder_that_cannot_be_created(multirun, dataset, cache, tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the runs should go")
+    command = train_command(dataset, blocker / "logs", cache)
+    done = run(command[0], *(["-m"] if multirun else []), *command[1:])
+    assert_error(done, blocker / "logs", r"cannot create the run folder: a file is in the way")
+
+
+def test_evaluate_output_that_cannot_be_created(demo_dataset, tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    natural = demo_dataset / "val" / "bvh"
+    done = run(*evaluate_command(natural, natural, blocker / "report"))
+    assert_error(done, blocker / "report", r"cannot create the run folder: a file is in the way")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA device")
+def test_gpu_trainer_without_a_gpu(dataset, cache, tmp_path):
+    done = run(*train_command(dataset, tmp_path / "logs", cache, "trainer=gpu"))
+    assert_error(done, "trainer.accelerator=gpu", r"no CUDA device is available.*use trainer=cpu")
 
 
 # ----- resuming from a bad checkpoint ------------------------------------------------------------------

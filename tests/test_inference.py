@@ -224,6 +224,47 @@ def test_generate_motion_is_deterministic_and_smoothing_is_optional(shared_data,
     assert np.median(joint_steps(smoothed)) < np.median(joint_steps(first))
 
 
+def test_int8_decoding_through_the_command_is_close_to_float32(shared_data, checkpoint, tmp_path):
+    speech = shared_data / SPEECH["tts"]
+    float32_cfg = generate_config(
+        checkpoint=checkpoint, input=speech, output=tmp_path / "f32", progress=False
+    )
+    int8_cfg = generate_config(
+        checkpoint=checkpoint, input=speech, output=tmp_path / "i8", progress=False, decoder_weights="int8"
+    )
+    (float32_bvh,) = generate(float32_cfg)
+    (int8_bvh,) = generate(int8_cfg)
+    exact, int8 = to_pose_features(read_bvh(float32_bvh)), to_pose_features(read_bvh(int8_bvh))
+    assert int8.shape == exact.shape
+    spread = exact.std(axis=0).mean()
+    assert np.sqrt(((int8 - exact) ** 2).mean()) < 0.2 * spread
+    assert not np.array_equal(int8, exact)
+
+
+@pytest.mark.parametrize(
+    ("settings", "problem"),
+    [
+        ({"decoder_weights": "bfloat16"}, "decoder_weights must be one of"),
+        ({"decoder_weights": "int8", "device": "cuda"}, "runs on CPU only"),
+        ({"cuda_graph_frames": -1}, "cuda_graph_frames must be"),
+        ({"device": "gpu"}, "device must be cpu, cuda or cuda:N, got 'gpu'"),
+        pytest.param(
+            {"device": "cuda"},
+            "no CUDA device is available",
+            marks=pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA device"),
+        ),
+    ],
+    ids=["unknown_weights", "int8_off_cpu", "negative_graph_frames", "unknown_device", "no_cuda_device"],
+)
+def test_decoding_settings_that_cannot_run_are_one_line_errors(
+    settings, problem, shared_data, checkpoint, tmp_path, capsys
+):
+    cfg = generate_config(
+        checkpoint=checkpoint, input=shared_data / SPEECH["tts"], output=tmp_path, progress=False, **settings
+    )
+    assert problem in one_line_error(cfg, capsys)
+
+
 # ----- bad input ----------------------------------------------------------------------------------------
 
 

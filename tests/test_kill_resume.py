@@ -154,6 +154,12 @@ def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     with np.load(entries[0], allow_pickle=False) as entry:
         assert entry["audio"].shape[1] == 40 and entry["poses"].shape == (entry["audio"].shape[0], 672)
 
+    (left,) = cache.glob(".*.tmp")
+    hours_ago = time.time() - 2 * 3600
+    os.utime(left, (hours_ago, hours_ago))  # the killed run's file, as the next day's run finds it
+    in_progress = cache / ".other-run.npz.abcd.tmp"  # a write another process is doing right now
+    in_progress.write_bytes(b"partial")
+
     calls = []
     features = datamodule_module.extract_audio_features
     monkeypatch.setattr(
@@ -167,6 +173,8 @@ def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     assert len(calls) == len(recordings) - 1, "only the recordings without a whole entry are computed"
     assert len(set(calls)) == len(calls)
     assert len(list(cache.glob("*.npz"))) == len(recordings)
+    assert not left.exists(), "the stale temporary file of the killed run is deleted"
+    assert in_progress.exists(), "a fresh temporary file may be another run's write: kept"
 
 
 # ----- atomic files -----------------------------------------------------------------------------------

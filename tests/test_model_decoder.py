@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from gesture.model.decoder import FrameStepper, LSTMDecoder
+from gesture.model.decoder import LSTMDecoder
+from gesture.model.stepper import FrameStepper, to_lstm_state, to_step_state
 
 
 def small_decoder(conditioning: str) -> LSTMDecoder:
@@ -76,24 +77,25 @@ def test_frame_stepper_equals_decoder_steps(conditioning: str) -> None:
     encoding = torch.randn(2, 6, 4)
     gates = stepper.encoder_gates(encoding)
     assert gates.shape == (2, 6, 4 * 9)
-    reference_state = fast_state = decoder.initial_state(2, encoding)
+    reference_state = decoder.initial_state(2, encoding)
+    fast_state = to_step_state(reference_state)
     reference_pose = fast_pose = torch.randn(2, 7)
     for t in range(6):
-        before = tuple(s.clone() for s in fast_state)
+        before = to_lstm_state(fast_state)
         fast_pose, new_state = stepper.step(fast_pose, gates[:, t], fast_state)
-        torch.testing.assert_close(fast_state, before)
+        torch.testing.assert_close(to_lstm_state(fast_state), before)
         fast_state = new_state
         with torch.no_grad():
             reference_pose, reference_state = decoder.step(reference_pose, encoding[:, t], reference_state)
         torch.testing.assert_close(fast_pose, reference_pose, atol=1e-6, rtol=1e-5)
-        torch.testing.assert_close(fast_state, reference_state, atol=1e-6, rtol=1e-5)
+        torch.testing.assert_close(to_lstm_state(fast_state), reference_state, atol=1e-6, rtol=1e-5)
 
 
 def test_frame_stepper_keeps_a_snapshot_of_the_weights() -> None:
     decoder = small_decoder("concat")
     stepper = FrameStepper(decoder)
     encoding, pose = torch.randn(2, 4), torch.randn(2, 7)
-    state = decoder.initial_state(2, encoding)
+    state = stepper.initial_state(2, encoding)
     before, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
     with torch.no_grad():
         decoder.output.bias.add_(1.0)

@@ -9,7 +9,15 @@ import torch
 from gesture.config import paper_net
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
-from gesture.model.seq2seq import HybridSeq2Seq, crossfade_weights, encoder_windows, prediction_segments
+from gesture.model.seq2seq import (
+    HybridSeq2Seq,
+    crossfade_weights,
+    encoder_windows,
+    look_ahead_runs,
+    prediction_segments,
+)
+from gesture.model.step_runners import EagerSteps, GraphedSteps
+from gesture.model.stepper import FrameStepper
 
 
 def small_net(
@@ -272,6 +280,61 @@ def test_prediction_segments_run_each_known_input_range_in_one_call() -> None:
         assert not pattern[stop]
         assert start == 0 or not pattern[start]
         assert pattern[start + 1 : stop].all()
+
+
+def test_look_ahead_runs_join_consecutive_single_frames() -> None:
+    pattern = torch.tensor([False, False, False, True, True, False, True, False, False, True])
+    assert look_ahead_runs(pattern) == [(0, 2, True), (2, 5, False), (5, 7, False), (7, 8, True)]
+    runs = look_ahead_runs(pattern_of(50, 10, 10))
+    assert runs == [(0, 9, True), (9, 20, False), (20, 29, True), (29, 40, False), (40, 49, True)]
+
+
+@pytest.mark.parametrize(("p", "q"), [(1, 1), (3, 2), (10, 3), (5, 0)])
+def test_graphed_look_ahead_blocks_equal_eager_steps(p: int, q: int) -> None:
+    """The CUDA-graph runner's static blocks, run eagerly here, find the same self-fed poses as
+    one step call per frame (a block is reused for every run of the same length)."""
+    net = small_net().eval()
+    audio, poses, _ = batch()
+    encoding = net.encoder(audio)
+    previous = torch.cat([torch.zeros(3, 1, 7), poses[:, :-1]], dim=1)
+    pattern = pattern_of(29, p, q)
+    with torch.no_grad():
+        eager = net._with_self_fed_poses(previous, encoding, pattern, EagerSteps(FrameStepper(net.decoder)))
+        graphed_steps = GraphedSteps(FrameStepper(net.decoder), capture=False)
+        graphed = net._with_self_fed_poses(previous, encoding, pattern, graphed_steps)
+    torch.testing.assert_close(graphed, eager, atol=1e-6, rtol=1e-5)
+    lengths = {stop - start for start, stop, stepped in look_ahead_runs(pattern) if stepped}
+    assert sorted(frames for _, frames in graphed_steps.blocks) == sorted(lengths)
+
+
+def test_refreshed_stepper_keeps_its_tensors_and_takes_the_new_weights() -> None:
+    net = small_net()
+    stepper = FrameStepper(net.decoder)
+    addresses = [w.data_ptr() for w in stepper.recurrent_weights]
+    with torch.no_grad():
+        for parameter in net.decoder.parameters():
+            parameter.add_(0.1 * torch.randn_like(parameter))
+    stepper.refresh(net.decoder)
+    assert [w.data_ptr() for w in stepper.recurrent_weights] == addresses
+    fresh = FrameStepper(net.decoder)
+    pose, encoding = torch.randn(2, 7), torch.randn(2, 8)
+    state = fresh.initial_state(2, pose)
+    torch.testing.assert_close(
+        stepper.step(pose, stepper.encoder_gates(encoding), state)[0],
+        fresh.step(pose, fresh.encoder_gates(encoding), state)[0],
+    )
+    with pytest.raises(ValueError, match="another decoder size"):
+        stepper.refresh(LSTMDecoder(7, 8, 5, 11, 3))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
+def test_cuda_graph_look_ahead_equals_eager_look_ahead_on_cuda() -> None:
+    net = small_net().cuda().eval()
+    audio, poses, padding = (t.cuda() for t in batch())
+    mask = pattern_of(29, 4, 3).cuda()[None].expand(3, 29)
+    graphed = net(audio, poses, padding, mask)
+    net.cuda_graph_look_ahead = False
+    torch.testing.assert_close(graphed, net(audio, poses, padding, mask), atol=1e-4, rtol=1e-4)
 
 
 def test_net_settings_are_checked() -> None:

@@ -92,8 +92,14 @@ def test_bad_convention_or_joint_is_a_value_error() -> None:
     motion = parse_bvh(CHAIN)
     with pytest.raises(ValueError, match="unknown convention 'pymo'.*fk, genea_official"):
         joint_positions(motion, convention="pymo")
-    with pytest.raises(ValueError, match=r"\['head'\] are not in this skeleton"):
+    with pytest.raises(ValueError, match=r"1 of 2 joints are not in this skeleton \(head; root"):
         joint_positions(motion, joints=["hips", "head"])
+    many = [f"joint_{k}" for k in range(40)]
+    with pytest.raises(
+        ValueError, match=r"40 of 40 joints .*\(joint_0, joint_1, joint_2, joint_3, joint_4, \.\.\.; root"
+    ) as error:
+        joint_positions(motion, joints=many)
+    assert "joint_5" not in str(error.value)
 
 
 def _genea_style_motion(shared_data: Path, frames: int = 20) -> Motion:

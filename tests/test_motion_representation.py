@@ -162,7 +162,7 @@ def test_bad_features_or_joints_are_value_errors(shared_data: Path) -> None:
     with pytest.raises(ValueError, match="no frames"):
         from_pose_features(features, Motion(motion.skeleton, 0.1, motion.values[:0]), joints=["root"])
     zeggs = read_bvh(shared_data / ZEGGS)
-    with pytest.raises(ValueError, match=r"'body_world'.* not in this skeleton"):
+    with pytest.raises(ValueError, match=r"joints are not in this skeleton \(body_world, "):
         to_pose_features(zeggs)
     with pytest.raises(ValueError, match="listed more than once"):
         to_pose_features(zeggs, joints=["Hips", "Hips"])

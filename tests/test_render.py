@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from scipy.ndimage import binary_dilation
 from gesture.audio import feature_frame_count, read_audio
 from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
-from gesture.motion import Motion, write_bvh
+from gesture.motion import Motion, joint_positions, write_bvh
 from gesture.render import main, render_contact_sheet, render_video, skeleton_bones
 
 TTS = "diffusestylegesture_tts/tts.wav"
@@ -133,3 +134,29 @@ def test_command_line_writes_video_and_sheet_beside_the_bvh(shared_data, tmp_pat
     assert imageio_ffmpeg.count_frames_and_secs(str(bvh.with_suffix(".mp4")))[0] == 60
     assert matplotlib.image.imread(bvh.with_suffix(".png")).shape[:2] == (480, 4 * 480)
     assert "take.mp4" in capsys.readouterr().out
+
+
+def test_real_genea_motion_faces_the_front_view(shared_data):
+    """The front view looks from +z with x to the right. The organisers' mean 3D positions of the
+    natural GENEA 2022 test motion put the person's left joints at +x and the wrists in front of the
+    shoulders (+z): a person facing +z, seen from the front, left hand on the viewer's right."""
+    stats = json.loads(
+        (shared_data / "genea2022_skeleton/genea2022_eval_positions_mean_std.json").read_text()
+    )
+    order, mean = stats["fullbody"]["joint_order"], np.reshape(stats["fullbody"]["mean"], (-1, 3))
+
+    def at(name: str) -> np.ndarray:
+        return mean[order.index(name)]
+
+    for left, right in (
+        ("b_l_shoulder", "b_r_shoulder"),
+        ("b_l_upleg", "b_r_upleg"),
+        ("b_l_wrist", "b_r_wrist"),
+    ):
+        assert at(left)[0] > at(right)[0]
+    for wrist, shoulder in (("b_l_wrist", "b_l_shoulder"), ("b_r_wrist", "b_r_shoulder")):
+        assert at(wrist)[2] > at(shoulder)[2] + 10  # cm in front of the body
+    demo = rest_pose()
+    positions = joint_positions(demo)[0]
+    names = demo.skeleton.names
+    assert positions[names.index("b_l_shoulder")][0] > positions[names.index("b_r_shoulder")][0]

@@ -10,3 +10,7 @@ job_logging:
   handlers:
     file:
       filename: ${hydra.runtime.output_dir}/${task_name}.log
+# A run or sweep folder that cannot be made is a one-line error (exit 2), not a traceback.
+callbacks:
+  run_folder:
+    _target_: gesture.hydra_callbacks.RunFolderCheck

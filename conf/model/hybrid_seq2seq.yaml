@@ -33,6 +33,9 @@ optimizer:
   lr: 1.0e-3
 scheduler: null
 
+# On CUDA, the curriculum's runs of self-fed frames replay CUDA graphs (no per-frame launch cost).
+cuda_graph_look_ahead: true
+
 # Validation also generates free-running on this many fixed val sentences (L1 + a figure).
 free_run_sentences: ${data.val_free_run_sentences}
 figure_joint: b_r_wrist

@@ -3,7 +3,8 @@
 An entry is one `.npz` file named `<recording>-<key>.npz`, where the key hashes the bytes of the
 recording's WAV, BVH and TSV and every setting that changes the result (feature settings, pose
 joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
-run leaves either a whole entry or none. Reading an entry calls no audio, BVH or transcript code.
+run leaves either a whole entry or none (and a hidden temporary file, deleted by the next run once
+it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code.
 
 File contents are hashed once per (path, size, mtime): the digests are remembered in
 `digests.json` in the cache folder, so a warm start reads only small files.
@@ -25,12 +26,15 @@ import numpy as np
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
-from gesture.io import atomic_write_bytes
+from gesture.io import atomic_write_bytes, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
 
 CACHE_VERSION = 1
 _DIGEST_INDEX = "digests.json"
+STALE_TEMPORARY_S = 3600.0
+"""A temporary entry file untouched this long (seconds) was left by a killed run: it is deleted.
+Writing an entry takes well under a second, so no live write is that old."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +173,9 @@ def cached_recordings(
     from tqdm.auto import tqdm
 
     ensure_cache_dir(cache_dir)
+    stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
+    if stale:
+        log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
     digests = FileDigests(cache_dir)
     settings_key = settings_digest(settings)
     found: dict[str, CachedRecording] = {}

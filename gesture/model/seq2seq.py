@@ -8,8 +8,8 @@ How `forward` stays exact and fast under a curriculum: self-fed inputs are detac
 constants to autograd and the result is the fused teacher-forced computation run on an input
 sequence in which the self-fed frames hold predicted poses. Those predictions are found first in a
 no-grad pass (each teacher-forced span, with the self-fed frame before it, in one fused LSTM call;
-the other self-fed frames one at a time), then the whole sequence runs through one fused LSTM call
-with gradients. Outputs and gradients equal frame-by-frame stepping with detached feedback up to
+the other self-fed frames one at a time, on CUDA as CUDA graph replays), then the whole sequence
+runs through one fused LSTM call with gradients. Outputs and gradients equal frame-by-frame stepping with detached feedback up to
 float rounding (tests/test_model_seq2seq.py checks 1e-5).
 """
 
@@ -18,8 +18,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from gesture.model.decoder import FrameStepper, LSTMDecoder
+from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
+from gesture.model.step_runners import EagerSteps, GraphedSteps
+from gesture.model.stepper import FrameStepper
 
 
 def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
@@ -34,6 +36,23 @@ def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
     """
     self_fed = [t for t, teacher in enumerate(pattern.tolist()) if t > 0 and not teacher]
     return list(zip([0, *self_fed[:-1]], self_fed, strict=True))
+
+
+def look_ahead_runs(pattern: torch.Tensor) -> list[tuple[int, int, bool]]:
+    """`prediction_segments(pattern)` with consecutive single frames joined: `(start, stop, stepped)`.
+
+    A stepped run steps frames start..stop-1 one at a time, each fed the previous one's prediction
+    (the first is fed frame `start`'s known input); its predictions are the inputs of frames
+    start+1..stop. Any other run is one range of several frames, run in one fused call.
+    """
+    runs: list[tuple[int, int, bool]] = []
+    for start, stop in prediction_segments(pattern):
+        single = stop - start == 1
+        if single and runs and runs[-1][2] and runs[-1][1] == start:
+            runs[-1] = (runs[-1][0], stop, True)
+        else:
+            runs.append((start, stop, single))
+    return runs
 
 
 def encoder_windows(length: int, window: int, overlap: int) -> list[tuple[int, int]]:
@@ -69,7 +88,9 @@ class HybridSeq2Seq(nn.Module):
     `encoder_window` is the longest input the encoder sees at once (the training maximum, e.g.
     900 frames = 30 s); longer inputs are encoded in windows overlapping by `encoder_overlap`
     frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
-    in standardised feature space.
+    in standardised feature space. With `cuda_graph_look_ahead`, on CUDA the curriculum's runs of
+    self-fed steps replay CUDA graphs (`GraphedSteps`, recorded once per batch size and run
+    length, on a stepper refreshed with the current weights every forward).
     """
 
     def __init__(
@@ -78,6 +99,7 @@ class HybridSeq2Seq(nn.Module):
         decoder: LSTMDecoder,
         encoder_window: int,
         encoder_overlap: int,
+        cuda_graph_look_ahead: bool = True,
     ) -> None:
         super().__init__()
         if encoder.model_dim != decoder.encoding_dim:
@@ -94,6 +116,8 @@ class HybridSeq2Seq(nn.Module):
         self.decoder = decoder
         self.encoder_window = encoder_window
         self.encoder_overlap = encoder_overlap
+        self.cuda_graph_look_ahead = cuda_graph_look_ahead
+        self._graphed_look_ahead: GraphedSteps | None = None
 
     def forward(
         self,
@@ -124,28 +148,44 @@ class HybridSeq2Seq(nn.Module):
         return predicted
 
     def _with_self_fed_poses(
-        self, previous: torch.Tensor, encoding: torch.Tensor, pattern: torch.Tensor
+        self,
+        previous: torch.Tensor,
+        encoding: torch.Tensor,
+        pattern: torch.Tensor,
+        steps: EagerSteps | GraphedSteps | None = None,
     ) -> torch.Tensor:
         """Decoder inputs `(B, T, pose_dim)` with every self-fed frame t (`pattern[t]` False, t > 0)
         replaced by the model's prediction for frame t-1. Call without gradients.
 
-        Walks `prediction_segments(pattern)`: a range of several frames (a teacher-forced span and
-        the self-fed frame before it) is one fused LSTM call, a single frame one `FrameStepper`
-        step. Frames from the last self-fed one on are not needed and not run.
+        Walks `look_ahead_runs(pattern)`: a range of several frames (a teacher-forced span and the
+        self-fed frame before it) is one fused LSTM call, a run of self-fed frames goes to `steps`
+        (None: `_look_ahead_steps`). Frames from the last self-fed one on are not needed and not run.
         """
         previous = previous.clone()
-        segments = prediction_segments(pattern)
-        stepper = FrameStepper(self.decoder)
-        encoder_gates = stepper.encoder_gates(encoding[:, : segments[-1][1]])
+        runs = look_ahead_runs(pattern)
+        steps = self._look_ahead_steps(encoding) if steps is None else steps
+        encoder_gates = steps.stepper.encoder_gates(encoding[:, : runs[-1][1]])
         state = self.decoder.initial_state(previous.shape[0], previous)
-        for start, stop in segments:
-            if stop - start == 1:
-                pose, state = stepper.step(previous[:, start], encoder_gates[:, start], state)
+        for start, stop, stepped in runs:
+            if stepped:
+                poses, state = steps.run(encoder_gates[:, start:stop], previous[:, start], state)
+                previous[:, start + 1 : stop + 1] = poses
             else:
                 predicted, state = self.decoder.run(previous[:, start:stop], encoding[:, start:stop], state)
-                pose = predicted[:, -1]
-            previous[:, stop] = pose
+                previous[:, stop] = predicted[:, -1]
         return previous
+
+    def _look_ahead_steps(self, encoding: torch.Tensor) -> EagerSteps | GraphedSteps:
+        """The runner of the look-ahead's self-fed steps, on the decoder's current weights: on CUDA
+        with `cuda_graph_look_ahead`, the net's `GraphedSteps` (its stepper refreshed in place);
+        else `EagerSteps` on a new stepper."""
+        if not (self.cuda_graph_look_ahead and encoding.is_cuda):
+            return EagerSteps(FrameStepper(self.decoder))
+        if self._graphed_look_ahead is None:
+            self._graphed_look_ahead = GraphedSteps(FrameStepper(self.decoder))
+        else:
+            self._graphed_look_ahead.stepper.refresh(self.decoder)
+        return self._graphed_look_ahead
 
     def encode(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
         """The latent sequence z for any length: `audio (B, T, audio_dim)`, `padding_mask (B, T)`
@@ -178,16 +218,22 @@ class HybridSeq2Seq(nn.Module):
 
     @torch.no_grad()
     def decode(
-        self, encoding: torch.Tensor, start_pose: torch.Tensor, chunk_frames: int = 256
+        self,
+        encoding: torch.Tensor,
+        start_pose: torch.Tensor,
+        stepper: FrameStepper | None = None,
+        chunk_frames: int = 256,
     ) -> torch.Tensor:
         """The autoregressive loop of `generate`: `encoding (B, T, model_dim)` (from `encode`, e.g.
         of several files padded together), `start_pose (B, pose_dim)` -> poses `(B, T, pose_dim)`.
 
+        `stepper` runs the frames: a `FrameStepper` of this net's decoder (or a subclass, e.g. the
+        int8 one), built once by a caller that decodes many inputs; None builds a float32 one.
         The encoder's share of the first layer's gates is computed `chunk_frames` frames at a time,
         so memory stays bounded on long inputs; one decoder state runs through all T frames.
         """
-        stepper = FrameStepper(self.decoder)
-        state = self.decoder.initial_state(encoding.shape[0], encoding)
+        stepper = FrameStepper(self.decoder) if stepper is None else stepper
+        state = stepper.initial_state(encoding.shape[0], encoding)
         poses = encoding.new_empty(encoding.shape[0], encoding.shape[1], self.decoder.pose_dim)
         pose = start_pose
         for chunk in range(0, encoding.shape[1], chunk_frames):

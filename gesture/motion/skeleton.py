@@ -12,6 +12,8 @@ from gesture.errors import InputError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+MISSING_SHOWN = 5
+"""How many absent joints an error message names (the count says how many there are)."""
 
 
 @dataclass(frozen=True)
@@ -74,12 +76,14 @@ class Skeleton:
 
     def indices(self, names: Sequence[str]) -> list[int]:
         """Indices of the joints called `names`, in that order; an InputError (a ValueError) naming
-        every absent or repeated joint."""
+        the absent joints (the first `MISSING_SHOWN` of them and how many in all) or every repeated one."""
         missing = [name for name in names if name not in self.names]
         if missing:
+            shown = ", ".join(missing[:MISSING_SHOWN]) + (", ..." if len(missing) > MISSING_SHOWN else "")
             raise InputError(
-                f"joints {missing} are not in this skeleton (root {self.names[0]!r}, {self.num_joints} joints); "
-                "the motion and the joint list must belong to the same skeleton"
+                f"{len(missing)} of {len(names)} joints are not in this skeleton ({shown}; root "
+                f"{self.names[0]!r}, {self.num_joints} joints); the motion and the joint list must belong "
+                "to the same skeleton"
             )
         repeated = sorted(name for name, count in Counter(names).items() if count > 1)
         if repeated:

@@ -43,6 +43,8 @@ class GestureModule(L.LightningModule):
         scheduler: optional partial LR scheduler, called with the optimizer; it steps on `val/loss`.
         free_run_sentences: how many fixed val sentences to generate free-running each validation.
         figure_joint: the joint whose height the validation figure plots.
+        cuda_graph_look_ahead: on CUDA, run the curriculum's self-fed steps as CUDA graph replays
+            (`HybridSeq2Seq`); the results are the same either way.
     """
 
     def __init__(
@@ -55,9 +57,10 @@ class GestureModule(L.LightningModule):
         scheduler: Callable | None = None,
         free_run_sentences: int = 4,
         figure_joint: str = "b_r_wrist",
+        cuda_graph_look_ahead: bool = True,
     ):
         super().__init__()
-        self.net = HybridSeq2Seq(encoder, decoder, encoder_window, encoder_overlap)
+        self.net = HybridSeq2Seq(encoder, decoder, encoder_window, encoder_overlap, cuda_graph_look_ahead)
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
         self.free_run_sentences = free_run_sentences

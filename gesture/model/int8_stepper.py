@@ -1,0 +1,121 @@
+"""Decoder steps with the LSTM matrices in int8: about 3x fewer bytes read per frame, CPU only.
+
+Batch-1 decoding reads every decoder weight once per frame, so in float32 it is bound by memory
+bandwidth (experiments/RESULTS.md). This stepper stores the LSTM's recurrent and upper input
+matrices as int8 with one scale per output row, and multiplies them with PyTorch's dynamically
+quantized linear kernel (fbgemm), which quantizes the activations to 8 bits per call. The
+embedding, the first layer's input products, the encoder's gates and the read-out stay float32.
+
+The results are close to float32, not equal: each product is off by about 1% of its size, and
+autoregressive decoding compounds that over frames (experiments/bench_generate.py reports how
+far). Every quantized product multiplies LSTM hidden states only, which lie in (-1, 1): two extra
+input columns holding +1 and -1 (meeting zero weights) pin each call's activation range to
+[-1, 1], so the quantization of a file's frames does not depend on the other files of its batch.
+"""
+
+from __future__ import annotations
+
+import warnings
+from functools import cache
+
+import torch
+from torch import nn
+
+from gesture.model.decoder import LSTMDecoder
+from gesture.model.stepper import FrameStepper
+
+
+def int8_engine_available() -> bool:
+    """Whether this PyTorch build has a CPU kernel for dynamically quantized int8 linear layers."""
+    return any(engine in torch.backends.quantized.supported_engines for engine in ("x86", "fbgemm"))
+
+
+def pack_int8(weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    """`weight (out, in)` float -> packed int8 weight (scale per output row, zero point 0) with
+    `bias (out,)` or None, for `torch.ops.quantized.linear_dynamic`."""
+    scales = (weight.abs().amax(dim=1) / 127.0).clamp_min(torch.finfo(torch.float32).tiny).double()
+    zero_points = torch.zeros(weight.shape[0], dtype=torch.long)
+    with warnings.catch_warnings():
+        # PyTorch marks quantized tensor creation as deprecated; the packed weight is its only use here.
+        warnings.filterwarnings("ignore", message=r"torch\.quantize_per_tensor, torch\.quantize_per_channel")
+        quantized = torch.quantize_per_channel(weight.detach().float(), scales, zero_points, 0, torch.qint8)
+    return torch.ops.quantized.linear_prepack(quantized, None if bias is None else bias.detach().float())
+
+
+@cache
+def full_range_is_exact(columns: int = 1024) -> bool:
+    """Whether 8-bit activations are safe with this CPU's int8 kernel: on CPUs without VNNI
+    instructions, sums of two u8 x s8 products can overflow 16 bits, which shows as a large error
+    on a product of all-ones (the largest activations) with all-ones weights (`columns` wide)."""
+    weight = torch.cat([torch.ones(4, columns), torch.zeros(4, 2)], dim=1)
+    inputs = torch.cat([torch.ones(1, columns), torch.tensor([[1.0, -1.0]])], dim=1)
+    product = torch.ops.quantized.linear_dynamic(inputs, pack_int8(weight, None), False)
+    return bool(((product - columns).abs() < 0.05 * columns).all())
+
+
+class Int8FrameStepper(FrameStepper):
+    """A `FrameStepper` whose LSTM matrices are int8: layer 0's recurrent matrix, and for each layer
+    above one matrix over `[hidden below, own hidden]` (input and recurrent weights side by side).
+
+    `reduce_range=True` quantizes activations to 7 bits, as PyTorch does by default on x86 so that
+    CPUs without VNNI instructions cannot overflow their 16-bit intermediate sums; False keeps 8
+    bits (about half the error; safe on CPUs with AVX-512 VNNI or AVX-VNNI); None chooses False
+    when `full_range_is_exact()` finds this CPU's kernel does not overflow. CPU tensors only.
+    """
+
+    def __init__(self, decoder: LSTMDecoder, reduce_range: bool | None = None) -> None:
+        if not int8_engine_available():
+            raise RuntimeError(
+                "int8_stepper.py: this PyTorch build has no quantized CPU engine (x86/fbgemm), so int8 "
+                f"decoding is unavailable (supported: {torch.backends.quantized.supported_engines}); "
+                "decode in float32 instead"
+            )
+        if decoder.output.weight.device.type != "cpu":
+            raise ValueError(
+                f"int8_stepper.py: int8 decoding runs on CPU only, the decoder is on {decoder.output.weight.device}"
+            )
+        self.reduce_range = not full_range_is_exact() if reduce_range is None else reduce_range
+        super().__init__(decoder)
+
+    def _build_layers(self, lstm: nn.LSTM) -> None:
+        """Pack layer 0's recurrent matrix and, per upper layer, `[W_ih, W_hh]` with the summed biases,
+        each with two zero input columns for the range pins."""
+        pins = torch.zeros(4 * self.hidden_size, 2)
+        weights = [torch.cat([self.gate_rows(lstm.weight_hh_l0), pins], dim=1)]
+        biases: list[torch.Tensor | None] = [None]
+        for k in range(1, self.num_layers):
+            side_by_side = [
+                self.gate_rows(getattr(lstm, f"weight_ih_l{k}")),
+                self.gate_rows(getattr(lstm, f"weight_hh_l{k}")),
+                pins,
+            ]
+            weights.append(torch.cat(side_by_side, dim=1))
+            biases.append(self.gate_rows(getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")))
+        self.packed = [pack_int8(weight, bias) for weight, bias in zip(weights, biases, strict=True)]
+        self.int8_bytes = sum(weight.numel() for weight in weights) + 8 * sum(w.shape[0] for w in weights)
+        self.range_pins: dict[int, torch.Tensor] = {}
+
+    def refresh(self, decoder: LSTMDecoder) -> None:
+        """Not supported: int8 steppers are for inference; build a new one for new weights."""
+        raise NotImplementedError("int8_stepper.py: an int8 stepper cannot be refreshed; build a new one")
+
+    def _pins(self, batch: int) -> torch.Tensor:
+        """`(batch, 2)` columns of +1 and -1 (made once per batch size)."""
+        if batch not in self.range_pins:
+            self.range_pins[batch] = torch.tensor([[1.0, -1.0]]).expand(batch, 2)
+        return self.range_pins[batch]
+
+    def _layer_bytes(self) -> int:
+        """Bytes of the int8 matrices and their float64 row scales."""
+        return self.int8_bytes
+
+    def _layer_gates(self, layer: int, below: torch.Tensor, recurrent: torch.Tensor) -> torch.Tensor:
+        """As `FrameStepper._layer_gates`, with the int8 products."""
+        pins = self._pins(recurrent.shape[0])
+        if layer == 0:
+            product = torch.ops.quantized.linear_dynamic(
+                torch.cat([recurrent, pins], dim=1), self.packed[0], self.reduce_range
+            )
+            return below.add_(product)
+        inputs = torch.cat([below, recurrent, pins], dim=1)
+        return torch.ops.quantized.linear_dynamic(inputs, self.packed[layer], self.reduce_range)

@@ -1,0 +1,53 @@
+"""The benchmark suite's target summary: what RESULTS.md opens with."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+from experiments import run_benchmarks
+from experiments.targets import BenchReport, Target, targets_table
+
+
+def test_targets_know_which_way_is_better() -> None:
+    assert Target("rtf", 0.029, 0.03).met
+    assert not Target("rtf", 0.031, 0.03).met
+    assert Target("speed-up", 6.0, 5.0, "{:.1f}x", higher_is_better=True).met
+    assert not Target("speed-up", 4.0, 5.0, "{:.1f}x", higher_is_better=True).met
+
+
+def test_table_rows_say_goal_measurement_verdict_and_limit() -> None:
+    table = targets_table(
+        [Target("rtf", 0.0612, 0.03, "{:.4f}", limit="bandwidth"), Target("bvh", 20, 5, "{:.1f}x", True)]
+    )
+    rows = table.splitlines()
+    assert rows[2] == "| rtf | <= 0.0300 | 0.0612 | **missed** | bandwidth |"
+    assert rows[3] == "| bvh | >= 5.0x | 20.0x | met |  |"
+    assert targets_table([]) == "No benchmark with a target ran."
+
+
+def test_results_open_with_the_targets_of_every_benchmark(tmp_path, monkeypatch) -> None:
+    def fake(name: str, value: float, takes_device: bool) -> types.ModuleType:
+        module = types.ModuleType(f"experiments.bench_{name}")
+        module.__doc__ = f"Benchmark: {name}."
+        if takes_device:
+            module.main = lambda device="cpu": BenchReport(
+                f"table of {name} on {device}", [Target(name, value, 1.0)]
+            )
+        else:
+            module.main = lambda: BenchReport(f"table of {name}", [Target(name, value, 1.0)])
+        return module
+
+    monkeypatch.setitem(sys.modules, "experiments.bench_fast", fake("fast", 0.5, takes_device=False))
+    monkeypatch.setitem(sys.modules, "experiments.bench_slow", fake("slow", 2.0, takes_device=True))
+    output = tmp_path / "RESULTS.md"
+    monkeypatch.setattr(
+        sys, "argv", ["run_benchmarks", "fast", "slow", "--device", "cuda", "--output", str(output)]
+    )
+    run_benchmarks.main()
+    text = output.read_text()
+    assert text.index("## Targets") < text.index("## fast") < text.index("## slow")
+    assert "| fast | <= 1.000 | 0.500 | met |" in text
+    assert "| slow | <= 1.000 | 2.000 | **missed** |" in text
+    assert "table of slow on cuda" in text and "table of fast\n" in text
+    assert "torch threads" in text

@@ -1,0 +1,138 @@
+"""Inference decoding: the int8 stepper, the CUDA-graph block runner and `build_decoding`."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from gesture.model.decoder import LSTMDecoder
+from gesture.model.decoding import GraphedDecoding, build_decoding, build_stepper
+from gesture.model.encoder import TransformerEncoder
+from gesture.model.int8_stepper import Int8FrameStepper, full_range_is_exact, int8_engine_available
+from gesture.model.seq2seq import HybridSeq2Seq
+from gesture.model.stepper import FrameStepper, StepState, to_lstm_state, to_step_state
+
+needs_int8 = pytest.mark.skipif(
+    not int8_engine_available(), reason="this torch build has no x86/fbgemm quantized engine"
+)
+
+
+def small_net(hidden: int = 48, layers: int = 3, conditioning: str = "concat") -> HybridSeq2Seq:
+    torch.manual_seed(0)
+    encoder = TransformerEncoder(audio_dim=6, model_dim=16, num_blocks=1, num_heads=2, key_dim=8,
+                                 value_dim=8, feedforward_dim=32, dropout=0.0)  # fmt: skip
+    decoder = LSTMDecoder(pose_dim=10, encoding_dim=16, pose_embedding_dim=12, hidden_size=hidden,
+                          num_layers=layers, conditioning=conditioning)  # fmt: skip
+    return HybridSeq2Seq(encoder, decoder, encoder_window=64, encoder_overlap=16).eval()
+
+
+def random_state(decoder: LSTMDecoder, batch: int, seed: int) -> StepState:
+    """A state as the LSTM makes them: hidden in (-1, 1), any cell."""
+    generator = torch.Generator().manual_seed(seed)
+    shape = (decoder.lstm.num_layers, batch, decoder.lstm.hidden_size)
+    return to_step_state(
+        (torch.randn(shape, generator=generator).tanh() * 0.9, torch.randn(shape, generator=generator))
+    )
+
+
+def relative_error(approximate: torch.Tensor, exact: torch.Tensor) -> float:
+    return float((approximate - exact).norm() / exact.norm())
+
+
+@needs_int8
+@pytest.mark.parametrize("conditioning", ["concat", "add"])
+@pytest.mark.parametrize("reduce_range", [True, False])
+def test_int8_step_is_close_to_float32(conditioning: str, reduce_range: bool) -> None:
+    net = small_net(conditioning=conditioning)
+    exact, int8 = FrameStepper(net.decoder), Int8FrameStepper(net.decoder, reduce_range=reduce_range)
+    encoding = torch.randn(4, 16)
+    pose = torch.randn(4, 10)
+    state = random_state(net.decoder, 4, seed=1)
+    exact_pose, exact_state = exact.step(pose, exact.encoder_gates(encoding), state)
+    int8_pose, int8_state = int8.step(pose, int8.encoder_gates(encoding), state)
+    assert relative_error(int8_pose, exact_pose) < 0.03
+    assert relative_error(to_lstm_state(int8_state)[1], to_lstm_state(exact_state)[1]) < 0.03
+    # ... and not equal: the products really are quantized
+    assert not torch.allclose(int8_pose, exact_pose, atol=1e-6, rtol=0)
+
+
+@needs_int8
+def test_int8_batch_mates_do_not_change_a_sequence() -> None:
+    """The range pins fix every product's activation scale, so a sequence's result is the same
+    whatever shares its batch (here: a batch mate with hidden states near +-1)."""
+    net = small_net()
+    stepper = Int8FrameStepper(net.decoder)
+    pose, encoding = torch.randn(1, 10), torch.randn(1, 16)
+    state = random_state(net.decoder, 1, seed=2)
+    alone, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
+    hidden, cell = to_lstm_state(state)
+    mate_state = to_step_state(
+        (torch.cat([hidden, hidden.sign() * 0.999], dim=1), torch.cat([cell, cell], dim=1))
+    )
+    together, _ = stepper.step(
+        torch.cat([pose, 50 * pose]), stepper.encoder_gates(torch.cat([encoding, -encoding])), mate_state
+    )
+    torch.testing.assert_close(together[:1], alone, atol=1e-5, rtol=1e-5)
+
+
+@needs_int8
+def test_int8_reads_about_a_third_of_the_bytes_and_chooses_its_range() -> None:
+    net = small_net(hidden=256, layers=3)
+    int8, exact = Int8FrameStepper(net.decoder), FrameStepper(net.decoder)
+    layer_bytes_fp32 = exact.weight_bytes_per_frame() - int8.weight_bytes_per_frame() + int8._layer_bytes()
+    assert int8._layer_bytes() < 0.27 * layer_bytes_fp32
+    assert int8.reduce_range == (not full_range_is_exact())
+
+
+@needs_int8
+def test_int8_decoding_follows_float32_over_a_sequence() -> None:
+    net = small_net()
+    audio = torch.randn(2, 90, 6)
+    start = torch.zeros(2, 10)
+    exact = build_decoding(net, "float32")(net.encode(audio), start)
+    int8 = build_decoding(net, "int8")(net.encode(audio), start)
+    assert int8.shape == exact.shape
+    assert relative_error(int8, exact) < 0.05
+
+
+def test_build_stepper_refuses_unknown_weights() -> None:
+    with pytest.raises(ValueError, match="float16"):
+        build_stepper(small_net().decoder, "float16")
+
+
+@pytest.mark.parametrize("frames", [1, 7, 32])
+def test_graphed_blocks_run_eagerly_equal_plain_decoding(frames: int) -> None:
+    """The block runner's static tensors carry pose and state exactly as the plain loop does, over
+    lengths that end inside a block; the same runner is reused for a second input and batch size."""
+    net = small_net()
+    runner = GraphedDecoding(FrameStepper(net.decoder), frames, capture=False)
+    for batch, length in ((2, 45), (2, 13), (3, 45)):
+        encoding = net.encode(torch.randn(batch, length, 6))
+        start = torch.randn(batch, 10)
+        torch.testing.assert_close(
+            runner.decode(encoding, start), net.decode(encoding, start), atol=1e-6, rtol=1e-5
+        )
+    assert sorted(runner.steps.blocks) == [(2, frames), (3, frames)]
+
+
+def test_graphed_decoding_refuses_empty_blocks() -> None:
+    with pytest.raises(ValueError, match="at least 1"):
+        GraphedDecoding(FrameStepper(small_net().decoder), 0)
+
+
+def test_cuda_graph_frames_are_ignored_off_cuda() -> None:
+    net = small_net()
+    decoding = build_decoding(net, "float32", cuda_graph_frames=16)
+    assert not isinstance(getattr(decoding, "__self__", None), GraphedDecoding)
+    encoding, start = net.encode(torch.randn(1, 20, 6)), torch.zeros(1, 10)
+    torch.testing.assert_close(decoding(encoding, start), net.decode(encoding, start))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
+def test_cuda_graph_decoding_equals_plain_decoding_on_cuda() -> None:
+    net = small_net().cuda()
+    decoding = build_decoding(net, "float32", cuda_graph_frames=8)
+    assert isinstance(decoding.__self__, GraphedDecoding)
+    encoding = net.encode(torch.randn(2, 45, 6, device="cuda"))
+    start = torch.randn(2, 10, device="cuda")
+    torch.testing.assert_close(decoding(encoding, start), net.decode(encoding, start), atol=1e-4, rtol=1e-4)
