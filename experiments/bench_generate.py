@@ -5,8 +5,9 @@ RTF = wall time / audio duration, per file. Measured in the same run: the naive 
 `gesture.generate` runs (`gesture.model.decoding.build_decoding`: one-frame steps on transposed
 weight copies built once, the encoder's share of the first layer's gates precomputed, oneDNN off)
 with float32 weights and with `decoder_weights=int8` (CPU), for one 60 s input and for 16 one-minute
-inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs of 32 frames. Each
-time includes encoding; each is the best of two rounds in which all cases take turns.
+inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs (`gesture.generate`'s
+default `cuda_graph_frames`). Each
+time includes encoding; each is the best of three rounds in which all cases take turns.
 The floor of batch-1 decoding is reading the decoder's weights once per frame: the bandwidth is
 measured by one matrix-vector product over as many bytes as the float32 decoder reads per frame,
 and each decoding's floor is its bytes per frame at that bandwidth. int8 results differ from
@@ -27,13 +28,12 @@ import torch
 
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
-from gesture.config import paper_net
+from gesture.config import compose_config, paper_net
 from gesture.model.decoding import Decoding, build_decoding, build_stepper
 from gesture.model.int8_stepper import int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
 
-FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 2
-GRAPH_FRAMES = 32
+FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 3
 RTF_TARGET, BATCHED_TARGET = 0.03, 0.01
 """Batch-1 RTF and batched RTF per file should be at most these (issue 5)."""
 
@@ -82,7 +82,8 @@ def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int,
     if device == "cpu" and int8_engine_available():
         cases["int8"] = ("int8", 0)
     if device == "cuda":
-        cases[f"float32, CUDA graphs of {GRAPH_FRAMES} frames"] = ("float32", GRAPH_FRAMES)
+        frames = compose_config("generate", ["checkpoint=unused", "input=unused"]).cuda_graph_frames
+        cases[f"float32, CUDA graphs of {frames} frames"] = ("float32", frames)
     return {
         name: (
             build_decoding(net, weights, frames),
@@ -178,8 +179,9 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
         "from the float32 decoding's own pose and state. Free-running difference: the RMS difference from the float32 "
         "decoding's poses over their mean per-feature standard deviation, after the whole input. With random weights "
         "the poses barely vary, and every frame feeds the next, so even float rounding (the naive loop's oneDNN "
-        "kernels against ours) compounds to a visible free-running difference; on the trained demo model, int8's "
-        "free-running difference is a few percent (tests/test_inference.py bounds it on a small checkpoint). "
+        "kernels against ours) compounds to a visible free-running difference. For a trained checkpoint, "
+        "`python -m experiments.compare_decoding CHECKPOINT AUDIO` measures int8 against float32 on real output "
+        "(for the `make demo` model: 3.6% of the feature spread, at most 0.1 cm of joint position, jerk within 0.2%). "
         f"Torch threads: {torch.get_num_threads()}.",
     ]
     profile_frames = naive_frames
@@ -215,7 +217,9 @@ def generation_targets(
         overhead = rtf(name) - floor
         batch_one = (
             f"reading {weight_bytes / 1e6:.1f} MB of weights per frame at the measured {bytes_per_second / 1e9:.1f} GB/s "
-            f"sets a floor of RTF {floor:.4f}; the other {max(overhead, 0):.4f} is the per-frame operators' own cost; "
+            f"sets a floor of RTF {floor:.4f}; the other {max(overhead, 0):.4f}: the per-frame products stream their "
+            "weights below that bandwidth, and the small per-frame operators (LSTM cells, copies) and their "
+            "dispatch add the rest; "
             f"profile: {operator_summary(profiles[name])}"
         )
         batched_rtf = rtf(f"{name}, batched", files=FILES)

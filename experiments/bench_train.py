@@ -94,7 +94,7 @@ def look_ahead_seconds(
     return time.perf_counter() - start
 
 
-def main(device: str = "cpu", steps: int = 3) -> BenchReport:
+def main(device: str = "cpu", steps: int = 5) -> BenchReport:
     """Run the measurement; a Markdown table of seconds per step and ratios to teacher forcing."""
     if device == "cuda" and not torch.cuda.is_available():
         return BenchReport("bench_train: SKIPPED, --device cuda asked for but no CUDA device is available")
@@ -170,6 +170,6 @@ def main(device: str = "cpu", steps: int = 3) -> BenchReport:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    parser.add_argument("--steps", type=int, default=3, help="timed steps per mode, after one warm-up step")
+    parser.add_argument("--steps", type=int, default=5, help="timed steps per mode, after one warm-up step")
     arguments = parser.parse_args()
     print(main(arguments.device, arguments.steps))

@@ -241,6 +241,24 @@ def test_int8_decoding_through_the_command_is_close_to_float32(shared_data, chec
     assert not np.array_equal(int8, exact)
 
 
+def test_compare_decoding_reports_int8_against_float32(
+    shared_data, checkpoint, tmp_path, monkeypatch, capsys
+):
+    from experiments import compare_decoding
+
+    folder = tmp_path / "speech"
+    folder.mkdir()
+    for name in ("tts", "trinity"):
+        (folder / Path(SPEECH[name]).name).symlink_to(shared_data / SPEECH[name])
+    monkeypatch.setattr(sys, "argv", ["compare_decoding", str(checkpoint), str(folder), "--batch-size", "2"])
+    compare_decoding.main()
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and ".wav" in line]
+    assert len(rows) == 2
+    rms = float(out.split("RMS difference / std ")[-1].split(";")[0])
+    assert 0 < rms < 0.2
+
+
 @pytest.mark.parametrize(
     ("settings", "problem"),
     [

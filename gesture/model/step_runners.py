@@ -70,15 +70,21 @@ class StepBlock:
 
     def _record(self) -> torch.cuda.CUDAGraph:
         """Record `_steps` as a CUDA graph, after warm-up runs on a side stream (as PyTorch asks)."""
-        side = torch.cuda.Stream()
-        side.wait_stream(torch.cuda.current_stream())
-        with torch.cuda.stream(side):
-            for _ in range(2):
+        try:
+            side = torch.cuda.Stream()
+            side.wait_stream(torch.cuda.current_stream())
+            with torch.cuda.stream(side):
+                for _ in range(2):
+                    self._steps()
+            torch.cuda.current_stream().wait_stream(side)
+            graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(graph):
                 self._steps()
-        torch.cuda.current_stream().wait_stream(side)
-        graph = torch.cuda.CUDAGraph()
-        with torch.cuda.graph(graph):
-            self._steps()
+        except RuntimeError as error:
+            raise RuntimeError(
+                f"step_runners.py: recording {self.frames} decoder steps as a CUDA graph failed ({error}); "
+                "step without graphs: cuda_graph_frames=0 (generation) or model.cuda_graph_look_ahead=false (training)"
+            ) from error
         return graph
 
     def load(
