@@ -64,9 +64,9 @@ class StepBlock:
         for offset in range(self.frames):
             pose, state = self.stepper.step(pose, self.gates[:, offset], state)
             self.poses[:, offset] = pose
-        self.pose.copy_(pose)
-        torch.stack(state[0], out=self.hidden)
-        torch.stack(state[1], out=self.cell)
+        self.pose.copy_(pose)  # copies cast, should autocast give half-precision steps
+        self.hidden.copy_(torch.stack(state[0]))
+        self.cell.copy_(torch.stack(state[1]))
 
     def _record(self) -> torch.cuda.CUDAGraph:
         """Record `_steps` as a CUDA graph, after warm-up runs on a side stream (as PyTorch asks)."""
