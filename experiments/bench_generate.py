@@ -2,8 +2,8 @@
 
 RTF = wall time / audio duration, per file. Measured in the same run: the naive per-frame loop
 (`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), then what
-`gesture.generate` runs (`gesture.model.decoding.build_decoding`: one-frame steps on transposed
-weight copies built once, the encoder's share of the first layer's gates precomputed, oneDNN off)
+`gesture.generate` runs (`gesture.model.decoding.build_decoding`: one-frame steps on a snapshot of the
+decoder's weights built once, the encoder's share of the first layer's gates precomputed, oneDNN off)
 with float32 weights and with `decoder_weights=int8` (CPU), for one 60 s input and for 16 one-minute
 inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs (`gesture.generate`'s
 default `cuda_graph_frames`). Each
@@ -102,7 +102,7 @@ def one_step_error(net: HybridSeq2Seq, weights: str, audio: torch.Tensor, start_
     reference, stepper = build_stepper(net.decoder, "float32"), build_stepper(net.decoder, weights)
     encoding = net.encode(audio)
     gates, other_gates = reference.encoder_gates(encoding), stepper.encoder_gates(encoding)
-    pose, state = start_pose, net.decoder.initial_state(audio.shape[0], audio)
+    pose, state = start_pose, reference.initial_state(audio.shape[0], audio)
     errors = []
     for t in range(audio.shape[1]):
         other, _ = stepper.step(pose, other_gates[:, t], state)

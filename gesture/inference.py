@@ -5,8 +5,8 @@ the skeleton template and the feature settings, all read from the checkpoint). I
 autoregressively from the training mean pose over audio of any length: one decoder state runs
 through the whole file, so long inputs come out as one continuous motion.
 
-Speed: the per-frame loop is the cost (`gesture.model.decoding`: one-frame steps on transposed weight
-copies with oneDNN off, built once per Generator); at batch 1 it is bounded by reading every decoder
+Speed: the per-frame loop is the cost (`gesture.model.decoding`: one-frame steps on a snapshot of
+the decoder's weights, built once per Generator); at batch 1 it is bounded by reading every decoder
 weight once per frame (about 90 MB at paper size), and batching files shares those reads.
 `decoder_weights="int8"` reads about 3x fewer bytes per frame on CPU, with results close to, not
 equal to, float32; on CUDA, `cuda_graph_frames` frame steps are replayed as one CUDA graph.

@@ -110,12 +110,13 @@ class Int8FrameStepper(FrameStepper):
         return self.int8_bytes
 
     def _layer_gates(self, layer: int, below: torch.Tensor, recurrent: torch.Tensor) -> torch.Tensor:
-        """As `FrameStepper._layer_gates`, with the int8 products."""
-        pins = self._pins(recurrent.shape[0])
+        """As `FrameStepper._layer_gates` (column blocks in and out), with the int8 products, which
+        take and give rows `(B, ..)`."""
+        pins = self._pins(recurrent.shape[1])
         if layer == 0:
-            product = torch.ops.quantized.linear_dynamic(
-                torch.cat([recurrent, pins], dim=1), self.packed[0], self.reduce_range
+            inputs = torch.cat([recurrent.t(), pins], dim=1)
+            return below.add_(
+                torch.ops.quantized.linear_dynamic(inputs, self.packed[0], self.reduce_range).t()
             )
-            return below.add_(product)
-        inputs = torch.cat([below, recurrent, pins], dim=1)
-        return torch.ops.quantized.linear_dynamic(inputs, self.packed[layer], self.reduce_range)
+        inputs = torch.cat([below.t(), recurrent.t(), pins], dim=1)
+        return torch.ops.quantized.linear_dynamic(inputs, self.packed[layer], self.reduce_range).t()

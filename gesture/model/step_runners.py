@@ -64,9 +64,10 @@ class StepBlock:
         for offset in range(self.frames):
             pose, state = self.stepper.step(pose, self.gates[:, offset], state)
             self.poses[:, offset] = pose
+        hidden, cell = to_lstm_state(state)
         self.pose.copy_(pose)  # copies cast, should autocast give half-precision steps
-        self.hidden.copy_(torch.stack(state[0]))
-        self.cell.copy_(torch.stack(state[1]))
+        self.hidden.copy_(hidden)
+        self.cell.copy_(cell)
 
     def _record(self) -> torch.cuda.CUDAGraph:
         """Record `_steps` as a CUDA graph, after warm-up runs on a side stream (as PyTorch asks)."""

@@ -14,22 +14,18 @@ from torch import nn
 from gesture.model.decoder import LSTMDecoder, LSTMState
 
 StepState = tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, ...]]
-"""A stepper's LSTM state: the hidden states of layers 0.. and their cell states, each `(B, H)`."""
+"""A stepper's LSTM state: the hidden states of layers 0.. and their cell states, each a column
+block `(H, B)` (the layout a step computes in)."""
 
 
 def to_step_state(state: LSTMState) -> StepState:
-    """`nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` -> per-layer views."""
-    return tuple(state[0].unbind(0)), tuple(state[1].unbind(0))
+    """`nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` -> per-layer `(H, B)` views."""
+    return tuple(h.t() for h in state[0].unbind(0)), tuple(c.t() for c in state[1].unbind(0))
 
 
 def to_lstm_state(state: StepState) -> LSTMState:
-    """Per-layer states -> `nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` (new tensors)."""
-    return torch.stack(state[0]), torch.stack(state[1])
-
-
-def transposed(weight: torch.Tensor) -> torch.Tensor:
-    """A detached, contiguous `(in, out)` copy of an `(out, in)` weight."""
-    return weight.detach().t().contiguous()
+    """Per-layer `(H, B)` states -> `nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` (new tensors)."""
+    return torch.stack([h.t() for h in state[0]]), torch.stack([c.t() for c in state[1]])
 
 
 def tensor_bytes(*tensors: torch.Tensor) -> int:
@@ -55,16 +51,21 @@ class FrameStepper:
     """One-frame decoder steps without gradients, on a float32 snapshot of an `LSTMDecoder`'s weights.
 
     Same arithmetic as `LSTMDecoder.step` (PyTorch's LSTM cell) up to float rounding, but faster
-    on CPU: every weight is copied once, transposed to a contiguous `(in, out)` layout, in which a
-    batch-8 matrix product with a 1024 x 4096 weight took 0.7 ms against 1.7 ms for `F.linear` on
-    the `(out, in)` weight (one core, weight in cache; a whole step ran ~1.6x faster); and the
-    encoder's share of the first layer's gates is computed for all frames in one product
-    (`encoder_gates`). Build a new stepper after the weights change (e.g. every training step).
+    on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
+    weight `(out, in)` times activations `(in, B)`. With batch 16 a 4096 x 1024 product took
+    0.8-1.2 ms that way against 1.0-1.5 ms as `(B, in) x (in, out)` (2 threads, weights cycling
+    through memory), and batch-16 decoding at paper size ran about 20% faster; at batch 1 the
+    products tie, and whole decoding measured 0-7% slower than the row layout (within this
+    machine's noise). The state stays in such
+    blocks (`StepState`); poses go in and out as `(B, pose_dim)` views. The encoder's share of the
+    first layer's gates is computed for all frames in one product (`encoder_gates`). Build a new
+    stepper after the weights change (e.g. every training step), or `refresh` it.
 
     The snapshot keeps the gates in the order input, forget, output, cell (`gate_rows`), so that
-    one sigmoid call covers three of them. Subclasses change how the LSTM layers' matrices are stored and multiplied by overriding
-    `_build_layers`, `_layer_gates` and `_layer_bytes`; the embedding, the encoder's and the previous
-    pose's share of the first layer's gates and the read-out stay float32.
+    one sigmoid call covers three of them. Subclasses change how the LSTM layers' matrices are
+    stored and multiplied by overriding `_build_layers`, `_layer_gates` and `_layer_bytes`; the
+    embedding, the encoder's and the previous pose's shares of the first layer's gates and the
+    read-out stay float32.
     """
 
     @torch.no_grad()
@@ -79,8 +80,8 @@ class FrameStepper:
         self.gate_order = torch.cat(
             [torch.arange(2 * size), torch.arange(3 * size, 4 * size), torch.arange(2 * size, 3 * size)]
         )
-        self.embedding_weight = transposed(decoder.pose_embedding.weight)
-        self.embedding_bias = decoder.pose_embedding.bias.detach().clone()
+        self.embedding_weight = decoder.pose_embedding.weight.detach().clone()
+        self.embedding_bias = decoder.pose_embedding.bias.detach()[:, None].clone()
         first_input = self.gate_rows(lstm.weight_ih_l0)
         embedding_dim = decoder.pose_embedding.out_features
         projection = decoder.encoding_projection
@@ -91,15 +92,15 @@ class FrameStepper:
         )
         if projection is None:
             # [embedding, z_t]: the first layer's input weight splits into a pose and an encoder part.
-            self.pose_input_weight = transposed(first_input[:, :embedding_dim])
+            self.pose_input_weight = first_input[:, :embedding_dim].contiguous()
             self.encoder_input_weight = first_input[:, embedding_dim:].contiguous()
         else:
             # embedding + projected z_t: both meet the whole input weight.
-            self.pose_input_weight = transposed(first_input)
+            self.pose_input_weight = first_input
             self.encoder_input_weight = first_input
         self.first_bias = self.gate_rows(lstm.bias_ih_l0 + lstm.bias_hh_l0)
-        self.output_weight = transposed(decoder.output.weight)
-        self.output_bias = decoder.output.bias.detach().clone()
+        self.output_weight = decoder.output.weight.detach().clone()
+        self.output_bias = decoder.output.bias.detach()[:, None].clone()
         self._build_layers(lstm)
 
     @torch.no_grad()
@@ -115,15 +116,16 @@ class FrameStepper:
         return tensor.detach().index_select(0, self.gate_order.to(tensor.device))
 
     def _build_layers(self, lstm: nn.LSTM) -> None:
-        """Snapshot the LSTM's recurrent weights and the input weights and biases of layers 1.."""
+        """Snapshot the LSTM's recurrent weights `(4H, H)` and the input weights and biases
+        (as columns `(4H, 1)`) of layers 1.."""
         self.recurrent_weights = [
-            transposed(self.gate_rows(getattr(lstm, f"weight_hh_l{k}"))) for k in range(self.num_layers)
+            self.gate_rows(getattr(lstm, f"weight_hh_l{k}")) for k in range(self.num_layers)
         ]
         self.input_weights = [
-            transposed(self.gate_rows(getattr(lstm, f"weight_ih_l{k}"))) for k in range(1, self.num_layers)
+            self.gate_rows(getattr(lstm, f"weight_ih_l{k}")) for k in range(1, self.num_layers)
         ]
         self.biases = [
-            self.gate_rows(getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}"))
+            self.gate_rows(getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}"))[:, None]
             for k in range(1, self.num_layers)
         ]
 
@@ -139,9 +141,9 @@ class FrameStepper:
         )
 
     def initial_state(self, batch_size: int, like: torch.Tensor) -> StepState:
-        """Zero hidden and cell states of every layer, each `(batch_size, hidden_size)`, on `like`'s
+        """Zero hidden and cell states of every layer, each `(hidden_size, batch_size)`, on `like`'s
         device and dtype."""
-        zeros = like.new_zeros(batch_size, self.hidden_size)
+        zeros = like.new_zeros(self.hidden_size, batch_size)
         return (zeros,) * self.num_layers, (zeros,) * self.num_layers
 
     @torch.no_grad()
@@ -157,9 +159,10 @@ class FrameStepper:
         self, previous_pose: torch.Tensor, encoder_gates: torch.Tensor, state: StepState
     ) -> tuple[torch.Tensor, StepState]:
         """`previous_pose (B, pose_dim)`, this frame's `encoder_gates (B, 4 * hidden_size)`, `state`
-        -> pose `(B, pose_dim)` and the next state (new tensors; `state` is left as it was)."""
-        embedded = torch.addmm(self.embedding_bias, previous_pose, self.embedding_weight)
-        below = torch.addmm(encoder_gates, embedded, self.pose_input_weight)
+        -> pose `(B, pose_dim)` (a view of a column block) and the next state (new tensors; `state`
+        is left as it was)."""
+        embedded = torch.addmm(self.embedding_bias, self.embedding_weight, previous_pose.t())
+        below = torch.addmm(encoder_gates.t(), self.pose_input_weight, embedded)
         hidden: list[torch.Tensor] = []
         cell: list[torch.Tensor] = []
         for k in range(self.num_layers):
@@ -167,22 +170,23 @@ class FrameStepper:
             new_hidden, new_cell = self._cell(gates, state[1][k])
             hidden.append(new_hidden)
             cell.append(new_cell)
-        return torch.addmm(self.output_bias, hidden[-1], self.output_weight), (tuple(hidden), tuple(cell))
+        pose = torch.addmm(self.output_bias, self.output_weight, hidden[-1])
+        return pose.t(), (tuple(hidden), tuple(cell))
 
     def _layer_gates(self, layer: int, below: torch.Tensor, recurrent: torch.Tensor) -> torch.Tensor:
-        """Pre-activation gates `(B, 4H)` of `layer`. `below`: for layer 0 its input's share of the
-        gates `(B, 4H)`, biases included (may be overwritten); for a layer above, the new hidden
-        state of the layer below `(B, H)`. `recurrent`: the layer's previous hidden state `(B, H)`."""
+        """Pre-activation gates `(4H, B)` of `layer`. `below`: for layer 0 its input's share of the
+        gates `(4H, B)`, biases included (may be overwritten); for a layer above, the new hidden
+        state of the layer below `(H, B)`. `recurrent`: the layer's previous hidden state `(H, B)`."""
         if layer == 0:
-            return below.addmm_(recurrent, self.recurrent_weights[0])
-        gates = torch.addmm(self.biases[layer - 1], below, self.input_weights[layer - 1])
-        return gates.addmm_(recurrent, self.recurrent_weights[layer])
+            return below.addmm_(self.recurrent_weights[0], recurrent)
+        gates = torch.addmm(self.biases[layer - 1], self.input_weights[layer - 1], below)
+        return gates.addmm_(self.recurrent_weights[layer], recurrent)
 
     def _cell(self, gates: torch.Tensor, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """PyTorch's LSTM cell: pre-activation `gates (B, 4H)` in the snapshot's order input,
-        forget, output, cell, and the previous `cell (B, H)` -> the new hidden and cell states,
-        each `(B, H)`. Overwrites `gates`."""
+        """PyTorch's LSTM cell: pre-activation `gates (4H, B)` in the snapshot's order input,
+        forget, output, cell, and the previous `cell (H, B)` -> the new hidden and cell states,
+        each `(H, B)`. Overwrites `gates`."""
         split = 3 * self.hidden_size
-        input_gate, forget_gate, output_gate = gates[:, :split].sigmoid_().chunk(3, dim=1)
-        new_cell = torch.addcmul(forget_gate * cell, input_gate, gates[:, split:].tanh_())
+        input_gate, forget_gate, output_gate = gates[:split].sigmoid_().chunk(3, dim=0)
+        new_cell = torch.addcmul(forget_gate * cell, input_gate, gates[split:].tanh_())
         return output_gate * new_cell.tanh(), new_cell
