@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import types
 
+import torch
+
 from experiments import run_benchmarks
 from experiments.targets import BenchReport, Target, targets_table
 
@@ -51,3 +53,37 @@ def test_results_open_with_the_targets_of_every_benchmark(tmp_path, monkeypatch)
     assert "| slow | <= 1.000 | 2.000 | **missed** |" in text
     assert "table of slow on cuda" in text and "table of fast\n" in text
     assert "torch threads" in text
+
+
+def small_net():
+    from gesture.model.decoder import LSTMDecoder
+    from gesture.model.encoder import TransformerEncoder
+    from gesture.model.seq2seq import HybridSeq2Seq
+
+    torch.manual_seed(0)
+    encoder = TransformerEncoder(6, 16, 1, 2, 8, 8, 32, 0.0)
+    decoder = LSTMDecoder(pose_dim=10, encoding_dim=16, pose_embedding_dim=12, hidden_size=48, num_layers=3)
+    return HybridSeq2Seq(encoder, decoder, encoder_window=64, encoder_overlap=16).eval()
+
+
+def test_generation_benchmark_helpers_on_a_small_net() -> None:
+    from experiments import bench_generate
+
+    net = small_net()
+    audio, start = torch.randn(1, 40, 6), torch.zeros(1, 10)
+    assert bench_generate.one_step_error(net, "float32", audio, start) < 1e-6
+    assert 1e-4 < bench_generate.one_step_error(net, "int8", audio, start) < 0.05
+    cases = bench_generate.decodings(net, "cpu")
+    assert sorted(cases) == ["float32", "int8"]
+    exact = cases["float32"][0](net.encode(audio), start)
+    torch.testing.assert_close(exact, net.generate(audio, start))
+    assert bench_generate.relative_rms(exact, exact) == 0
+
+
+def test_training_benchmark_look_ahead_timer_runs_the_look_ahead() -> None:
+    from experiments import bench_train
+    from gesture.training.curriculum import curriculum_teacher_mask
+
+    net = small_net()
+    audio, poses = torch.randn(2, 30, 6), torch.randn(2, 30, 10)
+    assert bench_train.look_ahead_seconds(net, audio, poses, curriculum_teacher_mask(30, 4, 3)) > 0
