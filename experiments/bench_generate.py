@@ -29,7 +29,7 @@ import torch
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config, paper_net
-from gesture.model.decoding import Decoding, build_decoding, build_stepper
+from gesture.model.decoding import Decoding, build_stepper, decoding_with
 from gesture.model.int8_stepper import int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
 
@@ -84,14 +84,11 @@ def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int,
     if device == "cuda":
         frames = compose_config("generate", ["checkpoint=unused", "input=unused"]).cuda_graph_frames
         cases[f"float32, CUDA graphs of {frames} frames"] = ("float32", frames)
-    return {
-        name: (
-            build_decoding(net, weights, frames),
-            build_stepper(net.decoder, weights).weight_bytes_per_frame(),
-            weights,
-        )
-        for name, (weights, frames) in cases.items()
-    }
+    built = {}
+    for name, (weights, frames) in cases.items():
+        stepper = build_stepper(net.decoder, weights)
+        built[name] = (decoding_with(net, stepper, frames), stepper.weight_bytes_per_frame(), weights)
+    return built
 
 
 @torch.inference_mode()

@@ -24,6 +24,7 @@ from gesture.generate import generate
 from gesture.inference import GenerationFailures, load_generator
 from gesture.model.seq2seq import encoder_windows
 from gesture.motion import GENEA_56, Motion, format_bvh, joint_positions, read_bvh, to_pose_features
+from tests.rest_motion import rest_pose
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 SPEECH = {
@@ -65,16 +66,6 @@ def run_config(tiny: bool = True, **settings) -> dict:
 def build_net(config: dict):
     """The net of a run config (random weights), in eval mode."""
     return hydra.utils.instantiate(config["model"]).net.eval()
-
-
-def rest_pose(skeleton=None) -> Motion:
-    """One frame of the demo skeleton at rest: position channels = offsets, rotations 0."""
-    skeleton = skeleton or demo_skeleton()
-    values = np.zeros((1, skeleton.num_channels))
-    for joint in range(skeleton.num_joints):
-        columns, axes = skeleton.position_columns(joint)
-        values[0, columns] = skeleton.offsets[joint, axes]
-    return Motion(skeleton=skeleton, frame_time=1 / 30, values=values)
 
 
 def save_checkpoint(path: Path, config: dict, audio_stats: tuple[np.ndarray, np.ndarray], edit=None) -> Path:

@@ -20,13 +20,13 @@ import torch
 import gesture.data.datamodule as datamodule_module
 import gesture.io
 from gesture.config import compose_config
-from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
-from gesture.motion import Motion, read_bvh, write_bvh
+from gesture.motion import read_bvh, write_bvh
 from gesture.render import render_contact_sheet, render_video
 from gesture.training.checkpoint_io import AtomicCheckpointIO
 from gesture.training.curriculum import SELF_FED_METRIC, curriculum_self_fed_frames
 from tests.demo_training import TINY_NET, environment
+from tests.rest_motion import rest_pose
 
 REPO = Path(__file__).resolve().parents[1]
 POLL_S = 0.02
@@ -235,15 +235,6 @@ def test_training_configs_save_checkpoints_atomically(tmp_path):
         )
         built = hydra.utils.instantiate(cfg.trainer, logger=False, enable_progress_bar=False)
         assert isinstance(built.strategy.checkpoint_io, AtomicCheckpointIO), trainer
-
-
-def rest_pose(frames: int) -> Motion:
-    skeleton = demo_skeleton()
-    values = np.zeros((frames, skeleton.num_channels))
-    for joint in range(skeleton.num_joints):
-        columns, axes = skeleton.position_columns(joint)
-        values[:, columns] = skeleton.offsets[joint, axes]
-    return Motion(skeleton=skeleton, frame_time=1 / 30, values=values)
 
 
 def test_bvh_files_are_written_beside_the_target_and_renamed(tmp_path, monkeypatch):

@@ -17,18 +17,9 @@ from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
 from gesture.motion import Motion, joint_positions, write_bvh
 from gesture.render import main, render_contact_sheet, render_video, skeleton_bones
+from tests.rest_motion import rest_pose
 
 TTS = "diffusestylegesture_tts/tts.wav"
-
-
-def rest_pose(frames: int = 1) -> Motion:
-    """The demo skeleton at rest (position channels = offsets, rotations 0) for `frames` frames."""
-    skeleton = demo_skeleton()
-    values = np.zeros((frames, skeleton.num_channels))
-    for joint in range(skeleton.num_joints):
-        columns, axes = skeleton.position_columns(joint)
-        values[:, columns] = skeleton.offsets[joint, axes]
-    return Motion(skeleton=skeleton, frame_time=1 / 30, values=values)
 
 
 def waving(frames: int) -> Motion:

@@ -39,7 +39,11 @@ def build_stepper(decoder: LSTMDecoder, weights: str) -> FrameStepper:
 def build_decoding(net: HybridSeq2Seq, weights: str = "float32", cuda_graph_frames: int = 0) -> Decoding:
     """The decoding function for `net` (see the module docstring); `cuda_graph_frames` is ignored
     unless the net is on a CUDA device."""
-    stepper = build_stepper(net.decoder, weights)
+    return decoding_with(net, build_stepper(net.decoder, weights), cuda_graph_frames)
+
+
+def decoding_with(net: HybridSeq2Seq, stepper: FrameStepper, cuda_graph_frames: int = 0) -> Decoding:
+    """The decoding function for `net` that runs `stepper` (built on `net.decoder`)."""
     if cuda_graph_frames > 0 and net.decoder.output.weight.is_cuda:
         return GraphedDecoding(stepper, cuda_graph_frames).decode
     return partial(net.decode, stepper=stepper)

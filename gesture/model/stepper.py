@@ -52,12 +52,9 @@ class FrameStepper:
 
     Same arithmetic as `LSTMDecoder.step` (PyTorch's LSTM cell) up to float rounding, but faster
     on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
-    weight `(out, in)` times activations `(in, B)`. With batch 16 a 4096 x 1024 product took
-    0.8-1.2 ms that way against 1.0-1.5 ms as `(B, in) x (in, out)` (2 threads, weights cycling
-    through memory), and batch-16 decoding at paper size ran about 20% faster; at batch 1 the
-    products tie, and whole decoding measured 0-7% slower than the row layout (within this
-    machine's noise). The state stays in such
-    blocks (`StepState`); poses go in and out as `(B, pose_dim)` views. The encoder's share of the
+    contiguous weight `(out, in)` times activations `(in, B)`, the layout in which MKL ran the
+    batch-16 products fastest (experiments/bench_generate.py's batched rows show the result).
+    The state stays in such blocks (`StepState`); poses go in and out as `(B, pose_dim)` views. The encoder's share of the
     first layer's gates is computed for all frames in one product (`encoder_gates`). Build a new
     stepper after the weights change (e.g. every training step), or `refresh` it.
 
