@@ -7,7 +7,8 @@ decoder's weights built once, the encoder's share of the first layer's gates pre
 with float32 weights and with `decoder_weights=int8` (CPU), for one 60 s input and for 16 one-minute
 inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs (`gesture.generate`'s
 default `cuda_graph_frames`). Each
-time includes encoding; each is the best of three rounds in which all cases take turns.
+time includes encoding; each is the best of three rounds in which all cases take turns (the targets
+table gives the range over the rounds too).
 The floor of batch-1 decoding is reading the decoder's weights once per frame: the bandwidth is
 measured by one matrix-vector product over as many bytes as the float32 decoder reads per frame,
 and each decoding's floor is its bytes per frame at that bandwidth. int8 results differ from
@@ -52,10 +53,12 @@ def naive_generate(net: HybridSeq2Seq, audio: torch.Tensor, start_pose: torch.Te
     return torch.stack(poses, dim=1)
 
 
-def best_times(runs: dict[str, Callable[[], torch.Tensor]], rounds: int) -> tuple[dict[str, float], dict]:
-    """Best wall seconds of each run over `rounds` rounds that take turns (so that every run gets
+def timed_rounds(
+    runs: dict[str, Callable[[], torch.Tensor]], rounds: int
+) -> tuple[dict[str, list[float]], dict]:
+    """Wall seconds of each run in each of `rounds` rounds that take turns (so that every run gets
     the quiet moments of a shared machine alike), and each run's last result."""
-    best = dict.fromkeys(runs, float("inf"))
+    seconds: dict[str, list[float]] = {name: [] for name in runs}
     results = {}
     for _ in range(rounds):
         for name, run in runs.items():
@@ -63,16 +66,16 @@ def best_times(runs: dict[str, Callable[[], torch.Tensor]], rounds: int) -> tupl
             results[name] = run()
             if results[name].is_cuda:
                 torch.cuda.synchronize()
-            best[name] = min(best[name], time.perf_counter() - start)
-    return best, results
+            seconds[name].append(time.perf_counter() - start)
+    return seconds, results
 
 
 def bandwidth(weight_bytes: int, device: str, repeats: int = 20) -> float:
     """Bytes per second of the best float32 matrix-vector product over `weight_bytes` of matrix."""
     matrix = torch.randn(weight_bytes // 4 // 1024, 1024, device=device)
     vector = torch.randn(1024, device=device)
-    seconds = best_times({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
-    return weight_bytes / seconds
+    seconds = timed_rounds({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
+    return weight_bytes / min(seconds)
 
 
 def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int, str]]:
@@ -140,12 +143,16 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     for name, (decode, _, _) in cases.items():
         runs[name] = lambda decode=decode: generate(decode, one, start_one)
         runs[f"{name}, batched"] = lambda decode=decode: generate(decode, many, start_many)
-    times, results = best_times(runs, ROUNDS)
+    round_seconds, results = timed_rounds(runs, ROUNDS)
+    times = {name: min(seconds) for name, seconds in round_seconds.items()}
     float32_bytes = cases["float32"][1]
     bytes_per_second = bandwidth(float32_bytes, device)
 
     def rtf(name: str, audio_seconds: float = SECONDS, files: int = 1) -> float:
         return times[name] / (audio_seconds * files)
+
+    def round_rtfs(name: str, files: int = 1) -> tuple[float, ...]:
+        return tuple(seconds / (SECONDS * files) for seconds in round_seconds[name])
 
     def floor_rtf(weight_bytes: int) -> float:
         return weight_bytes / bytes_per_second * FPS
@@ -183,7 +190,9 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     ]
     profile_frames = naive_frames
     profiles = {
-        name: profile_operators(lambda decode=decode: generate(decode, one[:, :profile_frames], start_one))
+        name: profile_operators(
+            lambda decode=decode: generate(decode, one[:, :profile_frames], start_one), device
+        )
         for name, (decode, _, _) in cases.items()
     }
     for name, operators in profiles.items():
@@ -194,19 +203,22 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
             operator_table(operators),
         ]
     return BenchReport(
-        "\n".join(lines), generation_targets(cases, rtf, floor_rtf, bytes_per_second, profiles, device)
+        "\n".join(lines),
+        generation_targets(cases, rtf, round_rtfs, floor_rtf, bytes_per_second, profiles, device),
     )
 
 
 def generation_targets(
     cases: dict[str, tuple[Decoding, int, str]],
     rtf: Callable[..., float],
+    round_rtfs: Callable[..., tuple[float, ...]],
     floor_rtf: Callable[[int], float],
     bytes_per_second: float,
     profiles: dict,
     device: str,
 ) -> list[Target]:
-    """The batch-1 and batched RTF targets of every decoding, each with what bounds it."""
+    """The batch-1 and batched RTF targets of every decoding (the best round, and every round's
+    value), each with what bounds it."""
     targets = []
     multiply_adds = cases["float32"][1] / 4  # per frame and file: one per float32 weight
     for name, (_, weight_bytes, _) in cases.items():
@@ -228,13 +240,21 @@ def generation_targets(
             f"{batched_rtf / rtf(name):.2f}x the batch-1 cost per file"
         )
         targets += [
-            Target(f"batch-1 RTF, {name} ({device})", rtf(name), RTF_TARGET, "{:.4f}", limit=batch_one),
+            Target(
+                f"batch-1 RTF, {name} ({device})",
+                rtf(name),
+                RTF_TARGET,
+                "{:.4f}",
+                limit=batch_one,
+                rounds=round_rtfs(name),
+            ),
             Target(
                 f"batched RTF per file, {name} ({device})",
                 batched_rtf,
                 BATCHED_TARGET,
                 "{:.4f}",
                 limit=batched,
+                rounds=round_rtfs(f"{name}, batched", files=FILES),
             ),
         ]
     return targets

@@ -6,6 +6,8 @@ Dance Revolution curriculum with p = 10 self-fed and q = 10 teacher-forced frame
 net's exact fast path (a no-grad pass that finds the self-fed poses, then one fused call with
 gradients); and the same curriculum stepped frame by frame with gradients (the naive baseline).
 On CUDA the fast path's self-fed steps replay CUDA graphs, and a fourth row runs them without.
+Each round also times the fast path's two parts apart (the no-grad look-ahead alone, then a
+teacher-forced step right after it), so that the targets table accounts for the curriculum's extra cost.
 Run as `python -m experiments.bench_train [--device cuda] [--steps N]`; torch's default thread count.
 """
 
@@ -122,16 +124,26 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
         )
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
     times: dict[str, list[float]] = {name: [] for name, _ in modes}
+    look_aheads: list[float] = []
+    after_look_ahead: list[float] = []
     # Round robin, so that a burst of load from other processes hits every mode alike; the first
-    # round warms up (Adam state, allocator, oneDNN primitives) and is not counted.
+    # round warms up (Adam state, allocator, oneDNN primitives) and is not counted. Each round
+    # ends with the look-ahead alone, then a teacher-forced step right after it: the two parts
+    # of a curriculum step, timed apart.
     for round_index in range(steps + 1):
         for name, forward in modes:
             seconds = training_step(net, optimizer, forward, poses)
             if round_index > 0:
                 times[name].append(seconds)
+        look_ahead_part = look_ahead_seconds(net, audio, poses, pattern)
+        teacher_part = training_step(net, optimizer, modes[0][1], poses)
+        if round_index > 0:
+            look_aheads.append(look_ahead_part)
+            after_look_ahead.append(teacher_part)
     baseline = statistics.median(times[modes[0][0]])
     curriculum = statistics.median(times[modes[1][0]]) / baseline
-    look_ahead = statistics.median(look_ahead_seconds(net, audio, poses, pattern) for _ in range(steps))
+    look_ahead = statistics.median(look_aheads)
+    slower_after = statistics.median(after_look_ahead) / baseline - 1
     lines = [
         f"Training step, paper-size net ({sum(p.numel() for p in net.parameters()) / 1e6:.1f} M parameters), "
         f"batch {BATCH} x {FRAMES} frames, {device}, {torch.get_num_threads()} torch threads; "
@@ -146,25 +158,31 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
     ]
     segments = prediction_segments(pattern)
     stepped = sum(stop - start == 1 for start, stop in segments)
-    operators = profile_operators(lambda: training_step(net, optimizer, modes[1][1], poses))
+    operators = profile_operators(lambda: training_step(net, optimizer, modes[1][1], poses), device)
     limit = (
         f"the exact look-ahead, a no-grad pass that steps {stepped} self-fed frames one at a time at batch {BATCH} "
         f"(each step reads every decoder weight) and runs {len(segments) - stepped} teacher-forced spans fused, "
-        f"takes {look_ahead:.2f} s = {look_ahead / baseline:.2f} teacher-forced steps; profile: {operator_summary(operators)}"
+        f"takes {look_ahead:.2f} s = {look_ahead / baseline:.2f} teacher-forced steps, and a teacher-forced step "
+        f"right after a look-ahead differs from one alone by {slower_after:+.2f} teacher-forced steps "
+        f"(together {look_ahead / baseline + slower_after:.2f} of the measured {curriculum - 1:.2f} extra); "
+        f"profile: {operator_summary(operators)}"
     )
     lines += [
         "",
         f"The no-grad look-ahead alone (median of {steps}): {look_ahead:.3f} s, {look_ahead / baseline:.2f}x a "
-        f"teacher-forced step; {stepped} frames stepped one at a time, {len(segments) - stepped} fused spans.",
+        f"teacher-forced step; {stepped} frames stepped one at a time, {len(segments) - stepped} fused spans. "
+        f"A teacher-forced step run right after it (median of {steps}): {statistics.median(after_look_ahead):.3f} s, "
+        f"{1 + slower_after:.2f}x one run after other steps.",
         "",
         f"Where a curriculum {SELF_FED}/{TEACHER} training step spends its time (torch.profiler, one step):",
         "",
         operator_table(operators),
     ]
     name = f"training step, curriculum {SELF_FED}/{TEACHER} / teacher forcing ({device})"
-    return BenchReport(
-        "\n".join(lines), [Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit)]
-    )
+    # Each round's curriculum step against that round's teacher-forced step.
+    rounds = tuple(c / t for c, t in zip(times[modes[1][0]], times[modes[0][0]], strict=True))
+    target = Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit, rounds=rounds)
+    return BenchReport("\n".join(lines), [target])
 
 
 if __name__ == "__main__":

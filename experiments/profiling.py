@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import torch
@@ -11,31 +11,45 @@ from torch.profiler import ProfilerActivity, profile
 
 @dataclass(frozen=True)
 class OperatorTime:
-    """One operator's self CPU time in a profiled call: milliseconds, share of the total, calls."""
+    """One operator's self time in a profiled call on `clock` ("CPU" or "CUDA"): milliseconds,
+    share of the total, calls."""
 
     name: str
     self_ms: float
     share: float
     calls: int
+    clock: str = "CPU"
 
 
-def profile_operators(call: Callable[[], object]) -> list[OperatorTime]:
-    """Run `call` once under torch.profiler (CPU, and CUDA when available); its operators, most
-    self CPU time first."""
-    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if torch.cuda.is_available() else [])
-    with profile(activities=activities) as prof:
-        call()
-    events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
-    total = sum(e.self_cpu_time_total for e in events) or 1
+def rank_operators(events: Iterable, clock: str) -> list[OperatorTime]:
+    """torch.profiler's per-operator averages (`key_averages()`) as `OperatorTime`s, most self time
+    on `clock` first: "CPU" (host time) or "CUDA" (GPU kernel time, which on a GPU is what the
+    operators cost; their host time is mostly launch overhead)."""
+    attribute = "self_device_time_total" if clock == "CUDA" else "self_cpu_time_total"
+    events = sorted(events, key=lambda e: getattr(e, attribute), reverse=True)
+    total = sum(getattr(e, attribute) for e in events) or 1
     return [
-        OperatorTime(e.key, e.self_cpu_time_total / 1e3, e.self_cpu_time_total / total, e.count)
+        OperatorTime(e.key, getattr(e, attribute) / 1e3, getattr(e, attribute) / total, e.count, clock)
         for e in events
     ]
 
 
+def profile_operators(call: Callable[[], object], device: str = "cpu") -> list[OperatorTime]:
+    """Run `call` once under torch.profiler; its operators, most self time first: host time on
+    `device="cpu"`, GPU time on "cuda" (`rank_operators`)."""
+    on_cuda = device.startswith("cuda")
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if on_cuda else [])
+    with profile(activities=activities) as prof:
+        call()
+        if on_cuda:
+            torch.cuda.synchronize()
+    return rank_operators(prof.key_averages(), "CUDA" if on_cuda else "CPU")
+
+
 def operator_table(operators: list[OperatorTime], rows: int = 8) -> str:
     """A Markdown table of the first `rows` operators."""
-    lines = ["| operator | self CPU (ms) | share | calls |", "|---|---|---|---|"]
+    clock = operators[0].clock if operators else "CPU"
+    lines = [f"| operator | self {clock} (ms) | share | calls |", "|---|---|---|---|"]
     lines += [f"| `{op.name}` | {op.self_ms:.1f} | {op.share:.0%} | {op.calls} |" for op in operators[:rows]]
     return "\n".join(lines)
 

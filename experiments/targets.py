@@ -14,7 +14,13 @@ from dataclasses import dataclass, field
 @dataclass(frozen=True)
 class Target:
     """One measured quantity against its goal: `measured <= goal` (or `>=` when `higher_is_better`),
-    printed with `fmt`; `limit` says what bounds it (shown when the goal is missed, else as a note)."""
+    printed with `fmt`; `limit` says what bounds it (shown when the goal is missed, else as a note).
+
+    `rounds`: the same quantity in each round of the measurement, when the benchmark repeats it
+    (`measured` is the benchmark's summary of them, e.g. the best or the median). The row then
+    shows their range and, when some rounds meet the goal and others miss it, how many met it, so
+    that a verdict that timing noise can flip reads as such.
+    """
 
     name: str
     measured: float
@@ -22,17 +28,31 @@ class Target:
     fmt: str = "{:.3f}"
     higher_is_better: bool = False
     limit: str = ""
+    rounds: tuple[float, ...] = ()
 
     @property
     def met(self) -> bool:
-        return self.measured >= self.goal if self.higher_is_better else self.measured <= self.goal
+        return self.meets(self.measured)
+
+    def meets(self, value: float) -> bool:
+        """Whether `value` reaches the goal."""
+        return value >= self.goal if self.higher_is_better else value <= self.goal
 
     def row(self) -> str:
-        """A Markdown table row: name, goal, measured, met, limit."""
+        """A Markdown table row: name, goal, measured (and the rounds' range), met, limit."""
         relation = ">=" if self.higher_is_better else "<="
         verdict = "met" if self.met else "**missed**"
+        measured = self.fmt.format(self.measured)
+        if measured == self.fmt.format(self.goal):
+            measured = f"{self.measured:.6g}"  # so that a value next to the goal shows its side
+        if self.rounds:
+            low, high = min(self.rounds), max(self.rounds)
+            measured += f" (rounds {self.fmt.format(low)}-{self.fmt.format(high)})"
+            rounds_met = sum(self.meets(value) for value in self.rounds)
+            if 0 < rounds_met < len(self.rounds):
+                verdict += f", {rounds_met} of {len(self.rounds)} rounds met"
         goal = f"{relation} {self.fmt.format(self.goal)}"
-        return f"| {self.name} | {goal} | {self.fmt.format(self.measured)} | {verdict} | {self.limit} |"
+        return f"| {self.name} | {goal} | {measured} | {verdict} | {self.limit} |"
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,17 @@ def test_table_rows_say_goal_measurement_verdict_and_limit() -> None:
     assert targets_table([]) == "No benchmark with a target ran."
 
 
+def test_rows_give_the_rounds_range_and_count_a_split_verdict() -> None:
+    split = Target("step ratio", 1.48, 1.5, "{:.2f}x", rounds=(1.48, 1.55, 1.44))
+    assert split.row() == "| step ratio | <= 1.50x | 1.48x (rounds 1.44x-1.55x) | met, 2 of 3 rounds met |  |"
+    missed = Target("rtf", 0.0102, 0.01, "{:.4f}", rounds=(0.0102, 0.0099))
+    assert "| 0.0102 (rounds 0.0099-0.0102) | **missed**, 1 of 2 rounds met |" in missed.row()
+    edge = Target("rtf", 0.030004, 0.03, "{:.4f}")
+    assert "| <= 0.0300 | 0.030004 | **missed** |" in edge.row()
+    steady = Target("speed-up", 25.0, 5.0, "{:.1f}x", higher_is_better=True, rounds=(25.0, 21.0))
+    assert "| 25.0x (rounds 21.0x-25.0x) | met |" in steady.row()
+
+
 def test_results_open_with_the_targets_of_every_benchmark(tmp_path, monkeypatch) -> None:
     def fake(name: str, value: float, takes_device: bool) -> types.ModuleType:
         module = types.ModuleType(f"experiments.bench_{name}")
@@ -87,3 +98,20 @@ def test_training_benchmark_look_ahead_timer_runs_the_look_ahead() -> None:
     net = small_net()
     audio, poses = torch.randn(2, 30, 6), torch.randn(2, 30, 10)
     assert bench_train.look_ahead_seconds(net, audio, poses, curriculum_teacher_mask(30, 4, 3)) > 0
+
+
+def test_profiles_rank_operators_by_host_time_on_cpu_and_by_gpu_time_on_cuda() -> None:
+    from types import SimpleNamespace
+
+    from experiments.profiling import operator_table, rank_operators
+
+    events = [
+        SimpleNamespace(key="aten::addmm", self_cpu_time_total=100.0, self_device_time_total=9000.0, count=3),
+        SimpleNamespace(key="aten::copy_", self_cpu_time_total=300.0, self_device_time_total=1000.0, count=5),
+    ]
+    on_cpu, on_cuda = rank_operators(events, "CPU"), rank_operators(events, "CUDA")
+    assert [op.name for op in on_cpu] == ["aten::copy_", "aten::addmm"]
+    assert [op.name for op in on_cuda] == ["aten::addmm", "aten::copy_"]
+    assert on_cuda[0].share == 0.9 and on_cuda[0].self_ms == 9.0
+    assert operator_table(on_cuda).splitlines()[0] == "| operator | self CUDA (ms) | share | calls |"
+    assert "| `aten::copy_` | 0.3 | 75% | 5 |" in operator_table(on_cpu)
