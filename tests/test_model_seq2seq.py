@@ -327,6 +327,25 @@ def test_refreshed_stepper_keeps_its_tensors_and_takes_the_new_weights() -> None
         stepper.refresh(LSTMDecoder(7, 8, 5, 11, 3))
 
 
+def test_curriculum_forward_and_decoding_run_under_mixed_precision() -> None:
+    """Mixed-precision training runs the look-ahead and free-running validation under autocast:
+    the curriculum forward lands near its float32 result and keeps its gradients; decoding steps
+    ignore autocast."""
+    net = small_net().eval()
+    audio, poses, padding = batch()
+    mask = pattern_of(29, 4, 3)[None].expand(3, 29)
+    reference = net(audio, poses, padding, mask).detach()
+    encoding, start = net.encode(audio).detach(), torch.zeros(3, 7)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        mixed = net(audio, poses, padding, mask)
+        decoded = net.decode(encoding, start)
+    assert mixed.dtype == torch.bfloat16
+    assert float((mixed.detach().float() - reference).norm() / reference.norm()) < 0.05
+    mixed.float().abs().mean().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.decoder.parameters())
+    torch.testing.assert_close(decoded, net.decode(encoding, start), atol=0, rtol=0)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
 def test_cuda_graph_look_ahead_equals_eager_look_ahead_on_cuda() -> None:
     net = small_net().cuda().eval()

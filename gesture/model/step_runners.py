@@ -65,7 +65,7 @@ class StepBlock:
             pose, state = self.stepper.step(pose, self.gates[:, offset], state)
             self.poses[:, offset] = pose
         hidden, cell = to_lstm_state(state)
-        self.pose.copy_(pose)  # copies cast, should autocast give half-precision steps
+        self.pose.copy_(pose)
         self.hidden.copy_(hidden)
         self.cell.copy_(cell)
 

@@ -143,13 +143,20 @@ class FrameStepper:
         zeros = like.new_zeros(self.hidden_size, batch_size)
         return (zeros,) * self.num_layers, (zeros,) * self.num_layers
 
+    @property
+    def dtype(self) -> torch.dtype:
+        """The snapshot's dtype: steps compute in it, also under autocast."""
+        return self.output_weight.dtype
+
     @torch.no_grad()
     def encoder_gates(self, encoding: torch.Tensor) -> torch.Tensor:
         """The encoder's share of the first layer's gates, both biases included:
-        `encoding (.., encoding_dim)` -> `(.., 4 * hidden_size)`."""
-        if self.projection is not None:
-            encoding = nn.functional.linear(encoding, *self.projection)
-        return nn.functional.linear(encoding, self.encoder_input_weight, self.first_bias)
+        `encoding (.., encoding_dim)` (any float dtype) -> `(.., 4 * hidden_size)` of `dtype`."""
+        with torch.autocast(encoding.device.type, enabled=False):
+            encoding = encoding.to(self.dtype)
+            if self.projection is not None:
+                encoding = nn.functional.linear(encoding, *self.projection)
+            return nn.functional.linear(encoding, self.encoder_input_weight, self.first_bias)
 
     @torch.no_grad()
     def step(
@@ -157,7 +164,20 @@ class FrameStepper:
     ) -> tuple[torch.Tensor, StepState]:
         """`previous_pose (B, pose_dim)`, this frame's `encoder_gates (B, 4 * hidden_size)`, `state`
         -> pose `(B, pose_dim)` (a view of a column block) and the next state (new tensors; `state`
-        is left as it was)."""
+        is left as it was).
+
+        Inputs of another float dtype are cast to `dtype`, and autocast is off inside a step: the
+        no-grad passes that step (inference, the curriculum's look-ahead, free-running validation)
+        compute in the snapshot's precision under mixed-precision training too.
+        """
+        with torch.autocast(previous_pose.device.type, enabled=False):
+            return self._step(previous_pose.to(self.dtype), encoder_gates.to(self.dtype), state)
+
+    def _step(
+        self, previous_pose: torch.Tensor, encoder_gates: torch.Tensor, state: StepState
+    ) -> tuple[torch.Tensor, StepState]:
+        """`step` on inputs of `dtype`, with autocast off."""
+        state = tuple(tuple(t.to(self.dtype) for t in layers) for layers in state)
         embedded = torch.addmm(self.embedding_bias, self.embedding_weight, previous_pose.t())
         below = torch.addmm(encoder_gates.t(), self.pose_input_weight, embedded)
         hidden: list[torch.Tensor] = []
