@@ -136,3 +136,22 @@ def test_cuda_graph_decoding_equals_plain_decoding_on_cuda() -> None:
     encoding = net.encode(torch.randn(2, 45, 6, device="cuda"))
     start = torch.randn(2, 10, device="cuda")
     torch.testing.assert_close(decoding(encoding, start), net.decode(encoding, start), atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.parametrize("weights", ["float32", pytest.param("int8", marks=needs_int8)])
+def test_steps_ignore_autocast(weights: str) -> None:
+    """Mixed-precision training runs the look-ahead and free-running validation under autocast:
+    a step still computes in the snapshot's precision (the in-place products would fail on
+    bfloat16 gates) and gives what it gives outside autocast, also from bfloat16 inputs."""
+    net = small_net()
+    stepper = build_stepper(net.decoder, weights)
+    pose, encoding = torch.randn(2, 10), torch.randn(2, 16)
+    state = random_state(net.decoder, 2, seed=7)
+    expected, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        same, _ = stepper.step(pose, stepper.encoder_gates(encoding), state)
+        gates = stepper.encoder_gates(encoding.bfloat16())
+        from_bfloat16, _ = stepper.step(pose.bfloat16(), gates, state)
+    torch.testing.assert_close(same, expected, atol=0, rtol=0)
+    assert gates.dtype == from_bfloat16.dtype == torch.float32
+    torch.testing.assert_close(from_bfloat16, expected, atol=0.05, rtol=0.05)

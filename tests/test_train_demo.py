@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import sys
 from pathlib import Path
 
@@ -9,8 +10,9 @@ import numpy as np
 import pytest
 import torch
 
+from gesture.training.curriculum import SELF_FED_METRIC
 from gesture.training.module import GestureModule
-from tests.demo_training import best_checkpoint, run, train_command, train_demo
+from tests.demo_training import TINY_NET, best_checkpoint, run, train_command, train_demo
 
 pytestmark = pytest.mark.slow
 
@@ -121,3 +123,19 @@ def test_ddp_with_two_cpu_processes(demo_dataset, tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     assert "world_size: 2" in done.stdout + done.stderr or "MEMBER: 2/2" in done.stdout + done.stderr
     assert list(tmp_path.glob("train/demo/runs/*/checkpoints/last.ckpt"))
+
+
+def test_mixed_precision_training_with_the_curriculum(demo_dataset, tmp_path):
+    """bf16 autocast over the fused LSTM while the look-ahead and free-running validation step in
+    float32; the curriculum's self-fed span is above zero from epoch 1 (demo rate 2 per epoch)."""
+    done = run(train_command(tmp_path, demo_dataset, tmp_path / "cache", *TINY_NET, "trainer.precision=bf16-mixed",
+                             "trainer.max_epochs=2", "logger=csv"))  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    (metrics,) = tmp_path.glob("train/demo/runs/*/csv/**/metrics.csv")
+    with metrics.open() as file:
+        rows = list(csv.DictReader(file))
+    logged = {
+        key: [float(row[key]) for row in rows if row[key]] for key in (SELF_FED_METRIC, "val/free_run_l1")
+    }
+    assert max(logged[SELF_FED_METRIC]) > 0
+    assert logged["val/free_run_l1"] and np.isfinite(logged["val/free_run_l1"]).all()

@@ -2,6 +2,9 @@ _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 accelerator: auto
 devices: 1
+# Lightning's precision: 32-true, or mixed precision (bf16-mixed on CPU or GPU, 16-mixed on a GPU).
+# The no-grad decoder steps (curriculum look-ahead, free-running validation) stay in float32.
+precision: 32-true
 max_epochs: 500
 gradient_clip_val: null
 check_val_every_n_epoch: 1
