@@ -233,11 +233,17 @@ def generation_targets(
         )
         batched_rtf = rtf(f"{name}, batched", files=FILES)
         operations = 2 * multiply_adds * FPS / batched_rtf  # per second of wall time
+        if device == "cpu":
+            bound = (
+                f"so the per-frame matrix products' arithmetic bounds it: {operations / 1e9:.0f} G operations"
+            )
+            where = f"{torch.get_num_threads()} threads"
+        else:  # a neutral statement: which bound holds on a GPU is for its profile to say
+            bound = f"at {operations / 1e9:.0f} G operations"
+            where = torch.cuda.get_device_name()
         batched = (
-            f"{FILES} files share each weight read, so the per-frame matrix products' arithmetic bounds it: "
-            f"{operations / 1e9:.0f} G operations per second (a multiply and an add per weight, file and frame) "
-            f"on {torch.get_num_threads()} threads, "
-            f"{batched_rtf / rtf(name):.2f}x the batch-1 cost per file"
+            f"{FILES} files share each weight read, {bound} per second (a multiply and an add per weight, "
+            f"file and frame) on {where}, {batched_rtf / rtf(name):.2f}x the batch-1 cost per file"
         )
         targets += [
             Target(
