@@ -2,7 +2,7 @@ _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 accelerator: auto
 devices: 1
-# Lightning's precision: 32-true, or mixed precision (bf16-mixed on CPU or GPU, 16-mixed on a GPU).
+# Lightning's precision: 32-true, or mixed precision (bf16-mixed, 16-mixed).
 # The no-grad decoder steps (curriculum look-ahead, free-running validation) stay in float32.
 precision: 32-true
 max_epochs: 500
