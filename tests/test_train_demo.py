@@ -139,3 +139,21 @@ def test_mixed_precision_training_with_the_curriculum(demo_dataset, tmp_path):
     }
     assert max(logged[SELF_FED_METRIC]) > 0
     assert logged["val/free_run_l1"] and np.isfinite(logged["val/free_run_l1"]).all()
+
+
+def test_a_learning_rate_schedule_from_the_command_line(demo_dataset, tmp_path):
+    """`model.scheduler` takes any partial torch scheduler; the logged learning rate follows it
+    (StepLR halving once per epoch) and the run ends normally."""
+    schedule = (
+        "model.scheduler={_target_:torch.optim.lr_scheduler.StepLR,_partial_:true,step_size:1,gamma:0.5}"
+    )
+    done = run(train_command(tmp_path, demo_dataset, tmp_path / "cache", *TINY_NET, schedule,
+                             "trainer.max_epochs=3", "logger=csv"))  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    (metrics,) = tmp_path.glob("train/demo/runs/*/csv/**/metrics.csv")
+    with metrics.open() as file:
+        rows = list(csv.DictReader(file))
+    (column,) = [key for key in rows[0] if key.startswith("lr-")]
+    rates = [float(row[column]) for row in rows if row[column]]
+    assert len(rates) == 3
+    assert [rates[1] / rates[0], rates[2] / rates[1]] == pytest.approx([0.5, 0.5])

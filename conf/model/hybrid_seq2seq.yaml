@@ -31,6 +31,7 @@ optimizer:
   _target_: torch.optim.Adam
   _partial_: true
   lr: 1.0e-3
+# A partial torch LR scheduler (stepped once per epoch; monitor val/loss), null: constant rate.
 scheduler: null
 
 # On CUDA, the curriculum's runs of self-fed frames replay CUDA graphs (no per-frame launch cost).
