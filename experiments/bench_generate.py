@@ -10,8 +10,9 @@ default `cuda_graph_frames`). Each
 time includes encoding; each is the best of three rounds in which all cases take turns (the targets
 table gives the range over the rounds too).
 The floor of batch-1 decoding is reading the decoder's weights once per frame: the bandwidth is
-measured by one matrix-vector product over as many bytes as the float32 decoder reads per frame,
-and each decoding's floor is its bytes per frame at that bandwidth. int8 results differ from
+measured in every round, taking its turn with the decodings, by back-to-back matrix-vector products
+over as many bytes as the float32 decoder reads per frame, and each decoding's floor is its bytes
+per frame at the best round's bandwidth. int8 results differ from
 float32 ones; the table gives by how much, relative to the spread of the float32 poses.
 Run as `python -m experiments.bench_generate [--threads N] [--device cuda]` (default: torch's
 thread count). On a machine shared with other jobs use --threads 1: threads that wait for each
@@ -35,6 +36,8 @@ from gesture.model.int8_stepper import int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
 
 FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 3
+PROBE, PROBE_PRODUCTS = "bandwidth probe", 20
+"""The run that measures memory bandwidth in every round, and its number of matrix-vector products."""
 RTF_TARGET, BATCHED_TARGET = 0.03, 0.01
 """Batch-1 RTF and batched RTF per file should be at most these (issue 5)."""
 
@@ -70,12 +73,19 @@ def timed_rounds(
     return seconds, results
 
 
-def bandwidth(weight_bytes: int, device: str, repeats: int = 20) -> float:
-    """Bytes per second of the best float32 matrix-vector product over `weight_bytes` of matrix."""
+def bandwidth_probe(weight_bytes: int, device: str, repeats: int) -> Callable[[], torch.Tensor]:
+    """A run for `timed_rounds`: `repeats` back-to-back float32 matrix-vector products over
+    `weight_bytes` of matrix (a run's wall time over `repeats` is one product's time at the
+    sustained bandwidth)."""
     matrix = torch.randn(weight_bytes // 4 // 1024, 1024, device=device)
     vector = torch.randn(1024, device=device)
-    seconds = timed_rounds({"mat-vec": lambda: matrix @ vector}, repeats)[0]["mat-vec"]
-    return weight_bytes / min(seconds)
+
+    def products() -> torch.Tensor:
+        for _ in range(repeats - 1):
+            matrix @ vector
+        return matrix @ vector
+
+    return products
 
 
 def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int, str]]:
@@ -143,10 +153,12 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     for name, (decode, _, _) in cases.items():
         runs[name] = lambda decode=decode: generate(decode, one, start_one)
         runs[f"{name}, batched"] = lambda decode=decode: generate(decode, many, start_many)
+    float32_bytes = cases["float32"][1]
+    runs[PROBE] = bandwidth_probe(float32_bytes, device, PROBE_PRODUCTS)
     round_seconds, results = timed_rounds(runs, ROUNDS)
     times = {name: min(seconds) for name, seconds in round_seconds.items()}
-    float32_bytes = cases["float32"][1]
-    bytes_per_second = bandwidth(float32_bytes, device)
+    round_bandwidths = [float32_bytes * PROBE_PRODUCTS / seconds for seconds in round_seconds[PROBE]]
+    bytes_per_second = max(round_bandwidths)
 
     def rtf(name: str, audio_seconds: float = SECONDS, files: int = 1) -> float:
         return times[name] / (audio_seconds * files)
@@ -177,7 +189,9 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
             )
     lines += [
         "",
-        f"Measured bandwidth (float32 mat-vec over {float32_bytes / 1e6:.1f} MB): {bytes_per_second / 1e9:.1f} GB/s; "
+        f"Measured bandwidth (float32 mat-vec over {float32_bytes / 1e6:.1f} MB, {PROBE_PRODUCTS} back to back, "
+        f"in each round): {bytes_per_second / 1e9:.1f} GB/s (rounds {min(round_bandwidths) / 1e9:.1f}-"
+        f"{max(round_bandwidths) / 1e9:.1f}); "
         f"float32 batch-1 decoding reads its weights at {float32_bytes * frames / times['float32'] / 1e9:.1f} GB/s. "
         f"One-step error: the mean over {naive_frames} frames of |pose - float32 pose| / |float32 pose| for one step "
         "from the float32 decoding's own pose and state. Free-running difference: the RMS difference from the float32 "
@@ -208,6 +222,19 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     )
 
 
+def above_floor(measured: float, floor: float) -> str:
+    """What a batch-1 RTF `measured` spends above its bandwidth `floor` (RTF units), in words; a
+    measurement at or below the floor (bandwidth varies from round to round) says so."""
+    if measured <= floor:
+        return (
+            f"it runs at that floor ({measured / floor:.2f}x of it; the bandwidth varies from round to round)"
+        )
+    return (
+        f"the other {measured - floor:.4f}: the per-frame products stream their weights below that bandwidth, "
+        "and the small per-frame operators (LSTM cells, copies) and their dispatch add the rest"
+    )
+
+
 def generation_targets(
     cases: dict[str, tuple[Decoding, int, str]],
     rtf: Callable[..., float],
@@ -223,12 +250,9 @@ def generation_targets(
     multiply_adds = cases["float32"][1] / 4  # per frame and file: one per float32 weight
     for name, (_, weight_bytes, _) in cases.items():
         floor = floor_rtf(weight_bytes)
-        overhead = rtf(name) - floor
         batch_one = (
             f"reading {weight_bytes / 1e6:.1f} MB of weights per frame at the measured {bytes_per_second / 1e9:.1f} GB/s "
-            f"sets a floor of RTF {floor:.4f}; the other {max(overhead, 0):.4f}: the per-frame products stream their "
-            "weights below that bandwidth, and the small per-frame operators (LSTM cells, copies) and their "
-            "dispatch add the rest; "
+            f"sets a floor of RTF {floor:.4f}; {above_floor(rtf(name), floor)}; "
             f"profile: {operator_summary(profiles[name])}"
         )
         batched_rtf = rtf(f"{name}, batched", files=FILES)

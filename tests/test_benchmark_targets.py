@@ -91,6 +91,18 @@ def test_generation_benchmark_helpers_on_a_small_net() -> None:
     assert bench_generate.relative_rms(exact, exact) == 0
 
 
+def test_generation_floor_wording_and_bandwidth_probe() -> None:
+    """A batch-1 RTF above its floor is split into floor and rest; one at or under it (the
+    bandwidth varies between rounds) is said to run at the floor, never a negative rest."""
+    from experiments import bench_generate
+
+    assert "the other 0.0100" in bench_generate.above_floor(0.06, 0.05)
+    below = bench_generate.above_floor(0.048, 0.05)
+    assert "runs at that floor (0.96x of it" in below and "the other" not in below
+    product = bench_generate.bandwidth_probe(4 * 1024 * 8, "cpu", 3)()
+    assert product.shape == (8,)
+
+
 def test_training_benchmark_look_ahead_timer_runs_the_look_ahead() -> None:
     from experiments import bench_train
     from gesture.training.curriculum import curriculum_teacher_mask
