@@ -199,7 +199,7 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
         "the poses barely vary, and every frame feeds the next, so even float rounding (the naive loop's oneDNN "
         "kernels against ours) compounds to a visible free-running difference. For a trained checkpoint, "
         "`python -m experiments.compare_decoding CHECKPOINT AUDIO` measures int8 against float32 on real output "
-        "(for the `make demo` model: 3.6% of the feature spread, at most 0.1 cm of joint position, jerk within 0.2%). "
+        "(for `make demo` models: about 4% of the feature spread, about 0.1 cm of joint position at most, jerk within 0.2%). "
         f"Torch threads: {torch.get_num_threads()}.",
     ]
     profile_frames = naive_frames

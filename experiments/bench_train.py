@@ -164,7 +164,8 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
         f"(each step reads every decoder weight) and runs {len(segments) - stepped} teacher-forced spans fused, "
         f"takes {look_ahead:.2f} s = {look_ahead / baseline:.2f} teacher-forced steps, and a teacher-forced step "
         f"right after a look-ahead differs from one alone by {slower_after:+.2f} teacher-forced steps "
-        f"(together {look_ahead / baseline + slower_after:.2f} of the measured {curriculum - 1:.2f} extra); "
+        f"(together {look_ahead / baseline + slower_after:.2f} teacher-forced steps against the measured "
+        f"{curriculum - 1:.2f} extra: medians of separate timings, which need not add up exactly); "
         f"profile: {operator_summary(operators)}"
     )
     lines += [
