@@ -8,26 +8,13 @@ traceback from inside Hydra.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
-from gesture.errors import InputError
-
-
-def make_run_folder(folder: str) -> Path:
-    """Create `folder` with its parents; InputError naming it and the reason when that fails."""
-    path = Path(folder)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError) as error:
-        raise InputError(f"{path}: cannot create the run folder: a file is in the way ({error})") from error
-    except OSError as error:
-        raise InputError(f"{path}: cannot create the run folder: {error.strerror or error}") from error
-    return path
+from gesture.files import ensure_dir
 
 
 class RunFolderCheck(Callback):
@@ -35,10 +22,10 @@ class RunFolderCheck(Callback):
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         run_reporting_input_errors(
-            lambda: make_run_folder(config.hydra.run.dir), debug=bool(config.get("debug"))
+            lambda: ensure_dir(config.hydra.run.dir, "run folder"), debug=bool(config.get("debug"))
         )
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         run_reporting_input_errors(
-            lambda: make_run_folder(config.hydra.sweep.dir), debug=bool(config.get("debug"))
+            lambda: ensure_dir(config.hydra.sweep.dir, "sweep folder"), debug=bool(config.get("debug"))
         )

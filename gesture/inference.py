@@ -20,7 +20,6 @@ steps can carry further (experiments/compare_decoding.py measures both on every 
 
 from __future__ import annotations
 
-import os
 import pickle
 import zipfile
 from collections.abc import Iterable, Sequence
@@ -35,6 +34,7 @@ from tqdm import tqdm
 
 from gesture.audio import extract_audio_features
 from gesture.errors import InputError
+from gesture.files import ensure_dir
 from gesture.model.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
@@ -139,7 +139,7 @@ class Generator:
         if batch_size < 1:
             raise InputError(f"batch_size must be at least 1, got {batch_size}")
         paths = [Path(p) for p in audio_paths]
-        targets = bvh_targets(paths, ensure_output_dir(Path(output_dir)))
+        targets = bvh_targets(paths, ensure_dir(output_dir))
         failures: list[str] = []
         written: dict[Path, Path] = {}
         ordered = sorted(paths, key=lambda p: p.stat().st_size if p.is_file() else 0)
@@ -353,21 +353,6 @@ def audio_inputs(path: Path | str, extensions: Iterable[str]) -> list[Path]:
     if not found:
         raise InputError(f"{path}: no audio files ({', '.join(sorted(wanted))}) in this folder")
     return found
-
-
-def ensure_output_dir(folder: Path) -> Path:
-    """Create `folder` (and parents) if needed; InputError when it cannot be created or written."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError) as error:
-        raise InputError(
-            f"{folder}: cannot create the output folder: a file is in the way ({error.filename})"
-        ) from None
-    except OSError as error:
-        raise InputError(f"{folder}: cannot create the output folder ({error.strerror})") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise InputError(f"{folder}: the output folder is not writable")
-    return folder
 
 
 def bvh_targets(audio_paths: Sequence[Path], output_dir: Path) -> dict[Path, Path]:

@@ -21,11 +21,9 @@ folder and renamed into place.
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import tempfile
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +36,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from gesture.errors import InputError
+from gesture.files import atomic_output
 from gesture.motion import Motion, joint_positions, read_bvh
 from gesture.motion.skeleton import Skeleton
 
@@ -176,7 +175,7 @@ def render_video(
     clock = figure.text(0.01, 0.01, "", fontsize=9, color="#666666")
     width, height = canvas.get_width_height()
     duration = motion.num_frames * motion.frame_time
-    with _temporary_output(output) as temp:
+    with atomic_output(output) as temp:
         command = _ffmpeg_command(width, height, motion.fps, duration, audio_path, style.video_crf, temp)
         with tempfile.TemporaryFile() as log:
             process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=log)
@@ -241,29 +240,9 @@ def render_contact_sheet(
         StickFigure(
             ax, bones, style.generated_color, style, limits, f"{frame * motion.frame_time:.2f} s"
         ).show(view[frame])
-    with _temporary_output(output) as temp:
+    with atomic_output(output) as temp:
         figure.savefig(temp, format="png", dpi=style.dpi, facecolor="white")
     return output
-
-
-@contextmanager
-def _temporary_output(path: Path) -> Iterator[Path]:
-    """`with _temporary_output(path) as temp:` let a writer (ffmpeg, matplotlib) fill `temp`, a
-    temporary file beside `path` (folders created as needed); renamed to `path` on success, removed
-    on failure. InputError when the folder cannot be created or written."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as error:
-        raise InputError(f"{path}: cannot write here ({error.strerror})") from None
-    os.close(handle)
-    temp = Path(name)
-    try:
-        yield temp
-        os.chmod(temp, 0o644)  # mkstemp creates 0600; results are meant to be shared
-        os.replace(temp, path)
-    finally:
-        temp.unlink(missing_ok=True)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

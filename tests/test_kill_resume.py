@@ -18,7 +18,7 @@ import pytest
 import torch
 
 import gesture.data.datamodule as datamodule_module
-import gesture.io
+import gesture.files
 from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.motion import read_bvh, write_bvh
@@ -251,7 +251,7 @@ def test_checkpoints_are_written_beside_the_target_and_renamed(tmp_path, monkeyp
     assert_written_beside_and_renamed(renames, target)
     assert torch.load(target, weights_only=True)["epoch"] == 3
 
-    monkeypatch.setattr(gesture.io.os, "fsync", failing_fsync)
+    monkeypatch.setattr(gesture.files.os, "fsync", failing_fsync)
     with pytest.raises(OSError, match="No space left"):
         io.save_checkpoint({"epoch": 4, "weights": torch.arange(5.0)}, target)
     assert torch.load(target, weights_only=True)["epoch"] == 3, "a failed save keeps the previous checkpoint"
@@ -293,7 +293,7 @@ def test_bvh_files_are_written_beside_the_target_and_renamed(tmp_path, monkeypat
     write_bvh(rest_pose(5), target)
     assert_written_beside_and_renamed(renames, target)
 
-    monkeypatch.setattr(gesture.io.os, "fsync", failing_fsync)
+    monkeypatch.setattr(gesture.files.os, "fsync", failing_fsync)
     with pytest.raises(OSError, match="No space left"):
         write_bvh(rest_pose(9), target)
     assert read_bvh(target).num_frames == 5, "a failed write keeps the previous file"

@@ -21,7 +21,6 @@ import hashlib
 import io
 import json
 import logging
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,8 +30,7 @@ import numpy as np
 
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
-from gesture.errors import InputError
-from gesture.io import atomic_write_bytes, remove_stale_temporaries
+from gesture.files import atomic_write_bytes, ensure_dir, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
 
@@ -155,23 +153,6 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
         return None
 
 
-def ensure_cache_dir(cache_dir: Path) -> None:
-    """Create the cache folder (and parents) if needed; InputError naming it when it cannot be
-    created (a file in the way, no permission) or written."""
-    try:
-        cache_dir.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise InputError(
-            f"{cache_dir}: cannot create the feature cache folder (data.cache_dir): a file is in the way"
-        ) from None
-    except OSError as error:
-        raise InputError(
-            f"{cache_dir}: cannot create the feature cache folder (data.cache_dir): {error.strerror or error}"
-        ) from None
-    if not os.access(cache_dir, os.W_OK | os.X_OK):
-        raise InputError(f"{cache_dir}: the feature cache folder (data.cache_dir) is not writable")
-
-
 def cached_recordings(
     recordings: list[Recording],
     cache_dir: Path,
@@ -185,7 +166,7 @@ def cached_recordings(
     """
     from tqdm.auto import tqdm
 
-    ensure_cache_dir(cache_dir)
+    ensure_dir(cache_dir, "feature cache folder (data.cache_dir)")
     stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
     if stale:
         log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)

@@ -32,7 +32,7 @@ from gesture.data.genea import Recording, scan_split
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import DataNotFoundError, InputError
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 from gesture.motion import GENEA_56, format_bvh, read_bvh, to_pose_features
 
 log = logging.getLogger(__name__)

@@ -39,7 +39,7 @@ from gesture.data.demo_audio import SpeechPlan, pitch_contour, plan_speech, synt
 from gesture.data.demo_motion import gesture_motion, speech_drivers
 from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 from gesture.motion import Skeleton, write_bvh
 
 log = logging.getLogger(__name__)

@@ -40,7 +40,7 @@ from gesture.evaluation.positions import (
     load_positions_folder,
 )
 from gesture.evaluation.report import markdown_report, markdown_table, write_report
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 
 __all__ = ["ExportLayout", "evaluate_folders", "markdown_report", "markdown_table", "write_report"]
 

@@ -50,7 +50,7 @@ from gesture.evaluation.frechet import (
     require_chunks,
 )
 from gesture.evaluation.positions import PositionSet, load_positions_folder
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 

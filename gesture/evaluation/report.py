@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 
 SUMMARY_COLUMNS = (
     "files",

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from gesture.errors import InputError
-from gesture.io import atomic_write_bytes
+from gesture.files import atomic_write_bytes
 from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSite, Motion, Skeleton
 
 CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS

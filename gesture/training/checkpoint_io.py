@@ -4,7 +4,7 @@ Lightning's own `TorchCheckpointIO` writes through an fsspec transaction whose t
 in the system temp folder; when that is on another filesystem than the run folder (a tmpfs /tmp,
 a cluster's scratch disk) the final move is a copy into the checkpoint path, which a kill can cut
 short. `AtomicCheckpointIO` writes to a temporary file in the checkpoint's own folder, syncs it
-and renames it into place (`gesture.io.atomic_write_bytes`). The trainer configs pass it to the
+and renames it into place (`gesture.files.atomic_write_bytes`). The trainer configs pass it to the
 Trainer as a plugin (conf/trainer/default.yaml).
 
 A write killed midway leaves its hidden temporary (`.last.ckpt.XXXX.tmp`). Such leftovers are
@@ -24,7 +24,7 @@ import torch
 from lightning.fabric.utilities.types import _PATH
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from gesture.io import atomic_write_bytes, remove_stale_temporaries
+from gesture.files import atomic_write_bytes, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
 
