@@ -13,6 +13,10 @@ encoder:
   value_dim: 64
   feedforward_dim: 1024
   dropout: 0.1
+  # [past, future]: each frame attends to this many frames before and after it, in every block
+  # (the look-ahead is num_blocks x future frames; +experiment=demo_streaming). null: the whole
+  # input (the paper); such a net cannot stream.
+  attention_window: null
 
 decoder:
   _target_: gesture.model.decoder.LSTMDecoder

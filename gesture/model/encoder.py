@@ -3,6 +3,9 @@
 Frames in, one latent vector z_t per frame out. Multi-head attention is written here rather than
 taken from `nn.MultiheadAttention` because the paper's head width (d_k = d_v = 64 with 8 heads, so an
 inner width of 512) is independent of the model width (128), which the stock layer cannot express.
+With `attention_window` each query attends to a band of frames around its own
+(`gesture.model.banded`); the blocks can also compute the outputs of a slice of the queries only
+(`queries`), which is how a stream computes new frames (gesture.streaming).
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from gesture.model.banded import AttentionWindow, band_mask, check_attention_window
 from gesture.model.positional import sinusoidal_positional_encoding
 
 
@@ -47,11 +51,15 @@ class MultiHeadSelfAttention(nn.Module):
         batch, frames, _ = x.shape
         return x.view(batch, frames, self.num_heads, width).transpose(1, 2)
 
-    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
-        """`x (B, T, model_dim)`, `key_mask (B, 1, 1, T)` bool True = attend (or None) -> `(B, T, model_dim)`."""
-        batch, frames, _ = x.shape
+    def forward(
+        self, x: torch.Tensor, key_mask: torch.Tensor | None, queries: slice = slice(None)
+    ) -> torch.Tensor:
+        """`x (B, T, model_dim)`, `key_mask (B, 1, 1 or Q, T)` bool True = attend (or None) ->
+        `(B, Q, model_dim)`: the outputs of the `queries` frames of `x` (all T by default), each
+        attending to all T frames as the mask allows."""
+        batch, frames, _ = x[:, queries].shape
         attended = F.scaled_dot_product_attention(
-            self._heads(self.query(x), self.key_dim),
+            self._heads(self.query(x[:, queries]), self.key_dim),
             self._heads(self.key(x), self.key_dim),
             self._heads(self.value(x), self.value_dim),
             attn_mask=key_mask,
@@ -81,9 +89,12 @@ class EncoderBlock(nn.Module):
         self.feedforward_norm = nn.LayerNorm(model_dim)
         self.dropout = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
-        """`(B, T, model_dim)` -> `(B, T, model_dim)`."""
-        x = self.attention_norm(x + self.dropout(self.attention(x, key_mask)))
+    def forward(
+        self, x: torch.Tensor, key_mask: torch.Tensor | None, queries: slice = slice(None)
+    ) -> torch.Tensor:
+        """`(B, T, model_dim)`, a mask as `MultiHeadSelfAttention` takes -> the `queries` frames'
+        outputs `(B, Q, model_dim)`."""
+        x = self.attention_norm(x[:, queries] + self.dropout(self.attention(x, key_mask, queries)))
         return self.feedforward_norm(x + self.dropout(self.feedforward(x)))
 
 
@@ -91,8 +102,9 @@ class TransformerEncoder(nn.Module):
     """Audio features `(B, T, audio_dim)` -> latent sequence z `(B, T, model_dim)`.
 
     Linear embedding plus sinusoidal positions (frame 0 of the input is position 0), dropout, then
-    `num_blocks` encoder blocks. Attention is bidirectional within the input; padding frames are
-    never attended to.
+    `num_blocks` encoder blocks. Attention is bidirectional within the input, or within
+    `attention_window = [past, future]` frames of each query (None: full attention); padding frames
+    are never attended to.
     """
 
     def __init__(
@@ -105,10 +117,12 @@ class TransformerEncoder(nn.Module):
         value_dim: int,
         feedforward_dim: int,
         dropout: float,
+        attention_window: list[int] | None = None,
     ) -> None:
         super().__init__()
         self.audio_dim = audio_dim
         self.model_dim = model_dim
+        self.attention_window: AttentionWindow | None = check_attention_window(attention_window)
         self.embedding = nn.Linear(audio_dim, model_dim)
         self.dropout = nn.Dropout(dropout)
         self.blocks = nn.ModuleList(
@@ -118,12 +132,29 @@ class TransformerEncoder(nn.Module):
 
     def forward(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
         """`audio (B, T, audio_dim)`, `padding_mask (B, T)` bool True = padding (or None) -> `(B, T, model_dim)`."""
-        frames = audio.shape[1]
-        positions = sinusoidal_positional_encoding(
-            frames, self.model_dim, device=audio.device, dtype=audio.dtype
-        )
-        x = self.dropout(self.embedding(audio) + positions)
+        x = self.embed(audio)
         key_mask = None if padding_mask is None else attention_key_mask(padding_mask)
+        if self.attention_window is not None:
+            key_mask = self.band_key_mask(key_mask, audio.shape[1], audio.device)
         for block in self.blocks:
             x = block(x, key_mask)
         return x
+
+    def embed(self, audio: torch.Tensor, first_position: int = 0) -> torch.Tensor:
+        """The first block's input: `audio (B, T, audio_dim)` -> `(B, T, model_dim)`, the embedding
+        plus the positions `first_position`.. (frame 0 of the input is position 0), then dropout."""
+        positions = sinusoidal_positional_encoding(
+            audio.shape[1], self.model_dim, device=audio.device, dtype=audio.dtype, first=first_position
+        )
+        return self.dropout(self.embedding(audio) + positions)
+
+    def band_key_mask(self, key_mask: torch.Tensor | None, frames: int, device: torch.device) -> torch.Tensor:
+        """`key_mask (B, 1, 1, T)` (or None) restricted to the attention window: `(B or 1, 1, T, T)`.
+        A query whose band holds only padding (a padding frame far past its sequence's end) keeps
+        its whole band, so that its row stays finite."""
+        index = torch.arange(frames, device=device)
+        band = band_mask(index, index, self.attention_window)[None, None]
+        if key_mask is None:
+            return band
+        allowed = band & key_mask
+        return allowed | (band & ~allowed.any(dim=-1, keepdim=True))

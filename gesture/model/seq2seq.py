@@ -18,6 +18,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from gesture.model.banded import encode_banded
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.step_runners import EagerSteps, GraphedSteps, check_max_graphs
@@ -202,7 +203,11 @@ class HybridSeq2Seq(nn.Module):
         A sequence longer than `encoder_window` frames is encoded in windows overlapping by
         `encoder_overlap` frames, cross-faded (`crossfade_weights`); the windows and weights of each
         sequence follow its own length, so its encoding is the same alone as padded into a batch.
+        A banded encoder (`attention_window`) is windowed on a grid that does not depend on the
+        length (`gesture.model.banded.encode_banded`), so that it can stream.
         """
+        if self.encoder.attention_window is not None:
+            return encode_banded(self.encoder, audio, padding_mask, self.encoder_window, self.encoder_overlap)
         frames = audio.shape[1]
         if frames <= self.encoder_window:
             return self.encoder(audio, padding_mask)
