@@ -11,13 +11,16 @@ from the file's own samples and rate (resampling can add a fraction of a sample,
 That is the number of motion frames the same span of time holds, so features and poses line up
 frame for frame.
 
-Columns: ``n_mfcc`` MFCCs then their ``n_mfcc`` deltas (librosa's default 9-frame window, edges
-padded by repetition so that short inputs work). Silence is valid: librosa floors the mel power
-before the logarithm, so every value stays finite.
+Columns: ``n_mfcc`` MFCCs then their ``n_mfcc`` deltas (``DELTA_WIDTH`` frames, edges padded by
+repetition so that short inputs work). Silence is valid: librosa floors the mel power before the
+logarithm, so every value stays finite. ``top_db`` (librosa's default, 80 dB) floors the log-mel
+power at the recording's loudest frame minus ``top_db``: a whole-file statistic; ``None`` leaves
+each frame on its own, which a stream needs (gesture.streaming).
 """
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import librosa
@@ -25,6 +28,9 @@ import numpy as np
 
 from gesture.audio.loading import read_audio, resample_audio
 from gesture.errors import InputError
+
+DELTA_WIDTH = 9
+"""Frames of the delta window (librosa's default): frame k's delta reads MFCC frames k-4..k+4."""
 
 
 def feature_frame_count(num_samples: int, sample_rate: int, fps: int) -> int:
@@ -34,14 +40,22 @@ def feature_frame_count(num_samples: int, sample_rate: int, fps: int) -> int:
 
 
 def extract_audio_features(
-    path: Path | str, *, fps: int, sample_rate: int, n_mfcc: int, n_fft: int, fmax_hz: float | None = None
+    path: Path | str,
+    *,
+    fps: int,
+    sample_rate: int,
+    n_mfcc: int,
+    n_fft: int,
+    fmax_hz: float | None = None,
+    top_db: float | None = 80.0,
 ) -> np.ndarray:
     """MFCC + delta features of an audio file, frame k centred on time k / fps.
 
     The file is read at its own rate, resampled to ``sample_rate`` Hz (a multiple of ``fps``) and
     analysed with windows of ``n_fft`` samples at that rate. ``fmax_hz`` caps the mel filterbank
     (None: ``sample_rate / 2``); a cap at or below the lowest input Nyquist frequency, e.g. 8000 Hz
-    for 16 kHz material, makes the features independent of the input rate.
+    for 16 kHz material, makes the features independent of the input rate. ``top_db``: see the
+    module docstring.
 
     Returns ``(feature_frame_count(samples, native rate, fps), 2 * n_mfcc)`` float32. Raises
     InputError (a ValueError) naming the file for unreadable audio, and for a rate that is not a
@@ -52,12 +66,19 @@ def extract_audio_features(
     frames = feature_frame_count(samples.shape[0], native_rate, fps)
     resampled = resample_audio(samples, native_rate, sample_rate)
     return _mfcc_with_delta(
-        resampled, sample_rate, frames, fps=fps, n_mfcc=n_mfcc, n_fft=n_fft, fmax_hz=fmax_hz
+        resampled, sample_rate, frames, fps=fps, n_mfcc=n_mfcc, n_fft=n_fft, fmax_hz=fmax_hz, top_db=top_db
     )
 
 
 def audio_features_from_samples(
-    samples: np.ndarray, sample_rate: int, *, fps: int, n_mfcc: int, n_fft: int, fmax_hz: float | None = None
+    samples: np.ndarray,
+    sample_rate: int,
+    *,
+    fps: int,
+    n_mfcc: int,
+    n_fft: int,
+    fmax_hz: float | None = None,
+    top_db: float | None = 80.0,
 ) -> np.ndarray:
     """MFCC + delta features of in-memory ``(samples,)`` mono audio at ``sample_rate`` Hz.
 
@@ -74,7 +95,7 @@ def audio_features_from_samples(
         raise InputError("audio samples hold NaN or infinity")
     frames = feature_frame_count(samples.shape[0], sample_rate, fps)
     return _mfcc_with_delta(
-        samples, sample_rate, frames, fps=fps, n_mfcc=n_mfcc, n_fft=n_fft, fmax_hz=fmax_hz
+        samples, sample_rate, frames, fps=fps, n_mfcc=n_mfcc, n_fft=n_fft, fmax_hz=fmax_hz, top_db=top_db
     )
 
 
@@ -96,20 +117,41 @@ def _mfcc_with_delta(
     n_mfcc: int,
     n_fft: int,
     fmax_hz: float | None,
+    top_db: float | None,
 ) -> np.ndarray:
     """The first ``frames`` centred frames: ``(frames, 2 * n_mfcc)`` float32.
 
     librosa yields ``1 + len(samples) // hop`` frames, always more than ``frames`` (resampling rounds
     the length up). The deltas are computed before the cut, so the last frames keep their context.
     """
-    mfcc = librosa.feature.mfcc(
-        y=samples,
-        sr=sample_rate,
-        n_mfcc=n_mfcc,
-        n_fft=n_fft,
-        hop_length=sample_rate // fps,
-        center=True,
-        fmax=fmax_hz,
+    mfcc = mfcc_frames(
+        samples, sample_rate, fps=fps, n_mfcc=n_mfcc, n_fft=n_fft, fmax_hz=fmax_hz, top_db=top_db, center=True
     )
-    delta = librosa.feature.delta(mfcc, mode="nearest")
+    delta = librosa.feature.delta(mfcc, width=DELTA_WIDTH, mode="nearest")
     return np.concatenate([mfcc, delta], axis=0).T[:frames].astype(np.float32)
+
+
+def mfcc_frames(
+    samples: np.ndarray,
+    sample_rate: int,
+    *,
+    fps: int,
+    n_mfcc: int,
+    n_fft: int,
+    fmax_hz: float | None,
+    top_db: float | None,
+    center: bool,
+) -> np.ndarray:
+    """librosa MFCCs ``(n_mfcc, frames)`` of ``(samples,)`` at hop ``sample_rate // fps``: with
+    ``center``, frame k centred on sample ``k * hop`` (zero padding at both ends); without, frame k
+    reads samples ``k * hop`` to ``k * hop + n_fft``. The arithmetic of ``librosa.feature.mfcc(y=...)``
+    (128 mel bands, Slaney norm), with the filterbank built once per setting."""
+    power = np.abs(librosa.stft(samples, n_fft=n_fft, hop_length=sample_rate // fps, center=center)) ** 2
+    mel = np.einsum("...ft,mf->...mt", power, _mel_filterbank(sample_rate, n_fft, fmax_hz), optimize=True)
+    return librosa.feature.mfcc(S=librosa.power_to_db(mel, top_db=top_db), n_mfcc=n_mfcc)
+
+
+@functools.lru_cache(maxsize=8)
+def _mel_filterbank(sample_rate: int, n_fft: int, fmax_hz: float | None) -> np.ndarray:
+    """librosa's mel filterbank ``(128, 1 + n_fft // 2)`` (its defaults, as its melspectrogram uses)."""
+    return librosa.filters.mel(sr=sample_rate, n_fft=n_fft, fmax=fmax_hz)

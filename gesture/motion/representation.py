@@ -55,11 +55,16 @@ def from_pose_features(features: np.ndarray, template: Motion, joints: Sequence[
     per_joint = features.reshape(frames, len(indices), FEATURES_PER_JOINT)
     rotations = nearest_rotation(per_joint[:, :, 3:].reshape(frames, len(indices), 3, 3))
     values = np.repeat(np.asarray(template.values, dtype=np.float64)[:1], frames, axis=0)
+    rotation_columns = [skeleton.rotation_columns(joint) for joint in indices]
+    angles = np.empty((frames, len(indices), 3))
+    for order in {order for _, order in rotation_columns}:  # one decomposition per rotation order
+        group = [k for k, (_, joint_order) in enumerate(rotation_columns) if joint_order == order]
+        angles[:, group] = matrix_to_euler(rotations[:, group], order)
+    angles = continuous_euler(angles)
     for k, joint in enumerate(indices):
         columns, axes = skeleton.position_columns(joint)
         values[:, columns] = per_joint[:, k, axes]
-        columns, order = skeleton.rotation_columns(joint)
-        values[:, columns] = continuous_euler(matrix_to_euler(rotations[:, k], order))
+        values[:, rotation_columns[k][0]] = angles[:, k]
     return Motion(skeleton=skeleton, frame_time=template.frame_time, values=values)
 
 

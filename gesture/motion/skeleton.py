@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -47,9 +48,9 @@ class Skeleton:
     def num_channels(self) -> int:
         return sum(len(c) for c in self.channels)
 
-    @property
+    @functools.cached_property
     def channel_starts(self) -> np.ndarray:
-        """(joints,) int: column of each joint's first channel in `Motion.values`."""
+        """(joints,) int: column of each joint's first channel in `Motion.values` (computed once)."""
         counts = np.array([len(c) for c in self.channels], dtype=np.int64)
         return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
 

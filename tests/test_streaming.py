@@ -1,0 +1,150 @@
+"""Streaming: chunked speech -> the same BVH frames as offline generation, for every chunking."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile
+import torch
+
+from gesture.audio import audio_features_from_samples, read_audio
+from gesture.errors import InputError
+from gesture.inference import load_generator
+from gesture.model.banded import banded_windows
+from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.streaming.features import StreamingFeatures
+from tests.test_inference import run_config, save_checkpoint
+
+RATE = 24000
+# A tiny banded net whose encoder windows (40 frames, a new one every 30) the test audio crosses.
+STREAMING = {
+    "model.encoder.attention_window": "[6,2]",
+    "+data.audio.top_db": "null",
+    "model.encoder_window": 40,
+    "model.encoder_overlap": 10,
+}
+SECONDS = 2.7
+
+
+def speech_like(seconds: float, seed: int = 0) -> np.ndarray:
+    """Noise in syllable-like bursts with a digital-silence gap, float32 at RATE."""
+    rng = np.random.default_rng(seed)
+    samples = int(seconds * RATE) + 123
+    t = np.arange(samples) / RATE
+    audio = rng.standard_normal(samples) * np.sin(2 * np.pi * 3.0 * t) ** 2 * 0.3
+    audio[int(0.8 * RATE) : int(1.1 * RATE)] = 0.0
+    return audio.astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def speech(tmp_path_factory) -> tuple[Path, np.ndarray]:
+    """A WAV file (float samples, read back exactly) and its samples."""
+    path = tmp_path_factory.mktemp("speech") / "speech.wav"
+    soundfile.write(path, speech_like(SECONDS), RATE, subtype="FLOAT")
+    return path, read_audio(path)[0]
+
+
+def features_of(samples: np.ndarray, audio_settings: dict) -> np.ndarray:
+    """Offline features of in-memory samples at RATE with a config's `data.audio` settings."""
+    settings = {k: v for k, v in audio_settings.items() if k != "sample_rate"}
+    return audio_features_from_samples(samples, RATE, fps=30, **settings)
+
+
+def checkpoint_for(folder: Path, samples: np.ndarray, **settings) -> Path:
+    config = run_config(**settings)
+    features = features_of(samples, config["data"]["audio"])
+    stats = features.mean(0), np.maximum(features.std(0), 0.01).astype(np.float32)
+    return save_checkpoint(folder / "net.ckpt", config, stats)
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory, speech) -> Path:
+    return checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech[1], **STREAMING)
+
+
+@pytest.fixture(scope="module")
+def offline(checkpoint, speech) -> np.ndarray:
+    torch.set_num_threads(1)
+    return load_generator(checkpoint).generate_motion(speech[0]).values
+
+
+def stream(generator: StreamingGenerator, samples: np.ndarray, sizes) -> np.ndarray:
+    """Push `samples` in chunks of the sizes `sizes` yields; the frames of every push and finish."""
+    frames, start = [], 0
+    while start < samples.shape[0]:
+        size = next(sizes)
+        frames.append(generator.push(samples[start : start + size]))
+        start += size
+    frames.append(generator.finish())
+    return np.concatenate(frames)
+
+
+def repeat(size: int):
+    while True:
+        yield size
+
+
+def random_sizes(seed: int):
+    rng = np.random.default_rng(seed)
+    while True:
+        yield int(rng.integers(1, 3000))
+
+
+@pytest.mark.parametrize(
+    "sizes",
+    [lambda: repeat(240), lambda: repeat(480), lambda: random_sizes(1), lambda: random_sizes(2)],
+    ids=["10ms", "20ms", "random1", "random2"],
+)
+def test_streamed_frames_equal_offline_generation(checkpoint, speech, offline, sizes):
+    model = load_streaming_model(checkpoint)
+    assert len(banded_windows(offline.shape[0], 40, 10)) >= 3  # the stream crosses encoder windows
+    streamed = stream(StreamingGenerator(model), speech[1], sizes())
+    assert streamed.shape == offline.shape
+    np.testing.assert_allclose(streamed, offline, atol=1e-5, rtol=0)
+
+
+def test_one_sample_chunks_equal_offline_generation(checkpoint, speech, offline):
+    samples = speech[1][: int(1.5 * RATE)]
+    generator = StreamingGenerator(checkpoint)
+    frames = [generator.push(samples[i : i + 1]) for i in range(samples.shape[0])]
+    streamed = np.concatenate([*frames, generator.finish()])
+    offline = load_generator(checkpoint)
+    features = features_of(samples, offline.audio_settings)
+    reference = offline.to_motion(offline.generate_features([features])[0]).values
+    np.testing.assert_allclose(streamed, reference, atol=1e-5, rtol=0)
+
+
+def test_frames_come_out_within_the_algorithmic_latency(checkpoint, speech):
+    model = load_streaming_model(checkpoint)
+    generator = StreamingGenerator(model)
+    hop = RATE // 30
+    for start in range(0, speech[1].shape[0], hop):
+        generator.push(speech[1][start : start + hop])
+        arrived_s = min(start + hop, speech[1].shape[0]) / RATE
+        # every frame whose needed audio has arrived is out, and no other
+        determined = int(np.floor((arrived_s - model.algorithmic_latency_s) * 30 + 1e-9)) + 1
+        assert generator.frames_out == max(0, min(determined, int(arrived_s * 30)))
+
+
+def test_incremental_features_equal_offline_features(speech):
+    settings = {"fps": 30, "n_mfcc": 20, "n_fft": 2048, "fmax_hz": 8000, "top_db": None}
+    offline = audio_features_from_samples(speech[1], RATE, **settings)
+    features = StreamingFeatures(sample_rate=RATE, **settings)
+    sizes = random_sizes(3)
+    chunks, start = [], 0
+    while start < speech[1].shape[0]:
+        size = next(sizes)
+        chunks.append(features.push(speech[1][start : start + size]))
+        start += size
+    streamed = np.concatenate([*chunks, features.finish()])
+    assert streamed.shape == offline.shape
+    np.testing.assert_allclose(streamed, offline, atol=1e-3, rtol=1e-6)
+
+
+def test_full_attention_checkpoint_is_refused_in_one_line(tmp_path, speech):
+    path = checkpoint_for(tmp_path, speech[1])
+    with pytest.raises(InputError, match="attention_window: null.*cannot stream") as raised:
+        StreamingGenerator(path)
+    assert "\n" not in str(raised.value) and str(path) in str(raised.value)
