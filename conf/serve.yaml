@@ -1,0 +1,25 @@
+# Root config of `python -m gesture.serve`: live motion over a WebSocket (gesture/streaming/protocol.py).
+#   python -m gesture.serve checkpoint=PATH [host=127.0.0.1] [port=8765]
+# The checkpoint must stream: trained with an encoder attention window, e.g. +experiment=demo_streaming.
+defaults:
+  - _self_
+  - paths: default
+  - hydra: default
+
+task_name: serve
+experiment_name: default
+checkpoint: ???
+host: 127.0.0.1
+# 0: any free port (the log says which).
+port: 8765
+# float32 (the net's own arithmetic) or int8 decoder weights (CPU; faster, close to float32).
+decoder_weights: float32
+# Threads that compute frames (one per core); each runs one torch thread.
+workers: 2
+threads: 1
+# A message over this many bytes is refused (1 s of 48 kHz stereo 16-bit PCM is 192000 bytes).
+max_message_bytes: 262144
+# A client that sends nothing for this long is told so and closed.
+idle_timeout_s: 10.0
+max_sample_rate: 192000
+debug: false

@@ -1,0 +1,154 @@
+"""Benchmark: real-time streaming at paper size (+experiment=genea22_streaming, random weights), on CPU.
+
+A checkpoint of the paper-size banded net is written the project's way, then speech-like audio is
+pushed through `gesture.streaming.StreamingGenerator` in 33 ms chunks (one frame of audio each),
+as fast as it goes, with float32 and with int8 decoder weights, on one torch thread per stream.
+Measured per chunk: the compute latency from the chunk's arrival (the `push` call) to its frames
+coming back, as p50 / p95 / p99; the real-time factor is the compute time over the audio's duration.
+Concurrent streams: N streams in one process, served by 2 worker threads (one per core; torch's
+products release the GIL), every stream getting one chunk per 33 ms tick; N streams are sustained in
+real time while the p95 of a tick's wall time stays within the tick. The algorithmic latency (the
+features' and the encoder's look-ahead, `StreamingModel.algorithmic_latency_s`) comes from the config.
+Run as `python -m experiments.bench_streaming [--seconds S]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from experiments.targets import BenchReport, Target
+from gesture.config import compose_config
+from gesture.data.demo_skeleton import demo_skeleton
+from gesture.motion import GENEA_56, Motion, format_bvh, to_pose_features
+from gesture.streaming import StreamingGenerator, load_streaming_model
+
+EXPERIMENT, SECONDS, STREAM_COUNTS, WORKERS = "genea22_streaming", 10.0, (1, 2, 4, 6, 8), 2
+LATENCY_GOAL_S, STREAMS_GOAL = 0.4, 4
+"""Goals: algorithmic latency at most 0.4 s; p95 compute per chunk within the chunk (33 ms);
+at least 4 concurrent real-time streams on 2 cores."""
+
+
+def random_checkpoint(path: Path, experiment: str) -> Path:
+    """A checkpoint of `+experiment=experiment`'s net with random weights, as `gesture.train`
+    writes it (GestureModule.on_save_checkpoint), on the demo skeleton at rest, unit statistics."""
+    cfg = compose_config("train", [f"+experiment={experiment}", "paths.output_dir=unused"])
+    config = {key: OmegaConf.to_container(cfg[key], resolve=True) for key in ("model", "data")}
+    torch.manual_seed(0)
+    module = hydra.utils.instantiate(config["model"])
+    skeleton = demo_skeleton()
+    values = np.zeros((1, skeleton.num_channels))
+    template = Motion(skeleton=skeleton, frame_time=1 / cfg.data.fps, values=values)
+    module.pose_mean.copy_(torch.from_numpy(to_pose_features(template, GENEA_56)[0]))
+    module.pose_std.fill_(0.05)
+    module.audio_std.fill_(50.0)
+    module.pose_joints, module.template_bvh, module.run_config = list(GENEA_56), format_bvh(template), config
+    checkpoint = {"state_dict": module.state_dict(), "epoch": 0}
+    module.on_save_checkpoint(checkpoint)
+    torch.save(checkpoint, path)
+    return path
+
+
+def speech_like(seconds: float, rate: int, seed: int = 0) -> np.ndarray:
+    """Noise in syllable-like bursts, float32 mono at `rate` Hz."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * rate)) / rate
+    return (rng.standard_normal(t.shape[0]) * np.sin(2 * np.pi * 3.0 * t) ** 2 * 0.3).astype(np.float32)
+
+
+def chunk_latencies(generator: StreamingGenerator, audio: np.ndarray, chunk: int) -> np.ndarray:
+    """Seconds each `push` of `chunk` samples took, one stream as fast as it goes."""
+    seconds = []
+    for start in range(0, audio.shape[0] - chunk + 1, chunk):
+        began = time.perf_counter()
+        generator.push(audio[start : start + chunk])
+        seconds.append(time.perf_counter() - began)
+    return np.array(seconds)
+
+
+def tick_times(model, audio: np.ndarray, chunk: int, streams: int, pool: ThreadPoolExecutor) -> np.ndarray:
+    """Wall seconds of each tick in which every one of `streams` streams gets its next chunk."""
+    generators = [StreamingGenerator(model) for _ in range(streams)]
+    groups = [generators[worker::WORKERS] for worker in range(WORKERS)]
+    ticks = []
+    for start in range(0, audio.shape[0] - chunk + 1, chunk):
+        piece = audio[start : start + chunk]
+        began = time.perf_counter()
+        list(pool.map(lambda group, piece=piece: [g.push(piece) for g in group], groups))
+        ticks.append(time.perf_counter() - began)
+    return np.array(ticks)
+
+
+def main(seconds: float = SECONDS) -> BenchReport:
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:
+        path = random_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
+        models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
+    model = models["float32"]
+    chunk = model.sample_rate // model.fps
+    chunk_s = chunk / model.sample_rate
+    audio = speech_like(seconds, model.sample_rate)
+    warm = speech_like(2.0, model.sample_rate, seed=1)
+    rows = ["| precision | p50 ms | p95 ms | p99 ms | RTF | " + " | ".join(
+        f"p95 tick ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams |",
+        "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|"]  # fmt: skip
+    targets = [
+        Target(
+            f"algorithmic latency, s ({EXPERIMENT})",
+            model.algorithmic_latency_s,
+            LATENCY_GOAL_S,
+            limit="the features' look-ahead (4 delta frames, half an FFT window) plus num_blocks x future frames",
+        )
+    ]
+    with ThreadPoolExecutor(WORKERS) as pool:
+        for weights, each in models.items():
+            chunk_latencies(StreamingGenerator(each), warm, chunk)
+            latencies = chunk_latencies(StreamingGenerator(each), audio, chunk)
+            p50, p95, p99 = np.percentile(latencies, [50, 95, 99]) * 1e3
+            ticks = {n: np.percentile(tick_times(each, audio, chunk, n, pool), 95) for n in STREAM_COUNTS}
+            sustained = max([n for n, tick in ticks.items() if tick <= chunk_s], default=0)
+            rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
+            cells = " | ".join(f"{tick * 1e3:.1f}" for tick in ticks.values())
+            rows.append(
+                f"| {weights} | {p50:.1f} | {p95:.1f} | {p99:.1f} | {rtf:.3f} | {cells} | {sustained} |"
+            )
+            per_frame = f"{p50:.1f} ms per frame at p50 (decoder weights read once per frame per stream)"
+            targets.append(
+                Target(
+                    f"p95 compute per 33 ms chunk, ms, one stream ({weights})",
+                    p95,
+                    chunk_s * 1e3,
+                    fmt="{:.1f}",
+                    limit=per_frame,
+                )  # fmt: skip
+            )
+            targets.append(
+                Target(
+                    f"concurrent real-time streams, 2 cores ({weights})",
+                    sustained,
+                    STREAMS_GOAL,
+                    fmt="{:.0f}",
+                    higher_is_better=True,
+                    limit=per_frame,
+                )  # fmt: skip
+            )
+    markdown = (
+        f"{seconds:.0f} s of audio per case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
+        f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s.\n\n"
+        + "\n".join(rows)
+    )
+    return BenchReport(markdown, targets)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=SECONDS)
+    print(main(parser.parse_args().seconds))

@@ -1,0 +1,225 @@
+"""`python -m gesture.serve checkpoint=PATH [host=127.0.0.1] [port=8765]`: motion over a WebSocket, live.
+
+Composes `conf/serve.yaml`, loads a streaming checkpoint once (`gesture.streaming`) and serves any
+number of clients at once with the protocol of `gesture.streaming.protocol`: a JSON header, then
+binary PCM chunks in; the BVH hierarchy, then JSON pose frames out. Each connection has its own
+stream state, freed when it closes (also mid-stream). The frames are computed in a pool of
+`workers` threads, so the server keeps answering while a chunk computes. Bad input (a malformed
+header, an unknown format, an oversized message, no message for `idle_timeout_s`) gets an error
+message and a close; other streams go on. One log line per connection says what it streamed and
+its compute latency.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.exceptions import ConnectionClosed
+
+from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
+from gesture.streaming import StreamingGenerator, StreamingModel, load_streaming_model
+from gesture.streaming.protocol import (
+    error_message,
+    frames_message,
+    hierarchy_message,
+    parse_header,
+)
+
+log = logging.getLogger(__name__)
+
+# WebSocket close codes (RFC 6455): unsupported data, policy violation, message too big.
+UNSUPPORTED, POLICY, TOO_BIG = 1003, 1008, 1009
+
+
+@dataclass(frozen=True)
+class ServeSettings:
+    """Limits of one server: message size in bytes, seconds a client may stay silent, the highest
+    sample rate a header may ask for, and the threads that compute frames."""
+
+    max_message_bytes: int
+    idle_timeout_s: float
+    max_sample_rate: int
+    workers: int
+
+
+@dataclass
+class _Connection:
+    """What one connection's log line reports."""
+
+    peer: str
+    samples: int = 0
+    sample_rate: int = 0
+    frames: int = 0
+    latencies: list[float] = field(default_factory=list)
+
+    def summary(self, outcome: str) -> str:
+        audio = (
+            f"{self.samples / self.sample_rate:.2f} s of audio at {self.sample_rate} Hz"
+            if self.sample_rate
+            else "no audio"
+        )
+        latency = "no chunks"
+        if self.latencies:
+            p50, p95, p99 = np.percentile(np.array(self.latencies) * 1e3, [50, 95, 99])
+            latency = f"chunk compute latency p50 {p50:.1f} ms, p95 {p95:.1f} ms, p99 {p99:.1f} ms"
+        return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
+
+
+class _Refusal(Exception):
+    """Bad input from a client: `message` is sent, then the connection closes with `code`."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class StreamingServer:
+    """Serves `model` to every client that connects (see the module docstring)."""
+
+    def __init__(self, model: StreamingModel, settings: ServeSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self.pool = ThreadPoolExecutor(settings.workers, thread_name_prefix="gesture-stream")
+        self.hierarchy = hierarchy_message(model.template, model.fps, model.algorithmic_latency_s)
+        self.active = 0
+
+    async def start(self, host: str, port: int) -> Server:
+        """Listen on `host:port` (port 0: any free port; `Server.sockets` says which)."""
+        # The library refuses messages over 4x the limit by itself; up to that, we answer with a reason.
+        return await serve(
+            self.handle, host, port, max_size=4 * self.settings.max_message_bytes, ping_interval=None
+        )
+
+    async def handle(self, connection: ServerConnection) -> None:
+        """One client, from its header to its close."""
+        host, port = connection.remote_address[:2]
+        record = _Connection(f"{host}:{port}")
+        self.active += 1
+        try:
+            outcome = await self._stream(connection, record)
+        except _Refusal as refusal:
+            outcome = f"refused: {refusal}"
+            await self._refuse(connection, str(refusal), refusal.code)
+        except ConnectionClosed:
+            outcome = "client disconnected mid-stream"
+        except Exception as error:  # a bug: report it to the client and the log, keep serving the others
+            log.exception("%s: stream failed", record.peer)
+            outcome = f"failed: {error}"
+            await self._refuse(connection, f"internal error: {error}", 1011)
+        finally:
+            self.active -= 1
+        log.info("%s", record.summary(outcome))
+
+    async def _stream(self, connection: ServerConnection, record: _Connection) -> str:
+        try:
+            header = parse_header(await self._receive(connection), self.settings.max_sample_rate)
+        except InputError as error:
+            raise _Refusal(str(error), POLICY) from None
+        record.sample_rate = header.sample_rate
+        try:
+            generator = StreamingGenerator(self.model, header.sample_rate)
+        except InputError as error:
+            raise _Refusal(str(error), POLICY) from None
+        await connection.send(self.hierarchy)
+        loop = asyncio.get_running_loop()
+        chunk = 0
+        while True:
+            message = await self._receive(connection)
+            if isinstance(message, str):
+                self._check_end(message)
+                values = await loop.run_in_executor(self.pool, generator.finish)
+                await self._send_frames(connection, record, chunk, values)
+                await connection.send(json.dumps({"type": "end", "frames": record.frames}))
+                await connection.close()
+                return "finished"
+            try:
+                samples = header.samples(message)
+            except InputError as error:
+                raise _Refusal(str(error), UNSUPPORTED) from None
+            record.samples += samples.shape[0]
+            began = time.perf_counter()
+            values = await loop.run_in_executor(self.pool, generator.push, samples)
+            record.latencies.append(time.perf_counter() - began)
+            await self._send_frames(connection, record, chunk, values)
+            chunk += 1
+
+    async def _receive(self, connection: ServerConnection) -> str | bytes:
+        """The next message, within the idle timeout and the size limit."""
+        try:
+            message = await asyncio.wait_for(connection.recv(), self.settings.idle_timeout_s)
+        except TimeoutError:
+            raise _Refusal(
+                f"no message for {self.settings.idle_timeout_s:g} s (idle_timeout_s)", POLICY
+            ) from None
+        if len(message) > self.settings.max_message_bytes:
+            raise _Refusal(
+                f"a message of {len(message)} bytes is over the limit of {self.settings.max_message_bytes} "
+                "(max_message_bytes); send smaller chunks",
+                TOO_BIG,
+            )
+        return message
+
+    @staticmethod
+    def _check_end(message: str) -> None:
+        try:
+            ending = json.loads(message).get("type") == "end"
+        except (json.JSONDecodeError, AttributeError):
+            ending = False
+        if not ending:
+            raise _Refusal('after the header, text messages must be {"type": "end"}', POLICY)
+
+    async def _send_frames(
+        self, connection: ServerConnection, record: _Connection, chunk: int, values
+    ) -> None:
+        await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
+        record.frames += values.shape[0]
+
+    @staticmethod
+    async def _refuse(connection: ServerConnection, message: str, code: int) -> None:
+        try:
+            await connection.send(error_message(message))
+            await connection.close(code, message[:120])
+        except ConnectionClosed:
+            pass
+
+
+def settings_from(cfg: DictConfig) -> ServeSettings:
+    return ServeSettings(
+        max_message_bytes=int(cfg.max_message_bytes),
+        idle_timeout_s=float(cfg.idle_timeout_s),
+        max_sample_rate=int(cfg.max_sample_rate),
+        workers=int(cfg.workers),
+    )
+
+
+async def serve_until_stopped(cfg: DictConfig) -> None:
+    torch.set_num_threads(int(cfg.threads))
+    model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
+    server = StreamingServer(model, settings_from(cfg))
+    async with await server.start(cfg.host, cfg.port) as listening:
+        port = listening.sockets[0].getsockname()[1]
+        log.info(
+            "serving %s on ws://%s:%d (algorithmic latency %.3f s)",
+            cfg.checkpoint, cfg.host, port, model.algorithmic_latency_s,
+        )  # fmt: skip
+        await listening.serve_forever()
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="serve")
+def main(cfg: DictConfig) -> None:
+    run_reporting_input_errors(lambda: asyncio.run(serve_until_stopped(cfg)), debug=cfg.debug)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,135 @@
+"""`python -m gesture.stream checkpoint=PATH input=WAV output=BVH [url=ws://HOST:PORT] [realtime=true]`.
+
+Streams a speech file in chunks of `chunk_ms` through a streaming checkpoint, in process (the
+default) or through a running `gesture.serve` (`url`; then `checkpoint` is not needed), as fast as
+it goes or at the pace of the speech (`realtime=true`); writes the motion that comes back as BVH
+and prints the compute latency of the chunks (from a chunk's sending to its frames' arrival) as
+percentiles, with the algorithmic latency of the checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from gesture.audio import read_audio
+from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
+from gesture.files import ensure_dir
+from gesture.motion import Motion, parse_bvh, write_bvh
+from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.streaming.protocol import StreamHeader
+
+
+@dataclass
+class StreamResult:
+    """What a stream gave back: the motion, each chunk's latency in seconds, the algorithmic latency."""
+
+    motion: Motion
+    latencies: np.ndarray
+    algorithmic_latency_s: float
+
+    def report(self) -> str:
+        p50, p95, p99 = np.percentile(self.latencies * 1e3, [50, 95, 99])
+        return (
+            f"{self.motion.num_frames} frames; chunk latency p50 {p50:.1f} ms, p95 {p95:.1f} ms, "
+            f"p99 {p99:.1f} ms over {self.latencies.shape[0]} chunks; algorithmic latency "
+            f"{self.algorithmic_latency_s:.3f} s"
+        )
+
+
+def chunks(samples: np.ndarray, size: int, realtime_rate: int | None) -> Iterator[np.ndarray]:
+    """`samples` in pieces of `size`; with `realtime_rate` (Hz) each piece only once the speech
+    it holds would have been spoken."""
+    began = time.perf_counter()
+    for start in range(0, samples.shape[0], size):
+        if realtime_rate is not None:
+            time.sleep(max(0.0, began + (start + size) / realtime_rate - time.perf_counter()))
+        yield samples[start : start + size]
+
+
+def in_process(cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator[np.ndarray]) -> StreamResult:
+    model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
+    generator = StreamingGenerator(model, rate)
+    frames, latencies = [], []
+    for piece in pieces:
+        began = time.perf_counter()
+        frames.append(generator.push(piece))
+        latencies.append(time.perf_counter() - began)
+    frames.append(generator.finish())
+    motion = Motion(
+        skeleton=model.template.skeleton, frame_time=1.0 / model.fps, values=np.concatenate(frames)
+    )
+    return StreamResult(motion, np.array(latencies), model.algorithmic_latency_s)
+
+
+def through_server(
+    cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator[np.ndarray]
+) -> StreamResult:
+    from websockets.exceptions import WebSocketException
+    from websockets.sync.client import connect
+
+    header = StreamHeader(rate, 1, "f32le")
+    try:
+        with connect(cfg.url, max_size=None, open_timeout=cfg.timeout_s) as connection:
+            receive: Callable[[], dict] = lambda: _reply(connection.recv(timeout=cfg.timeout_s), cfg.url)  # noqa: E731
+            connection.send(header.to_json())
+            hierarchy = receive()
+            frames, latencies = [], []
+            for piece in pieces:
+                began = time.perf_counter()
+                connection.send(piece.astype("<f4").tobytes())
+                frames += receive()["frames"]
+                latencies.append(time.perf_counter() - began)
+            connection.send(json.dumps({"type": "end"}))
+            frames += receive()["frames"]
+            receive()  # {"type": "end"}
+    except (OSError, TimeoutError, WebSocketException) as error:
+        raise InputError(f"{cfg.url}: streaming through the server failed: {error}") from None
+    template = parse_bvh(hierarchy["bvh"], source=f"{cfg.url}: hierarchy")
+    values = np.array([frame["values"] for frame in frames]).reshape(-1, template.skeleton.num_channels)
+    motion = Motion(skeleton=template.skeleton, frame_time=hierarchy["frame_time"], values=values)
+    return StreamResult(motion, np.array(latencies), hierarchy["algorithmic_latency_s"])
+
+
+def _reply(message: str | bytes, url: str) -> dict:
+    reply = json.loads(message)
+    if reply.get("type") == "error":
+        raise InputError(f"{url}: the server refused the stream: {reply.get('message')}")
+    return reply
+
+
+def stream(cfg: DictConfig) -> StreamResult:
+    torch.set_num_threads(int(cfg.threads))
+    samples, rate = read_audio(cfg.input)
+    size = max(1, round(rate * cfg.chunk_ms / 1000))
+    pieces = chunks(samples, size, rate if cfg.realtime else None)
+    if cfg.url is None and cfg.checkpoint is None:
+        raise InputError(
+            "give checkpoint=PATH (stream in process) or url=ws://HOST:PORT (through gesture.serve)"
+        )
+    result = (through_server if cfg.url else in_process)(cfg, samples, rate, pieces)
+    ensure_dir(Path(cfg.output).parent)
+    try:
+        write_bvh(result.motion, Path(cfg.output))
+    except OSError as error:
+        raise InputError(f"{cfg.output}: cannot write the BVH file ({error.strerror or error})") from None
+    print(f"wrote {cfg.output}: {result.report()}")
+    return result
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="stream")
+def main(cfg: DictConfig) -> None:
+    run_reporting_input_errors(lambda: stream(cfg), debug=cfg.debug)
+
+
+if __name__ == "__main__":
+    main()

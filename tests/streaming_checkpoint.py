@@ -1,0 +1,43 @@
+"""A tiny streaming checkpoint and speech-like audio, shared by the streaming tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gesture.audio import audio_features_from_samples
+from tests.test_inference import run_config, save_checkpoint
+
+RATE = 24000
+# A tiny banded net whose encoder windows (40 frames, a new one every 30) the test audio crosses.
+STREAMING = {
+    "model.encoder.attention_window": "[6,2]",
+    "+data.audio.top_db": "null",
+    "model.encoder_window": 40,
+    "model.encoder_overlap": 10,
+}
+SECONDS = 2.7
+
+
+def speech_like(seconds: float, seed: int = 0) -> np.ndarray:
+    """Noise in syllable-like bursts with a digital-silence gap, float32 at RATE."""
+    rng = np.random.default_rng(seed)
+    samples = int(seconds * RATE) + 123
+    t = np.arange(samples) / RATE
+    audio = rng.standard_normal(samples) * np.sin(2 * np.pi * 3.0 * t) ** 2 * 0.3
+    audio[int(0.8 * RATE) : int(1.1 * RATE)] = 0.0
+    return audio.astype(np.float32)
+
+
+def features_of(samples: np.ndarray, audio_settings: dict) -> np.ndarray:
+    """Offline features of in-memory samples at RATE with a config's `data.audio` settings."""
+    settings = {k: v for k, v in audio_settings.items() if k != "sample_rate"}
+    return audio_features_from_samples(samples, RATE, fps=30, **settings)
+
+
+def checkpoint_for(folder: Path, samples: np.ndarray, **settings) -> Path:
+    config = run_config(**settings)
+    features = features_of(samples, config["data"]["audio"])
+    stats = features.mean(0), np.maximum(features.std(0), 0.01).astype(np.float32)
+    return save_checkpoint(folder / "net.ckpt", config, stats)

@@ -1,0 +1,180 @@
+"""The WebSocket server: concurrent clients, a disconnect mid-stream, and each kind of bad input.
+
+Server and clients run in one event loop in this process, on loopback, with bounded loops and
+timeouts, so that every test stops by itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile
+from omegaconf import OmegaConf
+from websockets.asyncio.client import connect
+
+from gesture.serve import ServeSettings, StreamingServer
+from gesture.stream import stream
+from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.streaming.protocol import StreamHeader
+from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
+
+SETTINGS = ServeSettings(max_message_bytes=16384, idle_timeout_s=0.5, max_sample_rate=48000, workers=2)
+CHUNK = RATE // 50  # 20 ms
+TIMEOUT_S = 30.0
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    return load_streaming_model(
+        checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech_like(2.0), **STREAMING)
+    )
+
+
+def run_with_server(model, scenario, settings: ServeSettings = SETTINGS):
+    """Start a server on a free loopback port, run `scenario(server, url)`, stop the server."""
+
+    async def main():
+        server = StreamingServer(model, settings)
+        async with await server.start("127.0.0.1", 0) as listening:
+            url = f"ws://127.0.0.1:{listening.sockets[0].getsockname()[1]}"
+            return await asyncio.wait_for(scenario(server, url), TIMEOUT_S)
+
+    return asyncio.run(main())
+
+
+async def settled(server: StreamingServer) -> int:
+    """The server's open streams once its handlers have finished (bounded wait)."""
+    for _ in range(200):
+        if server.active == 0:
+            break
+        await asyncio.sleep(0.01)
+    return server.active
+
+
+async def client(url: str, samples: np.ndarray) -> tuple[dict, list[dict]]:
+    """Stream `samples` (float32 at RATE) in 20 ms messages: (the hierarchy reply, every frame)."""
+    async with connect(url) as connection:
+        await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+        hierarchy = json.loads(await connection.recv())
+        frames = []
+        for chunk, start in enumerate(range(0, samples.shape[0], CHUNK)):
+            await connection.send(samples[start : start + CHUNK].astype("<f4").tobytes())
+            reply = json.loads(await connection.recv())
+            assert reply["type"] == "frames" and reply["chunk"] == chunk
+            frames += reply["frames"]
+        await connection.send(json.dumps({"type": "end"}))
+        frames += json.loads(await connection.recv())["frames"]
+        assert json.loads(await connection.recv()) == {"type": "end", "frames": len(frames)}
+        return hierarchy, frames
+
+
+async def refused(url: str, *messages: str | bytes) -> tuple[dict, int]:
+    """Send `messages`; the server's last reply (after the hierarchy, when they start with a good
+    header) and its close code."""
+    async with connect(url, max_size=None) as connection:
+        for message in messages:
+            await connection.send(message)
+        if messages[0] == HEADER:
+            assert json.loads(await connection.recv())["type"] == "hierarchy"
+        reply = json.loads(await connection.recv())
+        await connection.wait_closed()
+        return reply, connection.close_code
+
+
+def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
+    audios = [speech_like(1.0, seed) for seed in range(4)]
+
+    async def scenario(server, url):
+        results = await asyncio.gather(*(client(url, audio) for audio in audios))
+        return results, await settled(server)
+
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    results, active = run_with_server(model, scenario)
+    assert active == 0
+    for audio, (hierarchy, frames) in zip(audios, results, strict=True):
+        assert hierarchy["type"] == "hierarchy" and hierarchy["bvh"].startswith("HIERARCHY")
+        assert len(hierarchy["channels"]) == model.template.skeleton.num_channels
+        assert [f["index"] for f in frames] == list(range(30))
+        alone = StreamingGenerator(model)
+        expected = np.concatenate([alone.push(audio), alone.finish()])
+        np.testing.assert_allclose([f["values"] for f in frames], expected, atol=1e-4)
+    lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
+    assert len(lines) == 4 and all("p95" in line and "30 frames" in line for line in lines)
+
+
+def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
+    async def scenario(server, url):
+        connection = await connect(url)
+        await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+        await connection.recv()
+        await connection.send(speech_like(0.1).astype("<f4").tobytes())
+        await connection.recv()
+        connection.transport.abort()  # no close handshake: the client just vanishes
+        active_after = await settled(server)
+        _, frames = await client(url, speech_like(0.5))
+        return active_after, frames
+
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    active_after, frames = run_with_server(model, scenario)
+    assert active_after == 0 and len(frames) == 15
+    assert any("disconnected mid-stream" in r.getMessage() for r in caplog.records)
+
+
+HEADER = StreamHeader(RATE, 1, "s16le").to_json()
+
+
+@pytest.mark.parametrize(
+    ("messages", "reason", "code"),
+    [
+        (["{not json"], "not JSON", 1008),
+        ([b"\x00\x01"], "JSON text header", 1008),
+        (['{"sample_rate": 24000, "channels": 1, "format": "mp3"}'], "format must be one of", 1008),
+        (['{"sample_rate": -5, "format": "s16le"}'], "sample_rate", 1008),
+        ([HEADER, b"\x00\x01\x02"], "not whole s16le samples", 1003),
+        ([HEADER, bytes(20000)], "over the limit of 16384", 1009),
+        ([HEADER, "hello"], '{"type": "end"}', 1008),
+        ([HEADER], "no message for 0.5 s", 1008),
+    ],
+    ids=[
+        "malformed-header",
+        "binary-header",
+        "wrong-format",
+        "bad-rate",
+        "torn-sample",
+        "oversized",
+        "bad-text",
+        "silence",
+    ],
+)
+def test_bad_input_gets_a_clear_error_and_a_close_and_the_server_goes_on(model, messages, reason, code):
+    async def scenario(server, url):
+        reply, close_code = await refused(url, *messages)
+        _, frames = await client(url, speech_like(0.2))
+        return reply, close_code, frames, await settled(server)
+
+    reply, close_code, frames, active = run_with_server(model, scenario)
+    assert reply["type"] == "error" and reason in reply["message"]
+    assert close_code == code and len(frames) == 6 and active == 0
+
+
+def test_stream_command_writes_the_motion_through_the_server_and_in_process(model, tmp_path):
+    wav = tmp_path / "speech.wav"
+    audio = speech_like(0.6)
+    soundfile.write(wav, audio, RATE, subtype="FLOAT")
+    settings = {"checkpoint": model.source, "input": str(wav), "chunk_ms": 20, "realtime": False,
+                "decoder_weights": "float32", "threads": 1, "timeout_s": 10.0}  # fmt: skip
+    local = stream(OmegaConf.create({**settings, "url": None, "output": str(tmp_path / "local.bvh")}))
+
+    async def scenario(server, url):
+        cfg = OmegaConf.create({**settings, "url": url, "output": str(tmp_path / "served.bvh")})
+        return await asyncio.to_thread(stream, cfg)
+
+    served = run_with_server(model, scenario)
+    assert Path(tmp_path / "served.bvh").read_text() == Path(tmp_path / "local.bvh").read_text()
+    assert local.motion.num_frames == served.motion.num_frames == 18
+    assert served.latencies.shape == (-(-audio.shape[0] // CHUNK),)
