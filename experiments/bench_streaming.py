@@ -15,6 +15,7 @@ Run as `python -m experiments.bench_streaming [--seconds S]`.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -74,6 +75,32 @@ def chunk_latencies(generator: StreamingGenerator, audio: np.ndarray, chunk: int
     return np.array(seconds)
 
 
+def stage_costs(model, audio: np.ndarray, chunk: int) -> dict[str, float]:
+    """Milliseconds per frame of each step of one stream (features, encoder, decoder, BVH values),
+    timed around the calls of one `StreamingGenerator` pushing `audio` in `chunk`-sample pieces."""
+    generator = StreamingGenerator(model)
+    spent = dict.fromkeys(("features", "encoder", "decoder", "BVH values"), 0.0)
+
+    def timed(name: str, function):
+        def run(*args):
+            began = time.perf_counter()
+            result = function(*args)
+            spent[name] += time.perf_counter() - began
+            return result
+
+        return run
+
+    generator.features.push = timed("features", generator.features.push)
+    generator.encoder.push = timed("encoder", generator.encoder.push)
+    generator.motion.convert = timed("BVH values", generator.motion.convert)
+    model.stepper.step = timed("decoder", model.stepper.step)
+    try:
+        chunk_latencies(generator, audio, chunk)
+    finally:
+        del model.stepper.step
+    return {name: seconds / generator.frames_out * 1e3 for name, seconds in spent.items()}
+
+
 def tick_times(model, audio: np.ndarray, chunk: int, streams: int, pool: ThreadPoolExecutor) -> np.ndarray:
     """Wall seconds of each tick in which every one of `streams` streams gets its next chunk."""
     generators = [StreamingGenerator(model) for _ in range(streams)]
@@ -89,6 +116,7 @@ def tick_times(model, audio: np.ndarray, chunk: int, streams: int, pool: ThreadP
 
 def main(seconds: float = SECONDS) -> BenchReport:
     torch.set_num_threads(1)
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:
         path = random_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
         models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
@@ -98,8 +126,8 @@ def main(seconds: float = SECONDS) -> BenchReport:
     audio = speech_like(seconds, model.sample_rate)
     warm = speech_like(2.0, model.sample_rate, seed=1)
     rows = ["| precision | p50 ms | p95 ms | p99 ms | RTF | " + " | ".join(
-        f"p95 tick ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams |",
-        "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|"]  # fmt: skip
+        f"p95 tick ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | ms per frame by step |",
+        "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|---|"]  # fmt: skip
     targets = [
         Target(
             f"algorithmic latency, s ({EXPERIMENT})",
@@ -117,10 +145,17 @@ def main(seconds: float = SECONDS) -> BenchReport:
             sustained = max([n for n, tick in ticks.items() if tick <= chunk_s], default=0)
             rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
             cells = " | ".join(f"{tick * 1e3:.1f}" for tick in ticks.values())
+            stages = stage_costs(each, audio, chunk)
+            split = ", ".join(f"{name} {ms:.1f}" for name, ms in stages.items())
             rows.append(
-                f"| {weights} | {p50:.1f} | {p95:.1f} | {p99:.1f} | {rtf:.3f} | {cells} | {sustained} |"
+                f"| {weights} | {p50:.1f} | {p95:.1f} | {p99:.1f} | {rtf:.3f} | {cells} | {sustained} | {split} |"
             )
-            per_frame = f"{p50:.1f} ms per frame at p50 (decoder weights read once per frame per stream)"
+            per_frame = (
+                f"per frame and stream, ms: {split}; streams do not share work (each reads the decoder's "
+                f"weights every frame), so N streams need N x {sum(stages.values()):.1f} ms per "
+                f"{chunk_s * 1e3:.1f} ms tick on {WORKERS} worker threads, on cores other jobs share "
+                f"(load average {load_before:.1f})"
+            )
             targets.append(
                 Target(
                     f"p95 compute per 33 ms chunk, ms, one stream ({weights})",
@@ -142,8 +177,9 @@ def main(seconds: float = SECONDS) -> BenchReport:
             )
     markdown = (
         f"{seconds:.0f} s of audio per case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
-        f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s.\n\n"
-        + "\n".join(rows)
+        f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s; machine load "
+        f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
+        "that other jobs share.\n\n" + "\n".join(rows)
     )
     return BenchReport(markdown, targets)
 

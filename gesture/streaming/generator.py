@@ -82,7 +82,18 @@ def load_streaming_model(
             f"{checkpoint}: its features floor the log-mel power at the whole recording's loudest frame "
             "(data.audio.top_db), which a stream cannot know; train with data.audio.top_db=null"
         )
-    return StreamingModel(generator, build_stepper(generator.net.decoder, decoder_weights), str(checkpoint))
+    model = StreamingModel(generator, build_stepper(generator.net.decoder, decoder_weights), str(checkpoint))
+    _warm_up(model)
+    return model
+
+
+def _warm_up(model: StreamingModel) -> None:
+    """Stream silence through every step once, so that the first real chunk does not pay for
+    librosa's lazy imports and numba's compilation (over a second)."""
+    generator = StreamingGenerator(model)
+    frame = model.sample_rate // model.fps
+    generator.push(np.zeros(round(model.algorithmic_latency_s * model.sample_rate) + frame, dtype=np.float32))
+    generator.finish()
 
 
 class StreamingGenerator:
