@@ -7,6 +7,7 @@
 # Folders hold NAME.bvh files, or NAME.npy position files (frames, 3 x joints) as the official tools write.
 # The report says which of its numbers can be set beside the paper's (beside_paper).
 # Train an FGD model once and reuse it:  python -m gesture.evaluation.fgd natural=DIR fgd_model=FILE
+# (conf/fgd.yaml: these settings, its own run folder outputs/fgd/<time>)
 defaults:
   - _self_
   - paths: default

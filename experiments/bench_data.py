@@ -30,7 +30,7 @@ from gesture.audio import extract_audio_features
 from gesture.config import demo_data_config
 from gesture.data.cache import FileDigests
 from gesture.data.datamodule import GestureDataModule
-from gesture.data.demo import ensure_demo_dataset
+from gesture.synthetic.dataset import ensure_demo_dataset
 
 DEMO_MINUTES, DEMO_SEED = 4.0, 0
 WARM_REPEATS = 3

@@ -31,9 +31,9 @@ import soundfile
 from experiments.targets import BenchReport, Target
 from gesture.audio import read_audio, resample_audio
 from gesture.config import compose_config
-from gesture.data.demo import ensure_demo_dataset
 from gesture.inference import load_generator
 from gesture.motion import joint_positions
+from gesture.synthetic.dataset import ensure_demo_dataset
 from gesture.train import train
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

@@ -1,21 +1,38 @@
-"""What every command-line entry point shares: input errors as one line, tracebacks on request."""
+"""What every command-line entry point shares: one command-line style and input errors as one line.
+
+Every command takes Hydra `key=value` settings (`python -m gesture.render motion=MOTION.bvh`) and
+`debug=true` for a traceback. The Hydra apps (train, generate, evaluate, evaluation.fgd) get them
+from `@hydra.main`; the commands that make no run folder of their own (render, demo, synthetic)
+compose their config with `run_command`, which also reads the `--option VALUE` form they took
+before (`python -m gesture.data.demo data/demo --minutes 4 --seed 0`).
+"""
 
 from __future__ import annotations
 
 import logging
+import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import TypeVar
 
-from hydra.errors import InstantiationException
+from hydra.errors import HydraException, InstantiationException
+from omegaconf import DictConfig, OmegaConf
 
-import gesture.config  # noqa: F401  (registers the configs' resolvers before Hydra composes)
+from gesture.config import compose_config  # also registers the configs' resolvers
+from gesture.errors import InputError
 
 T = TypeVar("T")
 log = logging.getLogger("gesture")
 
 # Errors that describe bad input (files, folders, settings). Anything else is a bug and keeps its traceback.
 INPUT_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, PermissionError, IsADirectoryError)
+LOG_FORMAT = "[%(asctime)s][%(name)s][%(levelname)s] - %(message)s"
+"""Hydra's own job-logging format, so every command logs alike."""
+# A value that the Hydra override grammar reads as the plain string it is (else it is quoted).
+_PLAIN_VALUE = re.compile(r"[\w./+-]+", re.ASCII)
+# Backslashes the grammar reads as escapes in a quoted value: those before a quote or the closing one.
+_ESCAPING = re.compile(r"(\\*)('|$)")
 
 
 def run_reporting_input_errors(job: Callable[[], T], debug: bool) -> T:
@@ -34,3 +51,103 @@ def run_reporting_input_errors(job: Callable[[], T], debug: bool) -> T:
         message = " ".join(str(error).split())
         print(f"error: {message}  (debug=true shows the traceback)", file=sys.stderr)
         sys.exit(2)
+
+
+def debug_requested(settings: Sequence[str]) -> bool:
+    """Whether the command line asks for tracebacks (`debug=true`) before any config is composed."""
+    return any(setting.lower() == "debug=true" for setting in settings)
+
+
+@dataclass(frozen=True)
+class OptionForm:
+    """The `--option VALUE` command line a command took before `key=value` settings: its bare
+    arguments set the `positional` keys in order, `--name VALUE` (or `--name=VALUE`) sets
+    `options["--name"]`, and `--debug` is `debug=true`."""
+
+    positional: tuple[str, ...] = ()
+    options: Mapping[str, str] = field(default_factory=dict)
+
+
+def as_settings(argv: Sequence[str], form: OptionForm) -> list[str]:
+    """The command line `argv` as Hydra `key=value` settings: those already in that form (and
+    `+key=`, `~key`) as they are, the rest translated by `form`. InputError for an argument that
+    is neither."""
+    settings: list[str] = []
+    positional = list(form.positional)
+    arguments = list(argv)
+    while arguments:
+        argument = arguments.pop(0)
+        if argument == "--debug":
+            settings.append("debug=true")
+        elif argument.startswith("--"):
+            name, has_value, value = argument.partition("=")
+            if name not in form.options:
+                raise InputError(f"unknown option {name}; settings are key=value, e.g. debug=true")
+            if not has_value:
+                if not arguments:
+                    raise InputError(f"{name} needs a value")
+                value = arguments.pop(0)
+            settings.append(f"{form.options[name]}={_override_value(value)}")
+        elif "=" in argument or argument.startswith("~"):
+            settings.append(argument)
+        elif positional:
+            settings.append(f"{positional.pop(0)}={_override_value(argument)}")
+        else:
+            raise InputError(f"unexpected argument {argument!r}; settings are key=value")
+    return settings
+
+
+def _override_value(value: str) -> str:
+    """`value` written so that a Hydra override reads it back as given: bare when plain (a path, a
+    number), else single-quoted."""
+    if _PLAIN_VALUE.fullmatch(value):
+        return value
+    escaped = _ESCAPING.sub(lambda m: m.group(1) * 2 + ("\\'" if m.group(2) else ""), value)
+    return f"'{escaped}'"
+
+
+def run_command(
+    config: str,
+    job: Callable[[DictConfig, list[str]], T],
+    argv: Sequence[str] | None = None,
+    form: OptionForm = OptionForm(),
+    usage: str = "",
+    passes_on: bool = False,
+) -> T:
+    """`python -m ...` of a command configured by `conf/<config>.yaml`: compose it with the command
+    line's settings (`argv`, default `sys.argv[1:]`, read through `form`) and run `job(cfg, rest)`,
+    input errors reported as one line (exit 2). `rest` holds the settings whose key is not in the
+    config when `passes_on` (the command hands them to another config), else it is empty and such
+    a setting is Hydra's error (its message, exit 1). `-h`/`--help` prints `usage`."""
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    if {"-h", "--help"} & set(arguments):
+        print(usage.strip())
+        sys.exit(0)
+    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
+    settings = run_reporting_input_errors(
+        lambda: as_settings(arguments, form), debug=debug_requested(arguments)
+    )
+    own, rest = _split_settings(config, settings) if passes_on else (settings, [])
+    try:
+        cfg = compose_config(config, own)
+    except HydraException as error:
+        if debug_requested(own):
+            raise
+        print(error, file=sys.stderr)
+        sys.exit(1)
+    return run_reporting_input_errors(lambda: job(_complete(cfg, config), rest), debug=bool(cfg.debug))
+
+
+def _split_settings(config: str, settings: list[str]) -> tuple[list[str], list[str]]:
+    """(settings of keys in `conf/<config>.yaml`, the others), each in command-line order."""
+    keys = set(compose_config(config, []).keys())
+    own = [s for s in settings if re.split(r"[.=]", s.lstrip("+~"), maxsplit=1)[0] in keys]
+    return own, [s for s in settings if s not in own]
+
+
+def _complete(cfg: DictConfig, config: str) -> DictConfig:
+    """`cfg` when every setting has a value; InputError naming the first one left `???`."""
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise InputError(f"pass {missing[0]}=... (a required setting of conf/{config}.yaml)")
+    return cfg

@@ -5,23 +5,26 @@
 3. render one video (generated beside natural, with the speech) and a contact sheet;
 4. evaluate natural vs the demo model vs a mean-pose baseline: the GENEA objective table.
 
-Everything lands in one folder, `outputs/demo/<time>/` unless `--output` says otherwise. Extra
-arguments are Hydra overrides for the training, e.g. `python -m gesture.demo trainer.max_epochs=5`.
+Everything lands in one folder, `outputs/demo/<time>/` unless `output=DIR` says otherwise
+(conf/demo.yaml); `debug=true` shows tracebacks. Settings of any other key go to the training,
+e.g. `python -m gesture.demo trainer.max_epochs=5`. The earlier `--output DIR` and `--debug` work too.
 """
 
 from __future__ import annotations
 
-import argparse
-import datetime
 import logging
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import OptionForm, run_command
 from gesture.config import compose_config
 
 log = logging.getLogger(__name__)
+
+OPTION_FORM = OptionForm(options={"--output": "output"})
+"""The command line's earlier form: `--output DIR`."""
 
 
 def write_mean_pose_baseline(checkpoint: Path, natural_dir: Path, output_dir: Path) -> Path:
@@ -84,18 +87,15 @@ def run_demo(output: Path, overrides: list[str]) -> dict:
     return results
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def main(argv: Sequence[str] | None = None) -> None:
+    run_command(
+        "demo",
+        lambda cfg, training: run_demo(Path(str(cfg.output)), training),
+        argv,
+        OPTION_FORM,
+        usage=__doc__,
+        passes_on=True,
     )
-    parser.add_argument("--output", type=Path, default=None, help="run folder (default outputs/demo/<time>)")
-    parser.add_argument("--debug", action="store_true", help="full tracebacks for input errors")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides for the training")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-    stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    output = args.output or Path("outputs") / "demo" / stamp
-    run_reporting_input_errors(lambda: run_demo(output, args.overrides), debug=args.debug)
 
 
 if __name__ == "__main__":

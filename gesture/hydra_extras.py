@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import debug_requested, run_reporting_input_errors
 from gesture.errors import InputError
 
 
@@ -81,4 +81,4 @@ def check_plugins(overrides: list[str]) -> None:
 
 def exit_if_plugin_missing(overrides: list[str]) -> None:
     """`check_plugins` as a command-line entry point does it: one line, exit status 2."""
-    run_reporting_input_errors(lambda: check_plugins(overrides), debug="debug=true" in overrides)
+    run_reporting_input_errors(lambda: check_plugins(overrides), debug=debug_requested(overrides))

@@ -14,13 +14,15 @@ raw RGB into the ffmpeg binary that imageio-ffmpeg ships; the audio is muxed in 
 with silence) to the motion's duration. Outputs are written under a temporary name in the target
 folder and renamed into place.
 
-    python -m gesture.render MOTION.bvh [--audio SPEECH.wav] [--natural NATURAL.bvh]
-                             [--video OUT.mp4] [--sheet OUT.png] [--frames 6]
+    python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
+                             [video=OUT.mp4] [sheet=OUT.png] [frames=6] [debug=true]
+
+(conf/render.yaml; the earlier form `python -m gesture.render MOTION.bvh --audio SPEECH.wav ...`
+works too.)
 """
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 import tempfile
 from collections.abc import Sequence
@@ -34,7 +36,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from omegaconf import DictConfig
 
+from gesture.cli import OptionForm, run_command
 from gesture.errors import InputError
 from gesture.files import atomic_output
 from gesture.motion import Motion, joint_positions, read_bvh
@@ -245,28 +249,31 @@ def render_contact_sheet(
     return output
 
 
+OPTION_FORM = OptionForm(
+    positional=("motion",),
+    options={f"--{key}": key for key in ("audio", "natural", "video", "sheet", "frames")},
+)
+"""The command line's earlier form: `MOTION.bvh --audio SPEECH.wav ...`."""
+
+
+def render_files(cfg: DictConfig, _passed_on: list[str]) -> None:
+    """The video and contact sheet of `cfg.motion` as conf/render.yaml describes them."""
+    if not isinstance(cfg.frames, int) or isinstance(cfg.frames, bool):
+        raise InputError(f"frames={cfg.frames}: the contact sheet needs a whole number of frames")
+    motion_path = Path(str(cfg.motion))
+    motion = read_bvh(motion_path)
+    natural = read_bvh(Path(str(cfg.natural))) if cfg.natural is not None else None
+    audio = Path(str(cfg.audio)) if cfg.audio is not None else None
+    video_path = Path(str(cfg.video)) if cfg.video is not None else motion_path.with_suffix(".mp4")
+    sheet_path = Path(str(cfg.sheet)) if cfg.sheet is not None else motion_path.with_suffix(".png")
+    video = render_video(motion, audio, video_path, natural)
+    sheet = render_contact_sheet(motion, sheet_path, cfg.frames)
+    print(f"wrote {video} and {sheet}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """`python -m gesture.render`: the video (and contact sheet) of a BVH file."""
-    from gesture.cli import run_reporting_input_errors
-
-    parser = argparse.ArgumentParser(prog="python -m gesture.render", description=main.__doc__)
-    parser.add_argument("motion", type=Path, help="BVH file to render")
-    parser.add_argument("--audio", type=Path, help="speech to mux into the video")
-    parser.add_argument("--natural", type=Path, help="natural-motion BVH shown beside it")
-    parser.add_argument("--video", type=Path, help="output MP4 (default: MOTION with .mp4)")
-    parser.add_argument("--sheet", type=Path, help="output PNG contact sheet (default: MOTION with .png)")
-    parser.add_argument("--frames", type=int, default=6, help="frames on the contact sheet")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks for input errors")
-    args = parser.parse_args(argv)
-
-    def job() -> None:
-        motion = read_bvh(args.motion)
-        natural = read_bvh(args.natural) if args.natural else None
-        video = render_video(motion, args.audio, args.video or args.motion.with_suffix(".mp4"), natural)
-        sheet = render_contact_sheet(motion, args.sheet or args.motion.with_suffix(".png"), args.frames)
-        print(f"wrote {video} and {sheet}")
-
-    run_reporting_input_errors(job, debug=args.debug)
+    run_command("render", render_files, argv, OPTION_FORM, usage=__doc__)
 
 
 if __name__ == "__main__":

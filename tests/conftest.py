@@ -25,7 +25,7 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def demo_dataset(tmp_path_factory) -> Path:
     """A small embedded demo dataset (about 2 minutes of training speech), built once per session."""
-    from gesture.data.demo import ensure_demo_dataset
+    from gesture.synthetic.dataset import ensure_demo_dataset
     from tests.demo_training import DEMO_MINUTES
 
     root = tmp_path_factory.mktemp("demo") / "demo"

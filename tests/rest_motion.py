@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gesture.data.demo_skeleton import demo_skeleton
 from gesture.motion import Motion, Skeleton
+from gesture.synthetic.skeleton import demo_skeleton
 
 
 def rest_pose(frames: int = 1, skeleton: Skeleton | None = None) -> Motion:

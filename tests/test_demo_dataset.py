@@ -13,13 +13,15 @@ import soundfile
 from scipy.ndimage import gaussian_filter1d
 
 from gesture.audio.features import extract_audio_features
-from gesture.data import demo
-from gesture.data.demo import DEMO_VERSION, MANIFEST, ensure_demo_dataset
-from gesture.data.demo_skeleton import DEMO_CHANNELS, demo_skeleton
+from gesture.data.demo import main as earlier_main
 from gesture.data.genea import scan_split
 from gesture.data.segmentation import segment_sentences
 from gesture.data.transcripts import read_transcript
 from gesture.motion import Motion, joint_positions, read_bvh, to_pose_features
+from gesture.synthetic import dataset
+from gesture.synthetic.__main__ import main
+from gesture.synthetic.dataset import DEMO_VERSION, MANIFEST, ensure_demo_dataset
+from gesture.synthetic.skeleton import DEMO_CHANNELS, demo_skeleton
 
 # About one minute of training audio (two 30 s recordings); val and tst hold two 30 s recordings each.
 SETTINGS = {"minutes": 1.0, "seed": 0, "recording_minutes": 0.5, "eval_recordings": 2}
@@ -227,7 +229,7 @@ def test_an_interrupted_generation_leaves_nothing(tmp_path: Path, monkeypatch: p
             raise KeyboardInterrupt
         written.append(name)
 
-    monkeypatch.setattr(demo, "write_demo_recording", fail_after_one)
+    monkeypatch.setattr(dataset, "write_demo_recording", fail_after_one)
     with pytest.raises(KeyboardInterrupt):
         ensure_demo_dataset(tmp_path / "demo", seed=0, **TINY)
     assert list(tmp_path.iterdir()) == []
@@ -257,9 +259,21 @@ def test_bad_settings_are_rejected(tmp_path: Path, settings: dict, problem: str)
 
 
 def test_command_line(demo_root: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    options = ["--minutes", "1", "--seed", "0", "--recording-minutes", "0.5", "--eval-recordings", "2"]
-    demo.main([str(demo_root), *options])  # complete already: nothing to do
+    main([f"output={demo_root}", "minutes=1", "seed=0", "recording_minutes=0.5"])  # complete: nothing to do
     assert capsys.readouterr().out.strip() == str(demo_root)
     with pytest.raises(SystemExit) as exit_info:
-        demo.main([str(demo_root.parent / "other"), "--minutes", "0.1"])
+        main([f"output={demo_root.parent / 'other'}", "minutes=0.1"])
+    assert exit_info.value.code == 2 and "at least" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main([f"output={demo_root.parent / 'other'}", "minutes=four"])
+    assert exit_info.value.code == 2 and "minutes must be a number" in capsys.readouterr().err
+    assert not (demo_root.parent / "other").exists()
+
+
+def test_the_earlier_command_line_still_works(demo_root: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    options = ["--minutes", "1", "--seed", "0", "--recording-minutes", "0.5", "--eval-recordings", "2"]
+    earlier_main([str(demo_root), *options])  # complete already: nothing to do
+    assert capsys.readouterr().out.strip() == str(demo_root)
+    with pytest.raises(SystemExit) as exit_info:
+        earlier_main([str(demo_root.parent / "other"), "--minutes", "0.1"])
     assert exit_info.value.code == 2 and "at least" in capsys.readouterr().err

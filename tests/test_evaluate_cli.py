@@ -14,12 +14,12 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from gesture.data.demo_skeleton import demo_skeleton
 from gesture.evaluate import generated_folders, run
 from gesture.evaluation import ExportLayout, evaluate_folders, write_report
 from gesture.evaluation.fgd import load_fgd
 from gesture.evaluation.metrics import MetricSettings, per_joint_jerk
 from gesture.motion import Motion, Skeleton, joint_positions, parse_bvh, write_bvh
+from gesture.synthetic.skeleton import demo_skeleton
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

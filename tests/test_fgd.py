@@ -296,5 +296,5 @@ def test_the_convention_mismatch_message_gives_a_training_command_that_composes(
     message = str(error.value)
     command = message.split("python -m gesture.evaluation.fgd ", 1)[1].split()
     assert command[0] == "natural=export/GroundTruth" and command[1] == "fgd_model=FILE"
-    cfg = compose_config("evaluate", command)
+    cfg = compose_config("fgd", command)
     assert cfg.positions == "genea_official" and cfg.npy_positions == "genea_official"

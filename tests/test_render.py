@@ -13,10 +13,10 @@ import pytest
 from scipy.ndimage import binary_dilation
 
 from gesture.audio import feature_frame_count, read_audio
-from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
 from gesture.motion import Motion, joint_positions, write_bvh
 from gesture.render import main, render_contact_sheet, render_video, skeleton_bones
+from gesture.synthetic.skeleton import demo_skeleton
 from tests.rest_motion import rest_pose
 
 TTS = "diffusestylegesture_tts/tts.wav"
@@ -114,14 +114,14 @@ def test_outputs_go_into_new_folders_but_not_under_a_file(tmp_path):
     assert sheet.is_file() and sheet.stat().st_mode & 0o777 == 0o644
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    with pytest.raises(InputError, match="a_file/clip.mp4"):
+    with pytest.raises(InputError, match="a_file: cannot create the folder: a file is in the way"):
         render_video(waving(5), None, blocker / "clip.mp4")
 
 
 def test_command_line_writes_video_and_sheet_beside_the_bvh(shared_data, tmp_path, capsys):
     bvh = tmp_path / "take.bvh"
     write_bvh(waving(60), bvh)
-    main([str(bvh), "--audio", str(shared_data / TTS), "--frames", "4"])
+    main([f"motion={bvh}", f"audio={shared_data / TTS}", "frames=4"])
     assert imageio_ffmpeg.count_frames_and_secs(str(bvh.with_suffix(".mp4")))[0] == 60
     assert matplotlib.image.imread(bvh.with_suffix(".png")).shape[:2] == (480, 4 * 480)
     assert "take.mp4" in capsys.readouterr().out

@@ -6,7 +6,7 @@ defaults:
 root: ${paths.data_dir}/demo
 cache_dir: ${paths.cache_dir}/demo
 builder:
-  _target_: gesture.data.demo.ensure_demo_dataset
+  _target_: gesture.synthetic.dataset.ensure_demo_dataset
   _partial_: true
   minutes: 4.0
   seed: 0

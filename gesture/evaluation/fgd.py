@@ -10,8 +10,8 @@ evaluation joints are theirs). Their checkpoints were never published, so featur
 comparable with published numbers in method only; raw-space FGD (`frechet.raw_fgd`) needs no model.
 
 A model records the position convention, the joint list and the chunk lengths it was trained on,
-and refuses other positions. Train and save one (settings from `fgd:` in conf/evaluate.yaml; the
-joint list and position convention as in `python -m gesture.evaluate`):
+and refuses other positions. Train and save one (conf/fgd.yaml: the settings of conf/evaluate.yaml,
+`fgd:` among them, and a run folder of its own, `outputs/fgd/<time>`):
 
     python -m gesture.evaluation.fgd natural=DIR fgd_model=FILE [positions=genea_official]
 
@@ -344,7 +344,7 @@ def train_from_config(cfg: DictConfig) -> Path:
     return path
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="evaluate")
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="fgd")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: train_from_config(cfg), debug=cfg.debug)
 

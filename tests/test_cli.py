@@ -1,0 +1,84 @@
+"""One command-line style: `key=value` settings and `debug=true`, the earlier `--option VALUE` forms
+translated to it, and a run folder of its own for each Hydra command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from gesture import demo, render
+from gesture.cli import as_settings, run_command
+from gesture.config import CONF_DIR, compose_config
+from gesture.errors import InputError
+from gesture.synthetic.__main__ import OPTION_FORM as SYNTHETIC_FORM
+
+
+def test_earlier_forms_become_the_settings_of_the_new_one() -> None:
+    earlier = ["take.bvh", "--audio", "speech.wav", "--frames=4", "--debug"]
+    assert as_settings(earlier, render.OPTION_FORM) == [
+        "motion=take.bvh", "audio=speech.wav", "frames=4", "debug=true"
+    ]  # fmt: skip
+    earlier = ["data/demo", "--minutes", "4", "--seed", "0", "--eval-recordings", "1"]
+    cfg = compose_config("synthetic", as_settings(earlier, SYNTHETIC_FORM))
+    assert (cfg.output, cfg.minutes, cfg.seed, cfg.eval_recordings) == ("data/demo", 4, 0, 1)
+    new = ["output=data/demo", "minutes=4", "+trainer.limit_val_batches=1", "~callbacks.lr_monitor"]
+    assert as_settings(new, SYNTHETIC_FORM) == new
+
+
+@pytest.mark.parametrize("path", ["my take, 2.bvh", "it's [1].bvh", "c:\\takes\\", "ünïcode=1.bvh"])
+def test_an_earlier_form_path_arrives_as_written(path: str) -> None:
+    cfg = compose_config(
+        "render", as_settings(["a.bvh", "--video", path, f"--sheet={path}"], render.OPTION_FORM)
+    )
+    assert cfg.video == path and cfg.sheet == path
+
+
+@pytest.mark.parametrize(
+    ("argv", "problem"),
+    [(["a.bvh", "--speed", "2"], "unknown option --speed"), (["a.bvh", "--audio"], "--audio needs a value"),
+     (["a.bvh", "b.bvh"], "unexpected argument 'b.bvh'")],
+)  # fmt: skip
+def test_an_argument_of_neither_form_is_named(argv: list[str], problem: str) -> None:
+    with pytest.raises(InputError, match=problem):
+        as_settings(argv, render.OPTION_FORM)
+
+
+def test_a_missing_setting_or_unknown_key_is_one_message(capsys: pytest.CaptureFixture[str]) -> None:
+    def never(*_: object) -> None:
+        raise AssertionError("the job must not run")
+
+    with pytest.raises(SystemExit) as exit_info:
+        run_command("render", never, ["audio=speech.wav"], render.OPTION_FORM)
+    assert exit_info.value.code == 2
+    assert "error: pass motion=... (a required setting of conf/render.yaml)" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        run_command("render", never, ["motion=a.bvh", "speed=2"], render.OPTION_FORM)
+    error = capsys.readouterr().err
+    assert exit_info.value.code == 1 and "speed" in error and "Traceback" not in error
+    with pytest.raises(InputError, match="motion="):
+        run_command("render", never, ["debug=true"], render.OPTION_FORM)
+
+
+def test_demo_settings_of_other_keys_go_to_the_training(capsys: pytest.CaptureFixture[str]) -> None:
+    seen: list = []
+    argv = ["--output", "out/demo", "trainer.max_epochs=5", "+trainer.limit_val_batches=1", "debug=true"]
+    run_command("demo", lambda cfg, rest: seen.append((cfg.output, cfg.debug, rest)), argv,
+                demo.OPTION_FORM, passes_on=True)  # fmt: skip
+    assert seen == [("out/demo", True, ["trainer.max_epochs=5", "+trainer.limit_val_batches=1"])]
+    with pytest.raises(SystemExit) as exit_info:
+        demo.main(["--help"])
+    assert exit_info.value.code == 0 and "make demo" in capsys.readouterr().out
+
+
+def test_fgd_training_has_a_run_folder_of_its_own(tmp_path: Path) -> None:
+    def run_folder(config: str) -> str:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose(config, ["natural=nat", f"paths.log_dir={tmp_path}"], return_hydra_config=True)
+        return cfg.hydra.run.dir
+
+    assert Path(run_folder("fgd")).parent == tmp_path / "fgd"
+    assert Path(run_folder("evaluate")).parent == tmp_path / "evaluate"
+    evaluate, fgd = compose_config("evaluate", []), compose_config("fgd", [])
+    assert fgd.fgd == evaluate.fgd and fgd.evaluation == evaluate.evaluation  # one home: evaluate.yaml
