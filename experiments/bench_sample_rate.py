@@ -32,7 +32,7 @@ from experiments.targets import BenchReport, Target
 from gesture.audio import read_audio, resample_audio
 from gesture.config import compose_config
 from gesture.data.demo import ensure_demo_dataset
-from gesture.inference import load_generator
+from gesture.generator import load_generator
 from gesture.motion import joint_positions
 from gesture.train import train
 

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from gesture.evaluation.metrics import per_joint_jerk
-from gesture.inference import Generator, audio_inputs, load_generator
+from gesture.generation_files import audio_inputs
+from gesture.generator import Generator, load_generator
 from gesture.model.decoding import build_stepper, decoding_with
 from gesture.motion import joint_positions
 

@@ -26,7 +26,8 @@ log = logging.getLogger(__name__)
 
 def write_mean_pose_baseline(checkpoint: Path, natural_dir: Path, output_dir: Path) -> Path:
     """For every natural BVH, a BVH of the same length that holds the training mean pose."""
-    from gesture.inference import load_generator, write_motion
+    from gesture.generation_files import write_motion
+    from gesture.generator import load_generator
     from gesture.motion import read_bvh
 
     generator = load_generator(checkpoint)

@@ -17,7 +17,8 @@ import torch
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
-from gesture.inference import GenerationFailures, audio_inputs, load_generator
+from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
+from gesture.generator import load_generator
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +94,7 @@ def generate(cfg: DictConfig) -> list[Path]:
     )
     inputs = audio_inputs(cfg.input, cfg.extensions)
     try:
-        written = generator.generate_files(inputs, Path(cfg.output), cfg.batch_size, progress=cfg.progress)
+        written = generate_files(generator, inputs, Path(cfg.output), cfg.batch_size, progress=cfg.progress)
     except GenerationFailures as failures:
         render_outputs(cfg, failures.written, inputs)
         raise

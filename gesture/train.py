@@ -1,7 +1,7 @@
 """`python -m gesture.train +experiment=NAME [overrides]`: compose the config, fit, report.
 
 Returns the best value of `optimized_metric` (the kept checkpoint's score) so that Hydra sweepers
-(e.g. Optuna) can optimise it. `ckpt_path` resolution and resume checks: `gesture.training.resume`.
+(e.g. Optuna) can optimise it. `ckpt_path` resolution: `gesture.training.resume`; whether a checkpoint fits: `gesture.checkpoint`.
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ from lightning.pytorch import Callback
 from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
+from gesture.checkpoint import check_checkpoint_fits
 from gesture.cli import run_reporting_input_errors
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
 from gesture.hydra_extras import exit_if_plugin_missing
-from gesture.training.resume import check_checkpoint_fits, resolve_ckpt_path, warn_on_changed_settings
+from gesture.training.resume import resolve_ckpt_path, warn_on_changed_settings
 
 log = logging.getLogger(__name__)
 

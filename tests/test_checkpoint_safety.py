@@ -7,7 +7,7 @@ import os
 import pytest
 import torch
 
-from gesture.inference import load_generator
+from gesture.generator import load_generator
 
 
 class RunsCode:

@@ -22,7 +22,7 @@ from torch.utils.data import DataLoader
 
 from gesture.config import compose_config
 from gesture.errors import InputError
-from gesture.inference import load_generator
+from gesture.generator import load_generator
 from gesture.model.decoder import LSTMDecoder, autocast_runs_cudnn_lstm_in_half
 from gesture.model.decoding import GraphedDecoding
 from gesture.model.encoder import TransformerEncoder

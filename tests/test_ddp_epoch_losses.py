@@ -11,9 +11,8 @@ from __future__ import annotations
 import csv
 
 import pytest
-import torch
 
-from gesture.training.module import GestureModule
+from gesture.checkpoint import load_module
 from tests.demo_training import TINY_NET, run, train_command
 from tests.test_training_module import compose_and_set_up_data, per_frame_l1
 
@@ -32,6 +31,6 @@ def test_ddp_val_loss_is_the_l1_over_all_frames(demo_dataset, tmp_path) -> None:
     with open(metrics, newline="") as file:
         (logged,) = [float(row["val/loss"]) for row in csv.DictReader(file) if row.get("val/loss")]
     (checkpoint,) = tmp_path.glob("train/demo/runs/*/checkpoints/last.ckpt")
-    module = GestureModule.from_checkpoint_content(torch.load(checkpoint, weights_only=True)).eval()
+    module = load_module(checkpoint).eval()
     expected = per_frame_l1(module, compose_and_set_up_data(demo_dataset, cache).datasets["val"])
     assert logged == pytest.approx(expected, rel=1e-6)

@@ -1,4 +1,4 @@
-"""Inference: checkpoint + speech -> full-skeleton BVH, through the library and the generate command."""
+"""Generation: checkpoint + speech -> full-skeleton BVH, through the library and the generate command."""
 
 from __future__ import annotations
 
@@ -14,59 +14,43 @@ import numpy as np
 import pytest
 import soundfile
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from gesture.audio import extract_audio_features, feature_frame_count, read_audio
+from gesture.config import compose_config
 from gesture.data.demo_skeleton import demo_skeleton
 from gesture.errors import InputError
 from gesture.generate import generate
-from gesture.inference import GenerationFailures, load_generator
+from gesture.generation_files import GenerationFailures, generate_files
+from gesture.generator import load_generator
 from gesture.model.int8_stepper import full_range_is_exact
 from gesture.model.seq2seq import encoder_windows
 from gesture.motion import GENEA_56, Motion, format_bvh, joint_positions, read_bvh, to_pose_features
+from tests.demo_training import TINY_NET
 from tests.rest_motion import rest_pose
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 SPEECH = {
     "trinity": "trinity_demo_audio/audio3_20sec.wav",
     "tts": "diffusestylegesture_tts/tts.wav",
     "beat_mp3": "beat_pantomatrix/2_scott_0_103_103_28s.wav",
 }
-# A small net, windowed every 120 frames (4 s) so that every real file crosses encoder windows.
-TINY_MODEL = {
-    "model.encoder.model_dim": 32,
-    "model.encoder.num_heads": 2,
-    "model.encoder.key_dim": 16,
-    "model.encoder.value_dim": 16,
-    "model.encoder.feedforward_dim": 64,
-    "model.decoder.pose_embedding_dim": 24,
-    "model.decoder.hidden_size": 32,
-    "model.decoder.num_layers": 2,
-    "model.encoder_window": 120,
-    "model.encoder_overlap": 30,
-}
+# The tests' tiny net, windowed every 120 frames (4 s) so that every real file crosses encoder windows.
+TINY_WINDOWED_NET = [
+    *TINY_NET,
+    "model.decoder.num_layers=2",
+    "model.encoder_window=120",
+    "model.encoder_overlap=30",
+]
 
 
-def compose_config(name: str, settings: dict) -> object:
-    """conf/NAME.yaml composed with `key=value` overrides."""
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(name, overrides=[f"{k}={v}" for k, v in settings.items()])
-
-
-def run_config(tiny: bool = True, **settings) -> dict:
-    """The resolved `model` and `data` parts of the real training config (the tiny model unless
-    `tiny` is False: the paper's), as a checkpoint holds them."""
-    cfg = compose_config("train", {**(TINY_MODEL if tiny else {}), **settings})
+def run_config(*overrides: str) -> dict:
+    """The resolved `model` and `data` parts of the real training config with the tiny windowed
+    net and `key=value` overrides, as a checkpoint holds them."""
+    cfg = compose_config("train", [*TINY_WINDOWED_NET, *overrides])
     return {
         "model": OmegaConf.to_container(cfg.model, resolve=True),
         "data": OmegaConf.to_container(cfg.data, resolve=True),
     }
-
-
-def build_net(config: dict):
-    """The net of a run config (random weights), in eval mode."""
-    return hydra.utils.instantiate(config["model"]).net.eval()
 
 
 def save_checkpoint(path: Path, config: dict, audio_stats: tuple[np.ndarray, np.ndarray], edit=None) -> Path:
@@ -117,7 +101,8 @@ def one_thread():
 
 
 def generate_config(**settings) -> object:
-    return compose_config("generate", settings)
+    """conf/generate.yaml with `key=value` settings."""
+    return compose_config("generate", [f"{key}={value}" for key, value in settings.items()])
 
 
 def expected_frames(path: Path) -> int:
@@ -168,15 +153,12 @@ def test_generate_command_renders_the_first_file(shared_data, checkpoint, tmp_pa
 
 
 def test_three_minute_input_is_one_continuous_motion(shared_data, audio_stats, tmp_path):
-    windows = {"model.encoder_window": 120, "model.encoder_overlap": 30}
-    generator = load_generator(
-        save_checkpoint(tmp_path / "windowed.ckpt", run_config(**windows), audio_stats)
-    )
+    generator = load_generator(save_checkpoint(tmp_path / "windowed.ckpt", run_config(), audio_stats))
     samples, rate = soundfile.read(shared_data / SPEECH["tts"], dtype="float32")
     long = np.tile(samples, int(np.ceil(180 * rate / len(samples))))[: 180 * rate]
     wav = tmp_path / "three_minutes.wav"
     soundfile.write(wav, long, rate)
-    (bvh,) = generator.generate_files([wav], tmp_path / "out", batch_size=1, progress=False)
+    (bvh,) = generate_files(generator, [wav], tmp_path / "out", batch_size=1, progress=False)
     motion = read_bvh(bvh)
     assert motion.num_frames == feature_frame_count(len(long), rate, 30) == 5400
     steps = joint_steps(motion)
@@ -327,8 +309,8 @@ def test_generate_files_reports_what_it_wrote(shared_data, generator, tmp_path):
     bad = tmp_path / "bad.wav"
     bad.write_text("no")
     with pytest.raises(GenerationFailures) as failure:
-        generator.generate_files(
-            [bad, shared_data / SPEECH["tts"]], tmp_path / "out", batch_size=2, progress=False
+        generate_files(
+            generator, [bad, shared_data / SPEECH["tts"]], tmp_path / "out", batch_size=2, progress=False
         )
     assert failure.value.written == [tmp_path / "out" / "tts.bvh"]
 
@@ -346,7 +328,8 @@ def test_duplicate_stems_are_refused(shared_data, generator, tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "tts.flac").symlink_to(shared_data / SPEECH["tts"])
     with pytest.raises(InputError, match="tts.bvh"):
-        generator.generate_files(
+        generate_files(
+            generator,
             [shared_data / SPEECH["tts"], tmp_path / "a" / "tts.flac"],
             tmp_path / "out",
             batch_size=1,

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
+from gesture.checkpoint import load_module
 from gesture.training.curriculum import SELF_FED_METRIC
-from gesture.training.module import GestureModule
 from tests.demo_training import TINY_NET, best_checkpoint, run, train_command, train_demo
 
 pytestmark = pytest.mark.slow
@@ -42,10 +42,7 @@ def free_running_l1(checkpoint: Path, demo_dataset: Path, cache: Path) -> tuple[
     """
     from tests.test_datamodule import make_datamodule
 
-    module = GestureModule.from_checkpoint_content(
-        torch.load(checkpoint, map_location="cpu", weights_only=True)
-    )
-    module.eval()
+    module = load_module(checkpoint).eval()
     dm = make_datamodule(demo_dataset, cache)
     dm.setup("fit")
     norm = dm.normalisation

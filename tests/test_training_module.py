@@ -9,6 +9,7 @@ import hydra
 import pytest
 import torch
 
+from gesture.checkpoint import load_module
 from gesture.config import compose_config, demo_data_config
 from gesture.data.batching import collate_sentences
 from gesture.train import train
@@ -123,9 +124,7 @@ def test_epoch_losses_are_the_l1_over_all_frames_each_sentence_alone(
     batches are longer than it and are encoded in several windows."""
     metrics = fit(tmp_path, demo_dataset, feature_cache, "model.optimizer.lr=0.0", "model.encoder.dropout=0.0",
                   "data.batch_size=3", "model.encoder_window=48", "model.encoder_overlap=12")  # fmt: skip
-    module = GestureModule.from_checkpoint_content(
-        torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
-    ).eval()
+    module = load_module(tmp_path / "checkpoints" / "last.ckpt").eval()
     datamodule = compose_and_set_up_data(demo_dataset, feature_cache)
     assert metrics["val/loss"] == pytest.approx(per_frame_l1(module, datamodule.datasets["val"]), rel=1e-6)
     assert metrics["train/loss_epoch"] == pytest.approx(

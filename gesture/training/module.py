@@ -1,8 +1,8 @@
 """`GestureModule`: L1 training of the seq2seq net on standardised poses, with a curriculum.
 
 The module holds the training split's normalisation statistics as buffers and writes, into every
-checkpoint, everything inference needs besides the weights: the pose-joint list, a one-frame
-template BVH of the skeleton, and the resolved run config (see docs/CONTRACTS.md).
+checkpoint, everything generation needs besides the weights: the pose-joint list, a one-frame
+template BVH of the skeleton, and the resolved run config (the format: `gesture.checkpoint`).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from torchmetrics import MeanMetric
 
+from gesture.checkpoint import ENTRY, STATISTICS, write_payload
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import check_float32_precision, set_float32_precision
@@ -22,8 +23,6 @@ from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.training.curriculum import curriculum_teacher_mask
 
 log = logging.getLogger(__name__)
-
-CHECKPOINT_FORMAT_VERSION = 1
 
 LOGGED_LOSSES = ("train/loss", "val/loss", "val/free_run_l1", "test/free_run_l1")
 """The L1 losses logged as frame-weighted epoch means (`GestureModule._log_loss`)."""
@@ -111,39 +110,20 @@ class GestureModule(L.LightningModule):
                 "(set model.encoder.audio_dim / model.decoder.pose_dim to match data.audio.n_mfcc and data.pose_joints)"
             )
         norm = datamodule.normalisation
-        for name in ("audio_mean", "audio_std", "pose_mean", "pose_std"):
+        for name in STATISTICS:
             getattr(self, name).copy_(torch.from_numpy(getattr(norm, name)))
         self.pose_joints = list(datamodule.pose_joints)
         self.template_bvh = datamodule.template_bvh
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
-        checkpoint["gesture"] = {
-            "format_version": CHECKPOINT_FORMAT_VERSION,
-            "pose_mean": self.pose_mean.detach().cpu(),
-            "pose_std": self.pose_std.detach().cpu(),
-            "audio_mean": self.audio_mean.detach().cpu(),
-            "audio_std": self.audio_std.detach().cpu(),
-            "pose_joints": list(self.pose_joints or []),
-            "template_bvh": self.template_bvh or "",
-            "config": self.run_config,
-        }
-
-    @classmethod
-    def from_checkpoint_content(cls, content: dict) -> GestureModule:
-        """Rebuild a module from a loaded checkpoint (`torch.load(..., weights_only=True)`): the
-        net is instantiated from the resolved config it carries, then the weights are loaded."""
-        import hydra
-
-        module = hydra.utils.instantiate(content["gesture"]["config"]["model"])
-        module.load_state_dict(content["state_dict"])
-        module.on_load_checkpoint(content)
-        return module
+        statistics = {name: getattr(self, name) for name in STATISTICS}
+        write_payload(checkpoint, statistics, self.pose_joints, self.template_bvh, self.run_config)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         """Take what the checkpoint carries besides the weights. A run that resumes (or tests) a
         checkpoint keeps its own `run_config`, so the checkpoints it writes carry its own output
         folder and settings; a module rebuilt for inference (empty `run_config`) takes the saved one."""
-        extra = checkpoint.get("gesture", {})
+        extra = checkpoint.get(ENTRY, {})
         self.pose_joints = extra.get("pose_joints") or self.pose_joints
         self.template_bvh = extra.get("template_bvh") or self.template_bvh
         self.run_config = self.run_config or extra.get("config") or {}

@@ -1,9 +1,10 @@
 """Resuming a run: which checkpoint `ckpt_path` means, and whether it fits the configured run.
 
 `ckpt_path=last` is this run's own latest checkpoint (README, "Resume"); a checkpoint whose weights
-do not fit the configured net is refused with one line, and one whose model settings differ from
-this run's (a swept learning rate, dropout) is resumed with a warning that names them, since the
-optimizer state, learning rate included, comes from the checkpoint.
+do not fit the configured net is refused with one line (`gesture.checkpoint.check_checkpoint_fits`),
+and one whose model settings differ from this run's (a swept learning rate, dropout) is resumed with
+a warning that names them, since the optimizer state, learning rate included, comes from the
+checkpoint.
 """
 
 from __future__ import annotations
@@ -13,9 +14,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from gesture.checkpoint import saved_config
 from gesture.errors import InputError
-from gesture.inference import read_checkpoint
-from gesture.training.module import GestureModule
 
 log = logging.getLogger(__name__)
 
@@ -71,31 +71,6 @@ def sweep_job_without_checkpoint(job_dir: Path) -> None:
     )
 
 
-def check_checkpoint_fits(model: GestureModule, ckpt_path: str, purpose: str) -> dict:
-    """The checkpoint's content; InputError naming `ckpt_path` when it is not a readable gesture
-    checkpoint (missing, truncated, another format) or its weights do not fit `model` (e.g. another
-    pose width); `purpose` ("resume", "test") says what it was meant for."""
-    content = read_checkpoint(Path(ckpt_path))
-    state = content.get("state_dict")
-    if not isinstance(state, dict):
-        raise InputError(f"{ckpt_path}: the checkpoint holds no state_dict")
-    expected = model.state_dict()
-    for key in sorted(expected.keys() & state.keys()):
-        if tuple(state[key].shape) != tuple(expected[key].shape):
-            raise InputError(
-                f"{ckpt_path}: cannot {purpose}: weight {key} has shape {tuple(state[key].shape)}, but the "
-                f"configured net (pose width {model.pose_dim}, audio width {model.audio_dim}) needs "
-                f"{tuple(expected[key].shape)}; {purpose} with the data and model settings it was trained with"
-            )
-    missing, unexpected = sorted(expected.keys() - state.keys()), sorted(state.keys() - expected.keys())
-    if missing or unexpected:
-        raise InputError(
-            f"{ckpt_path}: cannot {purpose}: its weights do not fit the configured net: missing "
-            f"{missing[:5]}, unexpected {unexpected[:5]}"
-        )
-    return content
-
-
 def changed_settings(saved: object, current: object, prefix: str) -> list[str]:
     """`key=current (checkpoint: saved)` for every leaf where two nested config dicts differ."""
     if isinstance(saved, dict) and isinstance(current, dict):
@@ -110,7 +85,7 @@ def changed_settings(saved: object, current: object, prefix: str) -> list[str]:
 def warn_on_changed_settings(content: dict, run_config: dict, ckpt_path: str) -> None:
     """Log a warning naming the model and data settings in which `run_config` differs from the
     config the checkpoint was written with (paths and run folders are expected to differ)."""
-    saved = content.get("gesture", {}).get("config") or {}
+    saved = saved_config(content)
     changes = [
         change
         for section in COMPARED_SECTIONS

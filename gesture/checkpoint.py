@@ -1,0 +1,236 @@
+"""The checkpoint format: what training writes besides the weights, and reading it back, checked.
+
+A checkpoint is Lightning's dict plus `checkpoint["gesture"]` (docs/CONTRACTS.md): the format
+version, the four normalisation statistics, the pose-joint list, a one-frame template BVH and the
+resolved run config, whose `model` part builds the whole trained module. Checkpoints are read with
+`weights_only=True` (no code runs while loading). Every problem is an InputError naming the file.
+"""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+import torch
+
+from gesture.errors import InputError
+from gesture.model.seq2seq import HybridSeq2Seq
+from gesture.motion import Motion, parse_bvh, to_pose_features
+from gesture.motion.representation import FEATURES_PER_JOINT
+
+CHECKPOINT_FORMAT_VERSION = 1
+ENTRY = "gesture"
+"""The checkpoint key of everything besides Lightning's own entries."""
+STATISTICS = ("pose_mean", "pose_std", "audio_mean", "audio_std")
+"""The normalisation statistics a checkpoint holds: `(pose_dim,)` and `(audio_dim,)` float32."""
+
+# Errors torch.load raises for files that are not (whole) checkpoints.
+_UNREADABLE_CHECKPOINT = (
+    RuntimeError,
+    EOFError,
+    OSError,
+    ValueError,
+    pickle.UnpicklingError,
+    zipfile.BadZipFile,
+)
+
+
+def write_payload(
+    checkpoint: dict,
+    statistics: Mapping[str, torch.Tensor],
+    pose_joints: Sequence[str] | None,
+    template_bvh: str | None,
+    config: dict,
+) -> None:
+    """Put the "gesture" entry into a checkpoint being saved: `statistics` (the `STATISTICS`, copied
+    to the CPU), the pose-joint list, the template BVH text and the resolved run config."""
+    checkpoint[ENTRY] = {
+        "format_version": CHECKPOINT_FORMAT_VERSION,
+        **{name: statistics[name].detach().cpu() for name in STATISTICS},
+        "pose_joints": list(pose_joints or []),
+        "template_bvh": template_bvh or "",
+        "config": config,
+    }
+
+
+def saved_config(checkpoint: dict) -> dict:
+    """The resolved run config a loaded checkpoint was written with ({} when it holds none)."""
+    return checkpoint.get(ENTRY, {}).get("config") or {}
+
+
+def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
+    """The checkpoint dict (tensors only, `weights_only=True`, on `device`), checked for the
+    "gesture" entry and its format version."""
+    if not path.is_file():
+        raise InputError(f"{path}: checkpoint file not found")
+    try:
+        checkpoint = torch.load(path, map_location=device, weights_only=True)
+    except _UNREADABLE_CHECKPOINT as error:
+        reason = " ".join(str(error).split())[:200]
+        raise InputError(
+            f"{path}: not a readable checkpoint (truncated or corrupt file?): {reason}"
+        ) from None
+    if not isinstance(checkpoint, dict) or not isinstance(checkpoint.get(ENTRY), dict):
+        raise InputError(
+            f"{path}: no 'gesture' entry: not a checkpoint written by `python -m gesture.train` (GestureModule)"
+        )
+    version = checkpoint[ENTRY].get("format_version")
+    if version != CHECKPOINT_FORMAT_VERSION:
+        raise InputError(
+            f"{path}: checkpoint format version {version!r}, but this gesture reads version "
+            f"{CHECKPOINT_FORMAT_VERSION} (use the gesture version that trained it)"
+        )
+    return checkpoint
+
+
+def entry(mapping: dict, key: str, kind: type, path: Path):
+    """`mapping[key]`, which must be a `kind`; InputError naming the checkpoint otherwise."""
+    value = mapping.get(key)
+    if not isinstance(value, kind):
+        raise InputError(f"{path}: checkpoint entry {key!r} is missing or not a {kind.__name__}")
+    return value
+
+
+def check_weights_fit(state: dict, module: torch.nn.Module, path: Path | str, purpose: str | None) -> None:
+    """InputError naming `path` when the weights `state` do not fit `module`'s state dict (a shape
+    or a key differs). `purpose` ("resume", "test") says what the run configured `module` for; None:
+    `module` was built from the checkpoint's own config."""
+    if purpose is None:
+        lead, net_name, its, advice = "", "config's net", "", ": weights and config disagree"
+    else:
+        lead, net_name, its = f"cannot {purpose}: ", "configured net", "its "
+        advice = f"; {purpose} with the data and model settings it was trained with"
+    expected = module.state_dict()
+    net = module.net
+    for key in sorted(expected.keys() & state.keys()):
+        if tuple(state[key].shape) != tuple(expected[key].shape):
+            raise InputError(
+                f"{path}: {lead}weight {key} has shape {tuple(state[key].shape)}, but the {net_name} (pose "
+                f"width {net.decoder.pose_dim}, audio width {net.encoder.audio_dim}) needs "
+                f"{tuple(expected[key].shape)}{advice}"
+            )
+    missing, unexpected = sorted(expected.keys() - state.keys()), sorted(state.keys() - expected.keys())
+    if missing or unexpected:
+        raise InputError(
+            f"{path}: {lead}{its}weights do not fit the {net_name}: missing {missing[:5]}, "
+            f"unexpected {unexpected[:5]}"
+        )
+
+
+def check_checkpoint_fits(model: torch.nn.Module, ckpt_path: str, purpose: str) -> dict:
+    """The checkpoint's content; InputError naming `ckpt_path` when it is not a readable gesture
+    checkpoint (missing, truncated, another format) or its weights do not fit the configured
+    `model` (a `GestureModule`; e.g. another pose width); `purpose` ("resume", "test") says what
+    it was meant for."""
+    content = read_checkpoint(Path(ckpt_path))
+    state = content.get("state_dict")
+    if not isinstance(state, dict):
+        raise InputError(f"{ckpt_path}: the checkpoint holds no state_dict")
+    check_weights_fit(state, model, ckpt_path, purpose)
+    return content
+
+
+def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
+    """The trained module (a `GestureModule`) of a read checkpoint: `config["model"]` builds it
+    (the docs/CONTRACTS.md recipe), and its state dict is loaded strictly after a shape check that
+    names any mismatch."""
+    config = entry(checkpoint[ENTRY], "config", dict, path)
+    try:
+        module = hydra.utils.instantiate(entry(config, "model", dict, path))
+    except Exception as error:  # instantiate wraps any constructor failure; the config came from the file
+        raise InputError(
+            f"{path}: cannot build the model from its config: {' '.join(str(error).split())}"
+        ) from None
+    if not isinstance(getattr(module, "net", None), HybridSeq2Seq):
+        raise InputError(f"{path}: config model builds a {type(module).__name__}, not a GestureModule")
+    state = entry(checkpoint, "state_dict", dict, path)
+    check_weights_fit(state, module, path, None)
+    module.load_state_dict(state)
+    return module
+
+
+def load_module(path: Path | str, device: str | torch.device = "cpu") -> torch.nn.Module:
+    """The trained module (a `GestureModule`, weights loaded) of the checkpoint file at `path`."""
+    path = Path(path)
+    return build_module(read_checkpoint(path, device), path)
+
+
+@dataclass
+class TrainedNet:
+    """What a checkpoint holds for inference: `net` in eval mode on the device it was read to,
+    `float32_precision` its policy (`gesture.model.precision`), `statistics` the `STATISTICS` as
+    float32 tensors on that device, the pose-joint list, the one-frame skeleton `template`, the
+    motion `fps` and the `extract_audio_features` keyword settings `audio_settings`."""
+
+    net: HybridSeq2Seq
+    float32_precision: str
+    statistics: dict[str, torch.Tensor]
+    pose_joints: tuple[str, ...]
+    template: Motion
+    fps: int
+    audio_settings: dict
+
+
+def load_trained_net(path: Path, device: str | torch.device = "cpu") -> TrainedNet:
+    """Read and check the checkpoint at `path` onto `device`.
+
+    InputError naming the file when it is missing, truncated or not a checkpoint, lacks the
+    "gesture" entry, has another format version, or its weights, statistics, joint list and config
+    disagree (e.g. another pose width).
+    """
+    checkpoint = read_checkpoint(path, device)
+    extra = checkpoint[ENTRY]
+    module = build_module(checkpoint, path)
+    net = module.net.to(device).eval()
+    statistics = {
+        name: entry(extra, name, torch.Tensor, path).to(device, torch.float32) for name in STATISTICS
+    }
+    pose_joints = tuple(entry(extra, "pose_joints", list, path))
+    template = _template(extra, pose_joints, path)
+    _check_widths(net, statistics, pose_joints, path)
+    data = entry(entry(extra, "config", dict, path), "data", dict, path)
+    return TrainedNet(
+        net=net,
+        float32_precision=module.float32_precision,
+        statistics=statistics,
+        pose_joints=pose_joints,
+        template=template,
+        fps=int(entry(data, "fps", int, path)),
+        audio_settings=dict(entry(data, "audio", dict, path)),
+    )
+
+
+def _template(extra: dict, pose_joints: tuple[str, ...], path: Path) -> Motion:
+    """The one-frame skeleton template; it must hold every pose joint with three rotation channels."""
+    text = entry(extra, "template_bvh", str, path)
+    if not text.strip():
+        raise InputError(f"{path}: the checkpoint holds no skeleton template (template_bvh is empty)")
+    template = parse_bvh(text, source=f"{path}: template_bvh")
+    try:
+        to_pose_features(template, joints=pose_joints)
+    except (KeyError, ValueError) as error:
+        raise InputError(f"{path}: pose_joints do not fit the template skeleton: {error}") from None
+    return template
+
+
+def _check_widths(
+    net: HybridSeq2Seq, statistics: dict[str, torch.Tensor], pose_joints: Sequence[str], path: Path
+) -> None:
+    """Statistics, joint list and net must agree on the pose and audio widths."""
+    pose_dim, audio_dim = net.decoder.pose_dim, net.encoder.audio_dim
+    widths = {
+        "pose_mean": (statistics["pose_mean"].numel(), pose_dim),
+        "pose_std": (statistics["pose_std"].numel(), pose_dim),
+        f"pose_joints x {FEATURES_PER_JOINT}": (FEATURES_PER_JOINT * len(pose_joints), pose_dim),
+        "audio_mean": (statistics["audio_mean"].numel(), audio_dim),
+        "audio_std": (statistics["audio_std"].numel(), audio_dim),
+    }
+    for name, (found, expected) in widths.items():
+        if found != expected:
+            raise InputError(
+                f"{path}: pose/audio width mismatch: {name} has width {found}, the net's is {expected}"
+            )
