@@ -1,7 +1,8 @@
 """`python -m gesture.train +experiment=NAME [overrides]`: compose the config, fit, report.
 
 Returns the best value of `optimized_metric` (the kept checkpoint's score) so that Hydra sweepers
-(e.g. Optuna) can optimise it. `ckpt_path` resolution: `gesture.training.resume`; whether a checkpoint fits: `gesture.checkpoint`.
+(e.g. Optuna) can optimise it. `ckpt_path` resolution: `gesture.training.resume`; whether a
+checkpoint fits the configured net: `gesture.checkpoint`.
 """
 
 from __future__ import annotations
