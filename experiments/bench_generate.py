@@ -1,8 +1,8 @@
 """Benchmark: real-time factor of free-running generation at paper size (random weights).
 
 RTF = wall time / audio duration, per file. Measured in the same run: the naive per-frame loop
-(`decoder.step`'s LSTM call with oneDNN left on, 5 s of input, as oneDNN makes it slow), then what
-`gesture.generate` runs (`gesture.model.decoding.build_decoding`: one-frame steps on a snapshot of the
+(one LSTM call per frame with oneDNN left on, 5 s of input, as oneDNN makes it slow), then what
+`gesture.generate` runs (`gesture.decoding.build_decoding`: one-frame steps on a snapshot of the
 decoder's weights built once, the encoder's share of the first layer's gates precomputed, oneDNN off)
 with float32 weights and with `decoder_weights=int8` (CPU), for one 60 s input and for 16 one-minute
 inputs in one batch; on CUDA, plain steps and steps replayed as CUDA graphs (`gesture.generate`'s
@@ -31,8 +31,9 @@ import torch
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config, paper_net
-from gesture.model.decoding import Decoding, build_stepper, decoding_with
-from gesture.model.int8_stepper import full_range_is_exact, int8_engine_available
+from gesture.decoding.build import Decoding, build_stepper, decoding_with
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.int8_step import Int8FrameStepper, full_range_is_exact, int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
 
 FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 3
@@ -47,6 +48,26 @@ def int8_path_note() -> str:
     if full_range_is_exact():
         return "int8 here: 8-bit activations (the CPU has VNNI). "
     return "int8 here: 7-bit activations (no VNNI on this CPU). "
+
+
+def tensor_bytes(*tensors: torch.Tensor) -> int:
+    """Bytes held by `tensors`."""
+    return sum(t.numel() * t.element_size() for t in tensors)
+
+
+def layer_bytes(stepper: FrameStepper) -> int:
+    """Bytes of the LSTM layers' matrices that every step of `stepper` reads: the float32 ones, or
+    the int8 ones (range-pin columns included) with their float64 row scales."""
+    if isinstance(stepper, Int8FrameStepper):
+        weights = [torch.ops.quantized.linear_unpack(packed)[0] for packed in stepper.packed]
+        return sum(weight.numel() + 8 * weight.shape[0] for weight in weights)
+    return tensor_bytes(*stepper.recurrent_weights, *stepper.input_weights)
+
+
+def weight_bytes_per_frame(stepper: FrameStepper) -> int:
+    """Bytes of weights every step of `stepper` reads (what bounds the speed of batch-1 stepping)."""
+    embedding_and_output = (stepper.embedding_weight, stepper.pose_input_weight, stepper.output_weight)
+    return tensor_bytes(*embedding_and_output) + layer_bytes(stepper)
 
 
 def naive_generate(net: HybridSeq2Seq, audio: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
@@ -107,7 +128,7 @@ def decodings(net: HybridSeq2Seq, device: str) -> dict[str, tuple[Decoding, int,
     built = {}
     for name, (weights, frames) in cases.items():
         stepper = build_stepper(net.decoder, weights)
-        built[name] = (decoding_with(net, stepper, frames), stepper.weight_bytes_per_frame(), weights)
+        built[name] = (decoding_with(net, stepper, frames), weight_bytes_per_frame(stepper), weights)
     return built
 
 

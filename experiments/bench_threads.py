@@ -22,9 +22,9 @@ import torch
 
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config, paper_net
+from gesture.decoding import build_decoding
+from gesture.decoding.int8_step import int8_engine_available
 from gesture.generate import decoding_threads
-from gesture.model.decoding import build_decoding
-from gesture.model.int8_stepper import int8_engine_available
 
 FPS, SECONDS, FILES, ROUNDS = 30, 5, 4, 1
 THREADS = (1, 2)

@@ -37,9 +37,11 @@ CURRICULUM_TARGET = 1.5
 def naive_curriculum_forward(
     net: HybridSeq2Seq, audio: torch.Tensor, poses: torch.Tensor, pattern: torch.Tensor
 ) -> torch.Tensor:
-    """The baseline: every frame one `decoder.step` with gradients; frame t is fed `poses[:, t-1]`
-    where `pattern[t]`, else the previous prediction, detached (zeros at t = 0) -> `(B, T, P)`.
-    The pattern is read once into a list: indexing a tensor per frame would cost a sync each on CUDA."""
+    """The baseline: every frame one one-frame `decoder.run` with gradients and oneDNN off (on CPU
+    it makes one-frame LSTM calls several times slower, DESIGN.md section 6); frame t is fed
+    `poses[:, t-1]` where `pattern[t]`, else the previous prediction, detached (zeros at t = 0) ->
+    `(B, T, P)`. The pattern is read once into a list: indexing a tensor per frame would cost a sync
+    each on CUDA."""
     teacher = pattern.tolist()
     encoding = net.encoder(audio)
     state = net.decoder.initial_state(audio.shape[0], audio)
@@ -49,8 +51,9 @@ def naive_curriculum_forward(
             previous = poses.new_zeros(poses.shape[0], poses.shape[2])
         else:
             previous = poses[:, t - 1] if teacher[t] else predictions[-1].detach()
-        pose, state = net.decoder.step(previous, encoding[:, t], state)
-        predictions.append(pose)
+        with torch.backends.mkldnn.flags(enabled=False, allow_tf32=None):
+            pose, state = net.decoder.run(previous[:, None], encoding[:, t : t + 1], state)
+        predictions.append(pose[:, 0])
     return torch.stack(predictions, dim=1)
 
 
@@ -63,11 +66,11 @@ def eager_look_ahead(
 ) -> torch.Tensor:
     """The fast path with the look-ahead's self-fed steps as one step call per frame (CUDA only:
     elsewhere that is the fast path itself)."""
-    net.cuda_graph_look_ahead = False
+    net.look_ahead.cuda_graphs = False
     try:
         return net(audio, poses, padding, teacher_mask)
     finally:
-        net.cuda_graph_look_ahead = True
+        net.look_ahead.cuda_graphs = True
 
 
 def training_step(

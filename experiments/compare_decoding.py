@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gesture.decoding.build import build_stepper, decoding_with
 from gesture.evaluation.metrics import per_joint_jerk
 from gesture.inference import Generator, audio_inputs, load_generator
-from gesture.model.decoding import build_stepper, decoding_with
 from gesture.motion import joint_positions
 
 EXTENSIONS = ("wav", "flac", "ogg", "mp3", "m4a")

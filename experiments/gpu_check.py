@@ -122,9 +122,10 @@ def graphs_recorded(steps) -> bool:
 def check_graphs(index: int) -> Outcome:
     """Graphed decoding and the graphed look-ahead on cuda:`index` against plain stepping."""
     from gesture.config import compose_config, paper_net
-    from gesture.model.decoding import GraphedDecoding, build_stepper
-    from gesture.model.step_runners import EagerSteps, GraphedSteps
-    from gesture.model.stepper import FrameStepper
+    from gesture.decoding.build import build_stepper
+    from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps
+    from gesture.decoding.float_step import FrameStepper
+    from gesture.decoding.frame_loop import EagerSteps
 
     device = gpu(index)
     torch.cuda.set_device(gpu(0))
@@ -247,7 +248,7 @@ def check_look_ahead_against_fused() -> Outcome:
     torch.backends.cudnn.allow_tf32 = True
     default_error = look_ahead_error(net, inputs)
     set_float32_precision(policy)
-    net._graphed_look_ahead = None  # graphs keep the precision they were recorded under: record anew
+    net.look_ahead.graphed = None  # graphs keep the precision they were recorded under: record anew
     error = look_ahead_error(net, inputs)
     detail = (
         f"model.float32_precision={policy}: {error:.1e} (<= {LOOK_AHEAD_TOLERANCE[policy]:.0e}); "
@@ -272,7 +273,7 @@ class BatchOrder(Callback):
         self.epochs.setdefault(trainer.current_epoch, []).append(tuple(batch["names"]))
 
     def on_train_end(self, trainer, pl_module) -> None:
-        self.look_ahead = pl_module.net._graphed_look_ahead
+        self.look_ahead = pl_module.net.look_ahead.graphed
 
 
 def check_two_epoch_fit() -> Outcome:
@@ -342,7 +343,7 @@ def check_syncs_per_step() -> Outcome:
         name = event.name.split("_v")[0]
         if name in SYNC_CALLS and within.start <= event.time_range.start <= within.end:
             syncs[name] = syncs.get(name, 0) + 1
-    graphed = net._graphed_look_ahead is not None and graphs_recorded(net._graphed_look_ahead)
+    graphed = net.look_ahead.graphed is not None and graphs_recorded(net.look_ahead.graphed)
     detail = f"{sum(syncs.values())} host syncs in a curriculum step" + (f" ({syncs})" if syncs else "")
     detail += f"; look-ahead {'graphed' if graphed else 'NOT graphed'}"
     return Outcome(not syncs and graphed, detail)

@@ -33,9 +33,9 @@ from scipy.ndimage import gaussian_filter1d
 from tqdm import tqdm
 
 from gesture.audio import extract_audio_features
+from gesture.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.errors import InputError
 from gesture.files import ensure_dir
-from gesture.model.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, from_pose_features, parse_bvh, to_pose_features, write_bvh

@@ -35,7 +35,7 @@ CPU_SENSITIVE_TESTS = [
 PROBE = """
 import torch
 from gesture.model.decoder import ONEDNN_REFUSAL
-from gesture.model.int8_stepper import full_range_is_exact
+from gesture.decoding.int8_step import full_range_is_exact
 lstm = torch.nn.LSTM(4, 8, batch_first=True)
 try:
     with torch.autocast("cpu", dtype=torch.bfloat16):

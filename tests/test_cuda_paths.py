@@ -21,22 +21,22 @@ from lightning import Trainer
 from torch.utils.data import DataLoader
 
 from gesture.config import compose_config
+from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps, StepBlock
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import EagerSteps
 from gesture.errors import InputError
 from gesture.inference import load_generator
 from gesture.model.decoder import LSTMDecoder, autocast_runs_cudnn_lstm_in_half
-from gesture.model.decoding import GraphedDecoding
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
-from gesture.model.step_runners import EagerSteps, GraphedSteps, StepBlock
-from gesture.model.stepper import FrameStepper
 from gesture.train import check_accelerator
 from gesture.training.curriculum import curriculum_teacher_mask
 from gesture.training.module import GestureModule
 from tests.test_inference import run_config, save_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
-RUNNERS_LOG = "gesture.model.step_runners"
+RUNNERS_LOG = "gesture.decoding.cuda_graphs"
 TINY_MODEL = [
     "model.encoder.audio_dim=6", "model.encoder.model_dim=16", "model.encoder.num_heads=2",
     "model.encoder.key_dim=8", "model.encoder.value_dim=8", "model.encoder.feedforward_dim=32",
@@ -304,7 +304,7 @@ def test_the_graph_cache_is_bounded_and_other_shapes_step_plainly(caplog) -> Non
 def test_the_look_ahead_graph_cache_bound_comes_from_the_config() -> None:
     cfg = compose_config("train", [*TINY_MODEL, "model.cuda_graph_cache=3", "paths.output_dir=unused"])
     net = hydra.utils.instantiate(cfg.model).net
-    steps = net._look_ahead_steps(SimpleNamespace(is_cuda=True))
+    steps = net.look_ahead.runner(net.decoder, SimpleNamespace(is_cuda=True))
     assert isinstance(steps, GraphedSteps) and steps.max_graphs == 3
 
 

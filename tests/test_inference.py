@@ -19,10 +19,10 @@ from omegaconf import OmegaConf
 
 from gesture.audio import extract_audio_features, feature_frame_count, read_audio
 from gesture.data.demo_skeleton import demo_skeleton
+from gesture.decoding.int8_step import full_range_is_exact
 from gesture.errors import InputError
 from gesture.generate import generate
 from gesture.inference import GenerationFailures, load_generator
-from gesture.model.int8_stepper import full_range_is_exact
 from gesture.model.seq2seq import encoder_windows
 from gesture.motion import GENEA_56, Motion, format_bvh, joint_positions, read_bvh, to_pose_features
 from tests.rest_motion import rest_pose

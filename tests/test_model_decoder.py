@@ -1,4 +1,4 @@
-"""The LSTM decoder: fused spans equal frame-by-frame steps; conditioning modes."""
+"""The LSTM decoder: fused spans equal frame-by-frame runs; conditioning modes; the float32 stepper."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import logging
 import pytest
 import torch
 
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.lstm_state import to_lstm_state, to_step_state
 from gesture.model.decoder import LSTMDecoder
-from gesture.model.stepper import FrameStepper, to_lstm_state, to_step_state
 
 
 def small_decoder(conditioning: str) -> LSTMDecoder:
@@ -24,7 +25,7 @@ def small_decoder(conditioning: str) -> LSTMDecoder:
 
 
 @pytest.mark.parametrize("conditioning", ["concat", "add"])
-def test_fused_run_equals_stepping_and_carries_the_state(conditioning: str) -> None:
+def test_fused_run_equals_one_frame_runs_and_carries_the_state(conditioning: str) -> None:
     decoder = small_decoder(conditioning)
     previous, encoding = torch.randn(2, 13, 7), torch.randn(2, 13, 4)
     state = decoder.initial_state(2, previous)
@@ -32,10 +33,10 @@ def test_fused_run_equals_stepping_and_carries_the_state(conditioning: str) -> N
     fused_tail, fused_state = decoder.run(previous[:, 6:], encoding[:, 6:], state_head)
     stepped = []
     for t in range(13):
-        pose, state = decoder.step(previous[:, t], encoding[:, t], state)
+        pose, state = decoder.run(previous[:, t : t + 1], encoding[:, t : t + 1], state)
         stepped.append(pose)
     torch.testing.assert_close(
-        torch.cat([fused_head, fused_tail], 1), torch.stack(stepped, 1), atol=1e-6, rtol=1e-5
+        torch.cat([fused_head, fused_tail], 1), torch.cat(stepped, 1), atol=1e-6, rtol=1e-5
     )
     torch.testing.assert_close(fused_state, state, atol=1e-6, rtol=1e-5)
 
@@ -60,16 +61,6 @@ def test_conditioning_changes_with_the_encoding() -> None:
 def test_unknown_conditioning_is_refused() -> None:
     with pytest.raises(ValueError, match="conditioning"):
         small_decoder("film")
-
-
-def test_step_switches_onednn_off_only_for_itself() -> None:
-    decoder = small_decoder("concat")
-    seen = []
-    decoder.lstm.register_forward_pre_hook(lambda *_: seen.append(torch.backends.mkldnn.enabled))
-    enabled_before = torch.backends.mkldnn.enabled
-    decoder.step(torch.randn(2, 7), torch.randn(2, 4), decoder.initial_state(2, torch.zeros(1)))
-    assert seen == [False]
-    assert torch.backends.mkldnn.enabled == enabled_before
 
 
 def float32_fallbacks(caplog: pytest.LogCaptureFixture) -> list[str]:
@@ -116,7 +107,7 @@ def test_fused_run_passes_other_errors_on(monkeypatch, caplog) -> None:
 
 
 @pytest.mark.parametrize("conditioning", ["concat", "add"])
-def test_frame_stepper_equals_decoder_steps(conditioning: str) -> None:
+def test_frame_stepper_equals_one_frame_decoder_runs(conditioning: str) -> None:
     decoder = small_decoder(conditioning)
     stepper = FrameStepper(decoder)
     encoding = torch.randn(2, 6, 4)
@@ -131,7 +122,10 @@ def test_frame_stepper_equals_decoder_steps(conditioning: str) -> None:
         torch.testing.assert_close(to_lstm_state(fast_state), before)
         fast_state = new_state
         with torch.no_grad():
-            reference_pose, reference_state = decoder.step(reference_pose, encoding[:, t], reference_state)
+            reference_pose, reference_state = decoder.run(
+                reference_pose[:, None], encoding[:, t : t + 1], reference_state
+            )
+            reference_pose = reference_pose[:, 0]
         torch.testing.assert_close(fast_pose, reference_pose, atol=1e-6, rtol=1e-5)
         torch.testing.assert_close(to_lstm_state(fast_state), reference_state, atol=1e-6, rtol=1e-5)
 

@@ -5,12 +5,16 @@ from __future__ import annotations
 import pytest
 import torch
 
+from experiments.bench_generate import layer_bytes, weight_bytes_per_frame
+from gesture.decoding import build_decoding
+from gesture.decoding.build import build_stepper
+from gesture.decoding.cuda_graphs import GraphedDecoding
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.int8_step import Int8FrameStepper, full_range_is_exact, int8_engine_available
+from gesture.decoding.lstm_state import StepState, to_lstm_state, to_step_state
 from gesture.model.decoder import LSTMDecoder
-from gesture.model.decoding import GraphedDecoding, build_decoding, build_stepper
 from gesture.model.encoder import TransformerEncoder
-from gesture.model.int8_stepper import Int8FrameStepper, full_range_is_exact, int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq
-from gesture.model.stepper import FrameStepper, StepState, to_lstm_state, to_step_state
 
 needs_int8 = pytest.mark.skipif(
     not int8_engine_available(), reason="this torch build has no x86/fbgemm quantized engine"
@@ -53,7 +57,7 @@ def worst_step_error(stepper: FrameStepper, decoder: LSTMDecoder, seed: int = 1)
 
 
 # Bounds on `worst_step_error` of a correct int8 stepper of `small_net`, per activation path (which
-# path runs depends on the CPU: 8 bits needs VNNI, see gesture/model/int8_stepper.py). Measured on
+# path runs depends on the CPU: 8 bits needs VNNI, see gesture/decoding/int8_step.py). Measured on
 # both conditionings: 8-bit 0.0025 (AVX-512 VNNI Xeon), 7-bit 0.0045 (the same on the Xeon and on
 # the AVX2-only kernel, which cannot overflow with 7 bits). One LSTM matrix scaled by 1.05 gives
 # at least 0.0071 (8-bit) / 0.0078 (7-bit), one with its gate blocks transposed at least 0.19:
@@ -131,8 +135,10 @@ def test_int8_batch_mates_do_not_change_a_sequence() -> None:
 def test_int8_reads_about_a_third_of_the_bytes_and_chooses_its_range() -> None:
     net = small_net(hidden=256, layers=3)
     int8, exact = Int8FrameStepper(net.decoder), FrameStepper(net.decoder)
-    layer_bytes_fp32 = exact.weight_bytes_per_frame() - int8.weight_bytes_per_frame() + int8._layer_bytes()
-    assert int8._layer_bytes() < 0.27 * layer_bytes_fp32
+    assert weight_bytes_per_frame(exact) - layer_bytes(exact) == weight_bytes_per_frame(int8) - layer_bytes(
+        int8
+    )
+    assert layer_bytes(int8) < 0.27 * layer_bytes(exact)
     assert int8.reduce_range == (not full_range_is_exact())
     assert int8.activation_bits == (8 if full_range_is_exact() else 7)
 

@@ -7,6 +7,9 @@ import pytest
 import torch
 
 from gesture.config import paper_net
+from gesture.decoding.cuda_graphs import GraphedSteps
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import EagerSteps
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.seq2seq import (
@@ -16,8 +19,6 @@ from gesture.model.seq2seq import (
     look_ahead_runs,
     prediction_segments,
 )
-from gesture.model.step_runners import EagerSteps, GraphedSteps
-from gesture.model.stepper import FrameStepper
 from gesture.training.module import masked_l1
 
 
@@ -380,7 +381,7 @@ def test_cuda_graph_look_ahead_equals_eager_look_ahead_on_cuda() -> None:
     audio, poses, padding = (t.cuda() for t in batch())
     mask = pattern_of(29, 4, 3).cuda()[None].expand(3, 29)
     graphed = net(audio, poses, padding, mask)
-    net.cuda_graph_look_ahead = False
+    net.look_ahead.cuda_graphs = False
     torch.testing.assert_close(graphed, net(audio, poses, padding, mask), atol=1e-4, rtol=1e-4)
 
 

@@ -1,10 +1,9 @@
 """The autoregressive pose decoder: pose embedding, stacked LSTM, linear read-out.
 
 At frame t the decoder reads the previous pose (frame t-1) and the encoder's z_t and predicts the
-pose of frame t. Three ways to run it, numerically interchangeable: `run` over a span of frames
-whose previous poses are all known (one fused `nn.LSTM` call), `step` for one frame at a time, and
-`gesture.model.stepper.FrameStepper` for one frame at a time without gradients, fast (inference,
-curriculum look-ahead).
+pose of frame t. `run` runs a span of frames whose previous poses are all known in one fused
+`nn.LSTM` call; one frame at a time without gradients (inference, the curriculum's look-ahead), the
+fast-decoding engine's steppers (`gesture.decoding`) compute the same up to float rounding.
 """
 
 from __future__ import annotations
@@ -15,10 +14,9 @@ from typing import Literal
 import torch
 from torch import nn
 
-log = logging.getLogger(__name__)
+from gesture.decoding.lstm_state import LSTMState
 
-LSTMState = tuple[torch.Tensor, torch.Tensor]
-"""`(h, c)`, each `(num_layers, B, hidden_size)`, as `nn.LSTM` takes and returns it."""
+log = logging.getLogger(__name__)
 
 Conditioning = Literal["concat", "add"]
 CONDITIONINGS: tuple[str, ...] = ("concat", "add")
@@ -63,8 +61,7 @@ class LSTMDecoder(nn.Module):
         super().__init__()
         if conditioning not in CONDITIONINGS:
             raise ValueError(
-                f"decoder.py: conditioning must be one of {CONDITIONINGS}, got {conditioning!r} "
-                "(set model.net.decoder.conditioning)"
+                f"model.decoder.conditioning must be one of {CONDITIONINGS}, got {conditioning!r}"
             )
         self.pose_dim = pose_dim
         self.encoding_dim = encoding_dim
@@ -137,17 +134,3 @@ class LSTMDecoder(nn.Module):
         """`self.lstm` in float32 with autocast off for it on the inputs' device."""
         with torch.autocast(inputs.device.type, enabled=False):
             return self.lstm(inputs.float(), (state[0].float(), state[1].float()))
-
-    def step(
-        self, previous_pose: torch.Tensor, encoding: torch.Tensor, state: LSTMState
-    ) -> tuple[torch.Tensor, LSTMState]:
-        """One frame: `previous_pose (B, pose_dim)`, `encoding (B, encoding_dim)`, `state` ->
-        pose `(B, pose_dim)` and the next state.
-
-        oneDNN is switched off for the call: on CPU it makes one-frame LSTM calls several times
-        slower than PyTorch's own kernels (DESIGN.md section 6). `allow_tf32=None` leaves that
-        flag alone (setting it warns on CPU-only builds).
-        """
-        with torch.backends.mkldnn.flags(enabled=False, allow_tf32=None):
-            hidden, state = self.lstm(self.lstm_input(previous_pose, encoding)[:, None], state)
-        return self.output(hidden[:, 0]), state

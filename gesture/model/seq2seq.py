@@ -8,9 +8,10 @@ How `forward` stays exact and fast under a curriculum: self-fed inputs are detac
 constants to autograd and the result is the fused teacher-forced computation run on an input
 sequence in which the self-fed frames hold predicted poses. Those predictions are found first in a
 no-grad pass (each teacher-forced span, with the self-fed frame before it, in one fused LSTM call;
-the other self-fed frames one at a time, on CUDA as CUDA graph replays), then the whole sequence
-runs through one fused LSTM call with gradients. Outputs and gradients equal frame-by-frame stepping with detached feedback up to
-float rounding (tests/test_model_seq2seq.py checks 1e-5).
+the other self-fed frames one at a time by the fast-decoding engine, `gesture.decoding`, on CUDA as
+CUDA graph replays), then the whole sequence runs through one fused LSTM call with gradients.
+Outputs and gradients equal frame-by-frame stepping with detached feedback up to float rounding
+(tests/test_model_seq2seq.py checks 1e-5).
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from gesture.decoding.cuda_graphs import GraphedSteps
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import EagerSteps, decode
+from gesture.decoding.look_ahead import LookAheadSteps
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
-from gesture.model.step_runners import EagerSteps, GraphedSteps, check_max_graphs
-from gesture.model.stepper import FrameStepper
 
 
 def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
@@ -89,9 +92,8 @@ class HybridSeq2Seq(nn.Module):
     900 frames = 30 s); longer inputs are encoded in windows overlapping by `encoder_overlap`
     frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
     in standardised feature space. With `cuda_graph_look_ahead`, on CUDA the curriculum's runs of
-    self-fed steps replay CUDA graphs (`GraphedSteps`, recorded once per batch size and run
-    length, at most `cuda_graph_cache` of them (None: no bound), on a stepper refreshed with the
-    current weights every forward).
+    self-fed steps replay CUDA graphs, at most `cuda_graph_cache` of them (None: no bound); the
+    engine's `LookAheadSteps` (`look_ahead`) holds them.
     """
 
     def __init__(
@@ -106,21 +108,19 @@ class HybridSeq2Seq(nn.Module):
         super().__init__()
         if encoder.model_dim != decoder.encoding_dim:
             raise ValueError(
-                f"seq2seq.py: the encoder's model_dim ({encoder.model_dim}) must equal the decoder's "
-                f"encoding_dim ({decoder.encoding_dim})"
+                f"model.encoder.model_dim ({encoder.model_dim}) must equal model.decoder.encoding_dim "
+                f"({decoder.encoding_dim})"
             )
         if not 0 < encoder_overlap <= encoder_window // 2:
             raise ValueError(
-                f"seq2seq.py: need 0 < encoder_overlap <= encoder_window / 2 (each frame in at most two "
-                f"windows), got overlap={encoder_overlap}, window={encoder_window}"
+                "need 0 < model.encoder_overlap <= model.encoder_window / 2 (each frame in at most two "
+                f"windows), got model.encoder_overlap={encoder_overlap}, model.encoder_window={encoder_window}"
             )
         self.encoder = encoder
         self.decoder = decoder
         self.encoder_window = encoder_window
         self.encoder_overlap = encoder_overlap
-        self.cuda_graph_look_ahead = cuda_graph_look_ahead
-        self.cuda_graph_cache = check_max_graphs(cuda_graph_cache, "model.cuda_graph_cache")
-        self._graphed_look_ahead: GraphedSteps | None = None
+        self.look_ahead = LookAheadSteps(cuda_graph_look_ahead, cuda_graph_cache, "model.cuda_graph_cache")
 
     def forward(
         self,
@@ -164,11 +164,11 @@ class HybridSeq2Seq(nn.Module):
 
         Walks `look_ahead_runs(pattern)`: a range of several frames (a teacher-forced span and the
         self-fed frame before it) is one fused LSTM call, a run of self-fed frames goes to `steps`
-        (None: `_look_ahead_steps`). Frames from the last self-fed one on are not needed and not run.
+        (None: `look_ahead`'s runner). Frames from the last self-fed one on are not needed and not run.
         """
         previous = previous.clone()
         runs = look_ahead_runs(pattern)
-        steps = self._look_ahead_steps(encoding) if steps is None else steps
+        steps = self.look_ahead.runner(self.decoder, encoding) if steps is None else steps
         encoder_gates = steps.stepper.encoder_gates(encoding[:, : runs[-1][1]])
         state = self.decoder.initial_state(previous.shape[0], previous)
         for start, stop, stepped in runs:
@@ -179,20 +179,6 @@ class HybridSeq2Seq(nn.Module):
                 predicted, state = self.decoder.run(previous[:, start:stop], encoding[:, start:stop], state)
                 previous[:, stop] = predicted[:, -1]
         return previous
-
-    def _look_ahead_steps(self, encoding: torch.Tensor) -> EagerSteps | GraphedSteps:
-        """The runner of the look-ahead's self-fed steps, on the decoder's current weights: on CUDA
-        with `cuda_graph_look_ahead`, the net's `GraphedSteps` (its stepper refreshed in place);
-        else `EagerSteps` on a new stepper."""
-        if not (self.cuda_graph_look_ahead and encoding.is_cuda):
-            return EagerSteps(FrameStepper(self.decoder))
-        if self._graphed_look_ahead is None:
-            self._graphed_look_ahead = GraphedSteps(
-                FrameStepper(self.decoder), max_graphs=self.cuda_graph_cache
-            )
-        else:
-            self._graphed_look_ahead.stepper.refresh(self.decoder)
-        return self._graphed_look_ahead
 
     def encode(self, audio: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
         """The latent sequence z for any length: `audio (B, T, audio_dim)`, `padding_mask (B, T)`
@@ -231,7 +217,7 @@ class HybridSeq2Seq(nn.Module):
         lengths = (~padding_mask).sum(dim=1)
         frame = torch.arange(padding_mask.shape[1], device=padding_mask.device)
         if not bool((padding_mask == (frame[None] >= lengths[:, None])).all()):
-            raise ValueError("seq2seq.py: encode: padding must come after each sequence's frames")
+            raise ValueError("encode: padding must come after each sequence's frames (padding_mask)")
         return lengths.tolist()
 
     @torch.no_grad()
@@ -261,30 +247,24 @@ class HybridSeq2Seq(nn.Module):
 
         `stepper` runs the frames: a `FrameStepper` of this net's decoder (or a subclass, e.g. the
         int8 one), built once by a caller that decodes many inputs; None builds a float32 one.
-        The encoder's share of the first layer's gates is computed `chunk_frames` frames at a time,
-        so memory stays bounded on long inputs; one decoder state runs through all T frames.
+        It is the engine's `gesture.decoding.frame_loop.decode`, `chunk_frames` frames of gates at a time.
         """
-        stepper = FrameStepper(self.decoder) if stepper is None else stepper
-        state = stepper.initial_state(encoding.shape[0], encoding)
-        poses = encoding.new_empty(encoding.shape[0], encoding.shape[1], self.decoder.pose_dim)
-        pose = start_pose
-        for chunk in range(0, encoding.shape[1], chunk_frames):
-            gates = stepper.encoder_gates(encoding[:, chunk : chunk + chunk_frames])
-            for offset in range(gates.shape[1]):
-                pose, state = stepper.step(pose, gates[:, offset], state)
-                poses[:, chunk + offset] = pose
-        return poses
+        return decode(
+            FrameStepper(self.decoder) if stepper is None else stepper, encoding, start_pose, chunk_frames
+        )
 
     def _check_audio(self, audio: torch.Tensor, method: str) -> None:
         if audio.dim() != 3 or audio.shape[1] == 0 or audio.shape[2] != self.encoder.audio_dim:
             raise ValueError(
-                f"seq2seq.py: {method}: audio must be (B, T >= 1, {self.encoder.audio_dim}), got {tuple(audio.shape)}"
+                f"{method}: audio must be (B, T >= 1, model.encoder.audio_dim = {self.encoder.audio_dim}), "
+                f"got {tuple(audio.shape)}"
             )
 
     def _check_pose(self, pose: torch.Tensor, batch: int, name: str, method: str) -> None:
         if tuple(pose.shape) != (batch, self.decoder.pose_dim):
             raise ValueError(
-                f"seq2seq.py: {method}: {name} must be ({batch}, {self.decoder.pose_dim}), got {tuple(pose.shape)}"
+                f"{method}: {name} must be ({batch}, model.decoder.pose_dim = {self.decoder.pose_dim}), "
+                f"got {tuple(pose.shape)}"
             )
 
     def _check_batch(
@@ -299,18 +279,17 @@ class HybridSeq2Seq(nn.Module):
         batch, frames = audio.shape[:2]
         if tuple(poses.shape) != (batch, frames, self.decoder.pose_dim):
             raise ValueError(
-                f"seq2seq.py: forward: poses must be ({batch}, {frames}, {self.decoder.pose_dim}) "
-                f"to match audio, got {tuple(poses.shape)}"
+                f"forward: poses must be ({batch}, {frames}, model.decoder.pose_dim = "
+                f"{self.decoder.pose_dim}) to match audio, got {tuple(poses.shape)}"
             )
         for name, mask in (("padding_mask", padding_mask), ("teacher_mask", teacher_mask)):
             if mask is not None and (tuple(mask.shape) != (batch, frames) or mask.dtype != torch.bool):
                 raise ValueError(
-                    f"seq2seq.py: forward: {name} must be bool ({batch}, {frames}), "
-                    f"got {mask.dtype} {tuple(mask.shape)}"
+                    f"forward: {name} must be bool ({batch}, {frames}), got {mask.dtype} {tuple(mask.shape)}"
                 )
         if teacher_mask is not None and not bool((teacher_mask == teacher_mask[:1]).all()):
             raise ValueError(
-                "seq2seq.py: forward: teacher_mask must be the same for every sequence of the batch "
+                "forward: teacher_mask must be the same for every sequence of the batch "
                 "(build it with gesture.training.curriculum.curriculum_teacher_mask and expand it)"
             )
         if start_pose is not None:

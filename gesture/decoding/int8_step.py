@@ -32,8 +32,7 @@ from functools import cache
 import torch
 from torch import nn
 
-from gesture.model.decoder import LSTMDecoder
-from gesture.model.stepper import FrameStepper
+from gesture.decoding.float_step import FrameStepper, StepDecoder
 
 
 def int8_engine_available() -> bool:
@@ -75,20 +74,21 @@ class Int8FrameStepper(FrameStepper):
     CPU tensors only.
     """
 
-    def __init__(self, decoder: LSTMDecoder, reduce_range: bool | None = None) -> None:
+    def __init__(self, decoder: StepDecoder, reduce_range: bool | None = None) -> None:
         if not int8_engine_available():
             raise RuntimeError(
-                "int8_stepper.py: this PyTorch build has no quantized CPU engine (x86/fbgemm), so int8 "
-                f"decoding is unavailable (supported: {torch.backends.quantized.supported_engines}); "
-                "decode in float32 instead"
+                "decoder_weights=int8 needs a quantized CPU engine (x86/fbgemm), which this PyTorch "
+                f"build lacks (supported: {torch.backends.quantized.supported_engines}); "
+                "use decoder_weights=float32"
             )
         if decoder.output.weight.device.type != "cpu":
             raise ValueError(
-                f"int8_stepper.py: int8 decoding runs on CPU only, the decoder is on {decoder.output.weight.device}"
+                f"decoder_weights=int8 runs on CPU only, the decoder is on {decoder.output.weight.device}; "
+                "use decoder_weights=float32 there"
             )
         if reduce_range is False and not full_range_is_exact():
             raise ValueError(
-                "int8_stepper.py: 8-bit activations overflow this CPU's int8 kernel (no VNNI "
+                "8-bit activations overflow this CPU's int8 kernel (no VNNI "
                 "instructions: its 16-bit sums of u8 x s8 products saturate); use reduce_range=None or True"
             )
         self.reduce_range = not full_range_is_exact() if reduce_range is None else reduce_range
@@ -114,22 +114,17 @@ class Int8FrameStepper(FrameStepper):
             weights.append(torch.cat(side_by_side, dim=1))
             biases.append(self.gate_rows(getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")))
         self.packed = [pack_int8(weight, bias) for weight, bias in zip(weights, biases, strict=True)]
-        self.int8_bytes = sum(weight.numel() for weight in weights) + 8 * sum(w.shape[0] for w in weights)
         self.range_pins: dict[int, torch.Tensor] = {}
 
-    def refresh(self, decoder: LSTMDecoder) -> None:
+    def refresh(self, decoder: StepDecoder) -> None:
         """Not supported: int8 steppers are for inference; build a new one for new weights."""
-        raise NotImplementedError("int8_stepper.py: an int8 stepper cannot be refreshed; build a new one")
+        raise NotImplementedError("an int8 stepper cannot be refreshed; build a new one")
 
     def _pins(self, batch: int) -> torch.Tensor:
         """`(batch, 2)` columns of +1 and -1 (made once per batch size)."""
         if batch not in self.range_pins:
             self.range_pins[batch] = torch.tensor([[1.0, -1.0]]).expand(batch, 2)
         return self.range_pins[batch]
-
-    def _layer_bytes(self) -> int:
-        """Bytes of the int8 matrices and their float64 row scales."""
-        return self.int8_bytes
 
     def _layer_gates(self, layer: int, below: torch.Tensor, recurrent: torch.Tensor) -> torch.Tensor:
         """As `FrameStepper._layer_gates` (column blocks in and out), with the int8 products, which

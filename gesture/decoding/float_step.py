@@ -1,36 +1,31 @@
-"""Fast one-frame decoder steps without gradients (inference, the curriculum's look-ahead).
+"""The float32 frame stepper: fast one-frame decoder steps without gradients (inference, the
+curriculum's look-ahead).
 
-`FrameStepper` snapshots an `LSTMDecoder`'s weights in float32 and reproduces its steps up to float
-rounding; `gesture.model.int8_stepper.Int8FrameStepper` keeps the LSTM matrices in int8 instead.
+`FrameStepper` snapshots an LSTM decoder's weights in float32 and reproduces its steps up to float
+rounding; `gesture.decoding.int8_step.Int8FrameStepper` keeps the LSTM matrices in int8 instead.
 Both have the same interface: `encoder_gates` once for a span of frames, then `step` per frame, on
-a per-layer state (`StepState`; `to_step_state` and `to_lstm_state` convert from and to `nn.LSTM`'s).
+a per-layer state (`gesture.decoding.lstm_state.StepState`).
 """
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import torch
 from torch import nn
 
-from gesture.model.decoder import LSTMDecoder, LSTMState
-
-StepState = tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, ...]]
-"""A stepper's LSTM state: the hidden states of layers 0.. and their cell states, each a column
-block `(H, B)` (the layout a step computes in)."""
+from gesture.decoding.lstm_state import StepState
 
 
-def to_step_state(state: LSTMState) -> StepState:
-    """`nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` -> per-layer `(H, B)` views."""
-    return tuple(h.t() for h in state[0].unbind(0)), tuple(c.t() for c in state[1].unbind(0))
+class StepDecoder(Protocol):
+    """What a stepper reads of a decoder (`gesture.model.decoder.LSTMDecoder` has it): the previous
+    pose's embedding, the optional projection of z_t ("add" conditioning), the LSTM and the read-out."""
 
-
-def to_lstm_state(state: StepState) -> LSTMState:
-    """Per-layer `(H, B)` states -> `nn.LSTM`'s `(h, c)`, each `(num_layers, B, H)` (new tensors)."""
-    return torch.stack([h.t() for h in state[0]]), torch.stack([c.t() for c in state[1]])
-
-
-def tensor_bytes(*tensors: torch.Tensor) -> int:
-    """Bytes held by `tensors`."""
-    return sum(t.numel() * t.element_size() for t in tensors)
+    pose_dim: int
+    pose_embedding: nn.Linear
+    encoding_projection: nn.Linear | None
+    lstm: nn.LSTM
+    output: nn.Linear
 
 
 def _copy_into(target: object, source: object) -> None:
@@ -42,16 +37,14 @@ def _copy_into(target: object, source: object) -> None:
         for mine, theirs in zip(target, source, strict=True):
             _copy_into(mine, theirs)
     elif target != source:
-        raise ValueError(
-            f"stepper.py: cannot refresh a snapshot of another decoder size ({target!r} vs {source!r})"
-        )
+        raise ValueError(f"cannot refresh a snapshot of another decoder size ({target!r} vs {source!r})")
 
 
 class FrameStepper:
-    """One-frame decoder steps without gradients, on a float32 snapshot of an `LSTMDecoder`'s weights.
+    """One-frame decoder steps without gradients, on a float32 snapshot of a decoder's weights.
 
-    Same arithmetic as `LSTMDecoder.step` (PyTorch's LSTM cell) up to float rounding, but faster
-    on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
+    Same arithmetic as the decoder's own LSTM (PyTorch's LSTM cell) up to float rounding, but
+    faster on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
     contiguous weight `(out, in)` times activations `(in, B)`, the layout in which MKL ran the
     batch-16 products fastest (experiments/bench_generate.py's batched rows show the result).
     The state stays in such blocks (`StepState`); poses go in and out as `(B, pose_dim)` views. The encoder's share of the
@@ -60,13 +53,13 @@ class FrameStepper:
 
     The snapshot keeps the gates in the order input, forget, output, cell (`gate_rows`), so that
     one sigmoid call covers three of them. Subclasses change how the LSTM layers' matrices are
-    stored and multiplied by overriding `_build_layers`, `_layer_gates` and `_layer_bytes`; the
+    stored and multiplied by overriding `_build_layers` and `_layer_gates`; the
     embedding, the encoder's and the previous pose's shares of the first layer's gates and the
     read-out stay float32.
     """
 
     @torch.no_grad()
-    def __init__(self, decoder: LSTMDecoder) -> None:
+    def __init__(self, decoder: StepDecoder) -> None:
         lstm = decoder.lstm
         self.hidden_size = lstm.hidden_size
         self.num_layers = lstm.num_layers
@@ -107,7 +100,7 @@ class FrameStepper:
         self._build_layers(lstm)
 
     @torch.no_grad()
-    def refresh(self, decoder: LSTMDecoder) -> None:
+    def refresh(self, decoder: StepDecoder) -> None:
         """Copy `decoder`'s current weights into this snapshot in place: the same tensors, so a CUDA
         graph recorded on them stays valid. `decoder` must have the snapshot's sizes."""
         fresh = type(self)(decoder)
@@ -131,17 +124,6 @@ class FrameStepper:
             self.gate_rows(getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}"))[:, None]
             for k in range(1, self.num_layers)
         ]
-
-    def _layer_bytes(self) -> int:
-        """Bytes of the LSTM layers' matrices that every step reads."""
-        return tensor_bytes(*self.recurrent_weights, *self.input_weights)
-
-    def weight_bytes_per_frame(self) -> int:
-        """Bytes of weights every step reads (what bounds the speed of batch-1 stepping)."""
-        return (
-            tensor_bytes(self.embedding_weight, self.pose_input_weight, self.output_weight)
-            + self._layer_bytes()
-        )
 
     def initial_state(self, batch_size: int, like: torch.Tensor) -> StepState:
         """Zero hidden and cell states of every layer, each `(hidden_size, batch_size)`, on `like`'s

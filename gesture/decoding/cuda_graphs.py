@@ -1,13 +1,14 @@
-"""Running n consecutive decoder frame steps, each fed the pose the previous one predicted.
+"""CUDA-graph runners of the per-frame loop (`gesture.decoding.frame_loop.step_frames`).
 
-Both runners take the n frames' encoder gates, the pose fed to the first step and the LSTM state
-before it, and return the n predicted poses and the state after the last step:
-- `EagerSteps`: one `stepper.step` call per frame.
-- `GraphedSteps`: on CUDA, the n steps recorded once as a CUDA graph (per batch size and n) and
-  replayed, so that a frame costs no Python or kernel-launch overhead. The graph reads the
-  stepper's weight tensors in place: after the weights change, `stepper.refresh(decoder)` updates
-  them and the recorded graph stays valid. `capture=False` runs the same static-tensor block
-  eagerly (any device); tests check it against `EagerSteps` on CPU.
+- `GraphedSteps`: as `frame_loop.EagerSteps` (the n frames' encoder gates, the pose fed to the
+  first step and the LSTM state before it -> the n predicted poses and the state after the last
+  step), with the n steps recorded once as a CUDA graph (per batch size and n) and replayed, so
+  that a frame costs no Python or kernel-launch overhead. The graph reads the stepper's weight
+  tensors in place: after the weights change, `stepper.refresh(decoder)` updates them and the
+  recorded graph stays valid. `capture=False` runs the same static-tensor block eagerly (any
+  device); tests check it against `EagerSteps` on CPU.
+- `GraphedDecoding`: free-running decoding over any length in blocks of a fixed number of
+  steps, each block one replay.
 
 A graph is recorded on the device of its tensors (whichever device is current), in thread-local
 capture mode, so that CUDA calls of other threads (the DataLoader's pin-memory thread, a
@@ -27,8 +28,9 @@ import logging
 
 import torch
 
-from gesture.model.decoder import LSTMState
-from gesture.model.stepper import FrameStepper, to_lstm_state, to_step_state
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import step_frames
+from gesture.decoding.lstm_state import LSTMState, to_lstm_state, to_step_state
 
 log = logging.getLogger(__name__)
 
@@ -45,25 +47,6 @@ def check_max_graphs(max_graphs: int | None, setting: str = "max_graphs") -> int
     if max_graphs is not None and max_graphs < 0:
         raise ValueError(f"{setting} must be >= 0 or null (no bound), got {max_graphs}")
     return max_graphs
-
-
-class EagerSteps:
-    """n frame steps, one `stepper.step` call each."""
-
-    def __init__(self, stepper: FrameStepper) -> None:
-        self.stepper = stepper
-
-    def run(
-        self, gates: torch.Tensor, start_pose: torch.Tensor, state: LSTMState
-    ) -> tuple[torch.Tensor, LSTMState]:
-        """`gates (B, n, 4H)` (`stepper.encoder_gates`), `start_pose (B, P)`, `state` before the
-        first step -> poses `(B, n, P)` and the state after the last step."""
-        poses = gates.new_empty(gates.shape[0], gates.shape[1], self.stepper.pose_dim)
-        pose, step_state = start_pose, to_step_state(state)
-        for offset in range(gates.shape[1]):
-            pose, step_state = self.stepper.step(pose, gates[:, offset], step_state)
-            poses[:, offset] = pose
-        return poses, to_lstm_state(step_state)
 
 
 class StepBlock:
@@ -89,10 +72,9 @@ class StepBlock:
     def _steps(self) -> None:
         """`frames` steps from the carried pose and state over the static gates; the last pose and
         state are carried on."""
-        pose, state = self.pose, to_step_state((self.hidden, self.cell))
-        for offset in range(self.frames):
-            pose, state = self.stepper.step(pose, self.gates[:, offset], state)
-            self.poses[:, offset] = pose
+        pose, state = step_frames(
+            self.stepper, self.gates, self.pose, to_step_state((self.hidden, self.cell)), self.poses
+        )
         hidden, cell = to_lstm_state(state)
         self.pose.copy_(pose)
         self.hidden.copy_(hidden)
@@ -230,3 +212,37 @@ class GraphedSteps:
         block.load(gates, start_pose, state)
         poses = self.run_block(block).clone()
         return poses, (block.hidden.clone(), block.cell.clone())
+
+
+class GraphedDecoding:
+    """Autoregressive decoding in blocks of `frames` steps, each block one replay of a CUDA graph.
+
+    Per batch size, one `StepBlock` of `frames` steps carries the pose and LSTM state from block
+    to block. A last, partial block runs on zero gates past the input's end, whose poses are
+    dropped. `capture=False` runs the same blocks eagerly instead of recording them (any device):
+    tests check it against `frame_loop.decode` on CPU. A capture
+    or replay that fails falls back to plain stepping (`GraphedSteps`). There is one block per
+    batch size, so the cache needs no bound.
+    """
+
+    def __init__(self, stepper: FrameStepper, frames: int, capture: bool = True) -> None:
+        if frames < 1:
+            raise ValueError(f"cuda_graph_frames (frames per CUDA graph) must be at least 1, got {frames}")
+        self.stepper = stepper
+        self.frames = frames
+        self.steps = GraphedSteps(stepper, capture)
+
+    @torch.no_grad()
+    def decode(self, encoding: torch.Tensor, start_pose: torch.Tensor) -> torch.Tensor:
+        """`encoding (B, T, model_dim)`, `start_pose (B, pose_dim)` -> poses `(B, T, pose_dim)`."""
+        batch, length = encoding.shape[:2]
+        block = self.steps.block(batch, self.frames, encoding)
+        poses = encoding.new_empty(batch, length, self.stepper.pose_dim)
+        for start in range(0, length, self.frames):
+            gates = self.stepper.encoder_gates(encoding[:, start : start + self.frames])
+            if start == 0:
+                block.load(gates, start_pose, to_lstm_state(self.stepper.initial_state(batch, encoding)))
+            else:
+                block.load(gates)
+            poses[:, start : start + gates.shape[1]] = self.steps.run_block(block)[:, : gates.shape[1]]
+        return poses
