@@ -6,7 +6,7 @@ the skeleton template and the feature settings, all read from the checkpoint by
 of any length: one decoder state runs through the whole file, so long inputs come out as one
 continuous motion.
 
-Speed: the per-frame loop is the cost (`gesture.model.decoding`: one-frame steps on a snapshot of
+Speed: the per-frame loop is the cost (`gesture.decoding`: one-frame steps on a snapshot of
 the decoder's weights, built once per Generator); at batch 1 it is bounded by reading every decoder
 weight once per frame (about 90 MB at paper size), and batching files shares those reads.
 `decoder_weights="int8"` reads about 3x fewer bytes per frame on CPU, with results close to, not
@@ -30,8 +30,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from gesture.audio import extract_audio_features
 from gesture.checkpoint import load_trained_net
+from gesture.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.errors import InputError
-from gesture.model.decoding import DECODER_WEIGHTS, Decoding, build_decoding
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, from_pose_features
@@ -46,7 +46,7 @@ class Generator:
     joints copy; `audio_settings` are `extract_audio_features`' keyword settings;
     `smoothing_sigma` > 0 smooths the pose features over time with a Gaussian of that standard
     deviation in frames before they become joint rotations; `decoding` runs the autoregressive
-    loop (`gesture.model.decoding.build_decoding`; None: `net.decode` in float32).
+    loop (`gesture.decoding.build_decoding`; None: `net.decode` in float32).
     """
 
     net: HybridSeq2Seq
@@ -109,7 +109,7 @@ def load_generator(
     cuda_graph_frames: int = 0,
 ) -> Generator:
     """Read a checkpoint written by `gesture.train` into a `Generator` on `device` (see
-    `Generator` for `smoothing_sigma`, `gesture.model.decoding` for `decoder_weights` ("float32"
+    `Generator` for `smoothing_sigma`, `gesture.decoding` for `decoder_weights` ("float32"
     or "int8", CPU only) and `cuda_graph_frames` (frame steps per CUDA graph; 0 = none; used on
     CUDA devices only)). Sets the process's float32 precision to the checkpoint's policy
     (`gesture.model.precision`, `model.float32_precision`), so inference computes as training did.
