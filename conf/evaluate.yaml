@@ -52,7 +52,7 @@ official_drop_last_frame: true
 # (layout below), for the organisers' scripts; null writes none.
 export_positions: null
 export_layout:
-  _target_: gesture.evaluation.ExportLayout
+  _target_: gesture.evaluation.export.ExportLayout
   natural: GroundTruth
   condition_prefix: Cond_
 

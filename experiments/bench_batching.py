@@ -14,7 +14,7 @@ Run as `python -m experiments.bench_batching`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from experiments.targets import BenchReport
 from gesture.config import compose_config
-from gesture.data.batching import BucketBatchSampler, padding_fraction
+from gesture.data.batching import BucketBatchSampler
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
 from gesture.data.transcripts import read_transcript
 
@@ -31,6 +31,14 @@ TRANSCRIPTS = SHARED_DATA / "genea2023_bvhview"
 POOLED_SENTENCES = 2000
 POOL_SEED = 0
 EPOCHS = 10
+
+
+def padding_fraction(batches: Sequence[Sequence[int]], lengths: Sequence[int]) -> float:
+    """Fraction of padded frames over all frames of the padded batches."""
+    lengths = np.asarray(lengths)
+    padded = sum(len(b) * lengths[list(b)].max() for b in batches)
+    real = sum(lengths[list(b)].sum() for b in batches)
+    return float(1.0 - real / padded) if padded else 0.0
 
 
 def sentence_lengths(tsvs: list[Path], cfg: DictConfig) -> np.ndarray:

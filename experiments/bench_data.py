@@ -25,9 +25,9 @@ import hydra
 import soundfile
 from omegaconf import DictConfig
 
+from experiments.configs import demo_data_config
 from experiments.targets import BenchReport, Target
 from gesture.audio import extract_audio_features
-from gesture.config import demo_data_config
 from gesture.data.cache import FileDigests
 from gesture.data.datamodule import GestureDataModule
 from gesture.data.demo import ensure_demo_dataset

@@ -28,9 +28,10 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.configs import paper_net
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
-from gesture.config import compose_config, paper_net
+from gesture.config import compose_config
 from gesture.model.decoding import Decoding, build_stepper, decoding_with
 from gesture.model.int8_stepper import full_range_is_exact, int8_engine_available
 from gesture.model.seq2seq import HybridSeq2Seq

@@ -20,8 +20,9 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.configs import paper_net
 from experiments.targets import BenchReport, Target
-from gesture.config import compose_config, paper_net
+from gesture.config import compose_config
 from gesture.generate import decoding_threads
 from gesture.model.decoding import build_decoding
 from gesture.model.int8_stepper import int8_engine_available

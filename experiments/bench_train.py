@@ -22,9 +22,10 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.configs import paper_net
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
-from gesture.config import compose_config, paper_net
+from gesture.config import compose_config
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq, prediction_segments
 from gesture.training.curriculum import curriculum_teacher_mask

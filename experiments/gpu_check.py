@@ -121,7 +121,8 @@ def graphs_recorded(steps) -> bool:
 
 def check_graphs(index: int) -> Outcome:
     """Graphed decoding and the graphed look-ahead on cuda:`index` against plain stepping."""
-    from gesture.config import compose_config, paper_net
+    from experiments.configs import paper_net
+    from gesture.config import compose_config
     from gesture.model.decoding import GraphedDecoding, build_stepper
     from gesture.model.step_runners import EagerSteps, GraphedSteps
     from gesture.model.stepper import FrameStepper
@@ -193,7 +194,7 @@ def check_lstm_under_bf16() -> Outcome:
 
 def check_bf16_curriculum_step() -> Outcome:
     """One bf16-mixed training step with the curriculum: finite loss, finite non-zero decoder gradients."""
-    from gesture.config import paper_net
+    from experiments.configs import paper_net
     from gesture.training.module import masked_l1
 
     device = gpu(0)
@@ -235,7 +236,8 @@ def look_ahead_error(net, inputs: dict[str, torch.Tensor]) -> float:
 
 def check_look_ahead_against_fused() -> Outcome:
     """The look-ahead against the fused pass under the config's precision policy (and torch's defaults)."""
-    from gesture.config import compose_config, paper_net
+    from experiments.configs import paper_net
+    from gesture.config import compose_config
     from gesture.model.precision import set_float32_precision
 
     policy = compose_config("train", ["paths.output_dir=unused"]).model.float32_precision

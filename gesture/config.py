@@ -1,6 +1,6 @@
-"""Composing the project's Hydra configs (`conf/`) from code: tests, `gesture.demo`, notebooks; and
-the `${gesture.checkout:}` resolver the configs use (registered on import; every entry point imports
-this module through `gesture.cli`)."""
+"""Composing the project's Hydra configs (`conf/`) from code (tests, `gesture.demo`, notebooks),
+the resolvers the configs use (registered on import; every entry point imports this module through
+`gesture.cli`), and the config keys that moved, refused with the key that replaced them."""
 
 from __future__ import annotations
 
@@ -9,13 +9,59 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
+from gesture.errors import InputError
+
 CHECKOUT_DIR = Path(__file__).resolve().parents[1]
 CONF_DIR = CHECKOUT_DIR / "conf"
-# `${gesture.checkout:}` in a config: the folder that holds the `gesture` package and `conf/` (the
-# repository checkout for a source install), whatever folder the command is run in.
-CHECKOUT_RESOLVER = "gesture.checkout"
-if not OmegaConf.has_resolver(CHECKOUT_RESOLVER):
-    OmegaConf.register_new_resolver(CHECKOUT_RESOLVER, lambda: str(CHECKOUT_DIR))
+
+# Config keys that moved: old key -> the key that holds the setting now.
+MOVED_KEYS = {"model.free_run_sentences": "data.val_free_run_sentences"}
+
+
+def frame_count(seconds: float, fps: float) -> int:
+    """`${gesture.frames:SECONDS,FPS}`: the number of frames in `seconds` at `fps`, rounded."""
+    return round(float(seconds) * float(fps))
+
+
+def joint_list(name: str) -> list[str]:
+    """`${gesture.joints:NAME}`: the named joint selection of `gesture.motion.joint_sets.JOINT_SETS`."""
+    from gesture.motion.joint_sets import JOINT_SETS
+
+    if name not in JOINT_SETS:
+        raise InputError(f"${{gesture.joints:{name}}}: no such joint list (known: {', '.join(JOINT_SETS)})")
+    return list(JOINT_SETS[name])
+
+
+# The resolvers of conf/: `${gesture.checkout:}` is the folder that holds the `gesture` package and
+# `conf/` (the repository checkout for a source install), whatever folder the command is run in.
+RESOLVERS = {
+    "gesture.checkout": lambda: str(CHECKOUT_DIR),
+    "gesture.frames": frame_count,
+    "gesture.joints": joint_list,
+}
+for _name, _resolver in RESOLVERS.items():
+    if not OmegaConf.has_resolver(_name):
+        OmegaConf.register_new_resolver(_name, _resolver)
+
+
+def check_moved_keys(overrides: list[str]) -> None:
+    """InputError for the first command-line override (`KEY=VALUE`, `+KEY=VALUE`, `~KEY`) of a key
+    that moved, naming the key to set instead."""
+    for override in overrides:
+        key = override.lstrip("+~").partition("=")[0]
+        if key in MOVED_KEYS:
+            raise InputError(f"{key} is no longer a setting: set {MOVED_KEYS[key]} instead")
+
+
+def without_moved_keys(config: dict) -> dict:
+    """A resolved run config (as a checkpoint carries it) without the keys that moved since it was
+    written; such a config holds each setting at its new key too, so nothing is lost."""
+    config = {**config}
+    for key in MOVED_KEYS:
+        section, _, leaf = key.rpartition(".")
+        if isinstance(config.get(section), dict) and leaf in config[section]:
+            config[section] = {k: v for k, v in config[section].items() if k != leaf}
+    return config
 
 
 def compose_config(name: str, overrides: list[str]) -> DictConfig:
@@ -24,24 +70,6 @@ def compose_config(name: str, overrides: list[str]) -> DictConfig:
     There is no Hydra runtime here, so `paths.output_dir` (and anything else that reads
     `${hydra:...}`) must be given as an override before it is resolved.
     """
+    check_moved_keys(overrides)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name=name, overrides=overrides)
-
-
-def paper_net():
-    """The DSI net at the paper's size (the model of `+experiment=genea22`), random weights."""
-    import hydra
-
-    cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"])
-    return hydra.utils.instantiate(cfg.model).net
-
-
-def demo_data_config(root: Path, cache: Path, *overrides: str) -> DictConfig:
-    """The demo experiment's `data` config pointed at an existing dataset `root` and a feature cache
-    `cache` (no builder: nothing is generated), with further `data.*` overrides."""
-    cfg = compose_config(
-        "train",
-        ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null",
-         "paths.output_dir=unused", *overrides],
-    )  # fmt: skip
-    return cfg.data

@@ -21,8 +21,9 @@ from omegaconf import DictConfig, ListConfig
 
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
-from gesture.evaluation import evaluate_folders, markdown_report, write_report
+from gesture.evaluation.compare import evaluate_folders
 from gesture.evaluation.fgd import load_fgd
+from gesture.evaluation.report import markdown_report, write_report
 
 log = logging.getLogger(__name__)
 

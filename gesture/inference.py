@@ -33,6 +33,7 @@ from scipy.ndimage import gaussian_filter1d
 from tqdm import tqdm
 
 from gesture.audio import extract_audio_features
+from gesture.config import without_moved_keys
 from gesture.errors import InputError
 from gesture.files import ensure_dir
 from gesture.model.decoding import DECODER_WEIGHTS, Decoding, build_decoding
@@ -190,7 +191,7 @@ def load_generator(
     checkpoint = read_checkpoint(path, device)
     extra = checkpoint["gesture"]
     config = _entry(extra, "config", dict, path)
-    module = _build_module(config, checkpoint, path)
+    module = _build_module(without_moved_keys(config), checkpoint, path)
     set_float32_precision(module.float32_precision)
     net = module.net.to(device).eval()
     stats = {name: _entry(extra, name, torch.Tensor, path).to(device, torch.float32) for name in _STATISTICS}

@@ -21,6 +21,7 @@ from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import check_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
 from gesture.hydra_extras import exit_if_plugin_missing
@@ -184,5 +185,6 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
+    run_reporting_input_errors(lambda: check_moved_keys(sys.argv[1:]), debug="debug=true" in sys.argv)
     exit_if_plugin_missing(sys.argv[1:])
     main()

@@ -34,6 +34,14 @@ def demo_dataset(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def demo_cache(tmp_path_factory) -> Path:
+    """A feature cache folder shared by the in-process runs on `demo_dataset`: entries are keyed by
+    file contents and settings, so the first run fills it and the others (and corrupted copies of
+    the dataset, but for their corrupted file) read it."""
+    return tmp_path_factory.mktemp("demo_cache")
+
+
+@pytest.fixture(scope="session")
 def demo_run(demo_dataset, tmp_path_factory) -> tuple[Path, str]:
     """A demo training on `demo_dataset` as a user runs it: (its log folder, its stdout)."""
     from tests.demo_training import train_demo

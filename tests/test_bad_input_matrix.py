@@ -1,19 +1,25 @@
-"""Bad input through the user-facing commands, run in subprocesses as a user runs them.
+"""Bad input through the user-facing commands, as a user runs them.
 
 Each case copies the session's demo dataset (hard links), corrupts one file, runs `gesture.train`,
 `gesture.generate`, `gesture.evaluate` or `gesture.data.demo`, and checks what the user sees: exit
 status 2 and one `error:` line naming the file and the problem, no traceback (`debug=true` shows
-one), or a run that works. docs/bad_input.md is this matrix as a table.
+one), or a run that works. Most cases run the command's job in this process, composed and reported
+as its `main` does (`run`); those whose behaviour is the process itself (Hydra's own folder
+callbacks and override errors, a printed traceback, one training and one generation row that prove
+the exit status) run it in a subprocess (`run_process`). docs/bad_input.md is this matrix as a table.
 """
 
 from __future__ import annotations
 
+import io
+import logging
 import os
 import re
 import shutil
 import subprocess
 import sys
 from collections.abc import Callable
+from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,24 +30,46 @@ import torch
 from scipy.signal import resample_poly
 
 from gesture.audio import feature_frame_count
+from gesture.cli import run_reporting_input_errors
+from gesture.config import compose_config
+from gesture.evaluate import run as evaluate
+from gesture.generate import generate
 from gesture.motion import GENEA_56, joint_positions, read_bvh
+from gesture.motion.representation import FEATURES_PER_JOINT
+from gesture.train import train
 from tests.demo_training import TINY_NET, environment
 
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
-# A checkpoint of another pose width: the first 50 of the 56 pose joints (12 numbers each).
+# A checkpoint of another pose width: the first 50 of the 56 pose joints.
 NARROW_JOINTS = GENEA_56[:50]
 NARROW = [
     f"data.pose_joints=[{','.join(NARROW_JOINTS)}]",
-    f"model.decoder.pose_dim={12 * len(NARROW_JOINTS)}",
+    f"model.decoder.pose_dim={FEATURES_PER_JOINT * len(NARROW_JOINTS)}",
 ]
 TRAIN_RECORDING = "trn_demo_001"
 
+# `python -m MODULE` -> (its root config, its job), as the module's `main` runs them.
+JOBS: dict[str, tuple[str, Callable]] = {
+    "gesture.train": ("train", train),
+    "gesture.generate": ("generate", generate),
+    "gesture.evaluate": ("evaluate", evaluate),
+}
 
-def run(*command: str) -> subprocess.CompletedProcess:
-    """Run `python -m ...` in the repository, unbuffered, on one thread (small nets on a shared
-    machine run many times faster without thread hand-offs)."""
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One torch thread, as the subprocesses run (OMP_NUM_THREADS=1): small nets on a shared
+    machine run many times faster without thread hand-offs."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def run_process(*command: str) -> subprocess.CompletedProcess:
+    """Run `python -m ...` in the repository, unbuffered, on one thread."""
     return subprocess.run(
         [sys.executable, "-m", *command],
         cwd=REPO,
@@ -50,6 +78,32 @@ def run(*command: str) -> subprocess.CompletedProcess:
         env=environment(),
         timeout=300,
     )
+
+
+def run(module: str, *overrides: str) -> subprocess.CompletedProcess:
+    """`python -m module overrides` in this process: the config composed (the run folder is
+    `paths.log_dir/<task>/<experiment>/runs/in_process`, as Hydra would name it), the job run and its
+    input errors reported as the module's `main` does; stdout, and stderr with the log records of
+    `gesture`, captured; the exit status 2 of a reported error or 0."""
+    config_name, job = JOBS[module]
+    cfg = compose_config(config_name, [*overrides, "paths.output_dir=unset"])
+    task, experiment = cfg.task_name, cfg.get("experiment_name", "default")
+    cfg.paths.output_dir = f"{cfg.paths.log_dir}/{task}/{experiment}/runs/in_process"
+    stdout, stderr = io.StringIO(), io.StringIO()
+    handler = logging.StreamHandler(stderr)
+    logger = logging.getLogger("gesture")
+    level, logger.level = logger.level, logging.INFO
+    logger.addHandler(handler)
+    returncode = 0
+    try:
+        with redirect_stdout(stdout), redirect_stderr(stderr):
+            run_reporting_input_errors(lambda: job(cfg), debug=False)
+    except SystemExit as stopped:
+        returncode = stopped.code
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    return subprocess.CompletedProcess([module, *overrides], returncode, stdout.getvalue(), stderr.getvalue())
 
 
 def error_line(done: subprocess.CompletedProcess) -> str:
@@ -99,10 +153,9 @@ def replace_file(path: Path, data: bytes | str) -> None:
 
 
 @pytest.fixture(scope="module")
-def tiny_run(demo_dataset, tmp_path_factory) -> tuple[Path, Path]:
+def tiny_run(demo_dataset, demo_cache, tmp_path_factory) -> tuple[Path, Path]:
     """One epoch of the tiny net on the demo dataset: (its last.ckpt, the feature cache it filled)."""
-    cache = tmp_path_factory.mktemp("matrix_cache")
-    return train_checkpoint(demo_dataset, tmp_path_factory.mktemp("tiny_run"), cache), cache
+    return train_checkpoint(demo_dataset, tmp_path_factory.mktemp("tiny_run"), demo_cache), demo_cache
 
 
 @pytest.fixture(scope="module")
@@ -244,10 +297,16 @@ BAD_TRAINING_DATA = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("case", BAD_TRAINING_DATA.values(), ids=BAD_TRAINING_DATA.keys())
+# The row run as a real process: the one-line error and exit status 2 of `python -m gesture.train`.
+IN_A_PROCESS = "binary BVH"
+
+
+@pytest.mark.parametrize("case", BAD_TRAINING_DATA.keys())
 def test_bad_training_data_stops_with_one_line(case, dataset, cache, tmp_path):
-    bad = case.corrupt(dataset)
-    assert_error(run(*train_command(dataset, tmp_path / "logs", cache)), bad, case.problem)
+    bad = BAD_TRAINING_DATA[case].corrupt(dataset)
+    command = train_command(dataset, tmp_path / "logs", cache)
+    done = run_process(*command) if case == IN_A_PROCESS else run(*command)
+    assert_error(done, bad, BAD_TRAINING_DATA[case].problem)
 
 
 def test_bvh_of_a_real_other_skeleton(shared_data, dataset, cache, tmp_path):
@@ -279,7 +338,7 @@ def test_run_folder_that_cannot_be_created(multirun, dataset, cache, tmp_path):
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("a file where the runs should go")
     command = train_command(dataset, blocker / "logs", cache)
-    done = run(command[0], *(["-m"] if multirun else []), *command[1:])
+    done = run_process(command[0], *(["-m"] if multirun else []), *command[1:])
     assert_error(done, blocker / "logs", r"cannot create the run folder: a file is in the way")
 
 
@@ -287,7 +346,7 @@ def test_evaluate_output_that_cannot_be_created(demo_dataset, tmp_path):
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("")
     natural = demo_dataset / "val" / "bvh"
-    done = run(*evaluate_command(natural, natural, blocker / "report"))
+    done = run_process(*evaluate_command(natural, natural, blocker / "report"))
     assert_error(done, blocker / "report", r"cannot create the run folder: a file is in the way")
 
 
@@ -329,7 +388,7 @@ def test_resume_from_checkpoint_of_another_pose_width(narrow_checkpoint, demo_da
 def generate_command(checkpoint: Path, source: Path, output: Path, *overrides: str) -> list[str]:
     return [
         "gesture.generate", f"checkpoint={checkpoint}", f"input={source}", f"output={output}",
-        f"paths.log_dir={output.parent / 'logs'}", "progress=false", *overrides,
+        f"paths.log_dir={output.parent / 'logs'}", "progress=false", "threads=1", *overrides,
     ]  # fmt: skip
 
 
@@ -344,13 +403,13 @@ def speech(demo_dataset, tmp_path_factory) -> Path:
 
 def test_truncated_checkpoint(tiny_checkpoint, speech, tmp_path):
     bad = truncated_copy(tiny_checkpoint, tmp_path / "last.ckpt")
-    done = run(*generate_command(bad, speech, tmp_path / "out"))
+    done = run_process(*generate_command(bad, speech, tmp_path / "out"))
     assert_error(done, bad, r"not a readable checkpoint \(truncated or corrupt file\?\)")
 
 
 def test_debug_true_shows_the_traceback(tiny_checkpoint, speech, tmp_path):
     bad = truncated_copy(tiny_checkpoint, tmp_path / "last.ckpt")
-    done = run(*generate_command(bad, speech, tmp_path / "out", "debug=true"))
+    done = run_process(*generate_command(bad, speech, tmp_path / "out", "debug=true"))
     assert done.returncode != 0
     assert "Traceback" in done.stderr and "InputError" in done.stderr and str(bad) in done.stderr
 
@@ -403,7 +462,7 @@ def test_unreadable_file_among_good_ones(tiny_checkpoint, speech, tmp_path):
 
 
 def test_unknown_generate_key_names_the_key(tiny_checkpoint, speech, tmp_path):
-    done = run(*generate_command(tiny_checkpoint, speech, tmp_path / "out", "smoothing=2"))
+    done = run_process(*generate_command(tiny_checkpoint, speech, tmp_path / "out", "smoothing=2"))
     assert done.returncode == 1 and "Traceback" not in done.stderr
     assert done.stderr.splitlines()[0] == "Could not override 'smoothing'."
 
@@ -472,13 +531,13 @@ def test_evaluate_natural_motion_at_120_fps(dataset, tmp_path):
 
 def test_demo_builder_refuses_a_folder_that_is_not_a_demo_dataset(tmp_path):
     (tmp_path / "notes.txt").write_text("my own files")
-    done = run("gesture.data.demo", str(tmp_path), "--minutes", "1")
+    done = run_process("gesture.data.demo", str(tmp_path), "--minutes", "1")
     assert_error(done, tmp_path, "not a demo dataset")
     assert (tmp_path / "notes.txt").read_text() == "my own files"
 
 
 def test_demo_builder_refuses_recordings_too_short(tmp_path):
-    done = run("gesture.data.demo", str(tmp_path / "demo"), "--minutes", "0.1")
+    done = run_process("gesture.data.demo", str(tmp_path / "demo"), "--minutes", "0.1")
     assert_error(done, "demo dataset", r"recordings of 6\.0 s, but each needs at least 15\.0 s")
     assert not (tmp_path / "demo").exists()
 
@@ -486,7 +545,7 @@ def test_demo_builder_refuses_recordings_too_short(tmp_path):
 def test_demo_builder_refuses_a_file_as_folder(tmp_path):
     target = tmp_path / "demo"
     target.write_text("a file")
-    assert_error(run("gesture.data.demo", str(target), "--minutes", "1"), target, "not a folder")
+    assert_error(run_process("gesture.data.demo", str(target), "--minutes", "1"), target, "not a folder")
 
 
 # ----- silence, with the session's trained demo model (last: its training rebuilds the demo data) -----

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import torch
 
+from experiments.bench_batching import padding_fraction
 from gesture.data.batching import (
     BucketBatchSampler,
     Normalisation,
     SentenceDataset,
     SentenceSample,
     collate_sentences,
-    padding_fraction,
 )
 
 

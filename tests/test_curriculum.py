@@ -39,7 +39,7 @@ def test_self_fed_frames_follow_floor_epoch_times_rate_capped(
 
 
 def test_schedule_refuses_negative_settings() -> None:
-    with pytest.raises(ValueError, match="curriculum.py"):
+    with pytest.raises(ValueError, match=r"rate and max_self_fed must be >= 0, got 3, -0.1, 10"):
         curriculum_self_fed_frames(3, -0.1, 10)
 
 

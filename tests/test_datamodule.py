@@ -15,7 +15,8 @@ import soundfile as sf
 import torch
 
 import gesture.data.datamodule as datamodule_module
-from gesture.config import compose_config, demo_data_config
+from experiments.configs import demo_data_config
+from gesture.config import compose_config
 from gesture.data.batching import SentenceDataset
 from gesture.data.cache import CachedRecording, FileDigests
 from gesture.data.transcripts import Word

@@ -16,9 +16,11 @@ from hydra.utils import instantiate
 
 from gesture.data.demo_skeleton import demo_skeleton
 from gesture.evaluate import generated_folders, run
-from gesture.evaluation import ExportLayout, evaluate_folders, write_report
+from gesture.evaluation.compare import evaluate_folders
+from gesture.evaluation.export import ExportLayout
 from gesture.evaluation.fgd import load_fgd
 from gesture.evaluation.metrics import MetricSettings, per_joint_jerk
+from gesture.evaluation.report import write_report
 from gesture.motion import Motion, Skeleton, joint_positions, parse_bvh, write_bvh
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from gesture.config import paper_net
+from experiments.configs import paper_net
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.seq2seq import (

@@ -1,11 +1,14 @@
-"""The Hydra configs: the paper's numbers in +experiment=genea22, and a full-size net."""
+"""The Hydra configs: the paper's numbers in the group defaults (+experiment=genea22), a full-size
+net, the joint lists the configs name, and the keys that moved."""
 
 from __future__ import annotations
 
 import hydra
 import pytest
+from omegaconf import OmegaConf
 
-from gesture.config import compose_config
+from gesture.config import check_moved_keys, compose_config, without_moved_keys
+from gesture.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +29,47 @@ def test_genea22_carries_the_paper_numbers(genea22):
     assert cfg.data.segmentation.max_gap_s == 0.5 and cfg.data.segmentation.max_duration_s == 30.0
     assert (cfg.callbacks.curriculum.teacher_frames, cfg.callbacks.curriculum.rate) == (10, 0.01)
     assert cfg.model._target_ == "gesture.training.module.GestureModule"
+    assert cfg.model.encoder_window == 900  # 30 s at 30 fps
+
+
+def test_the_paper_is_the_group_defaults(genea22):
+    defaults = OmegaConf.to_container(compose_config("train", ["paths.output_dir=unused"]), resolve=True)
+    paper = OmegaConf.to_container(genea22, resolve=True)
+    assert paper.pop("experiment_name") == "genea22" and defaults.pop("experiment_name") == "default"
+    assert paper == defaults
+
+
+def test_encoder_window_follows_the_longest_sentence():
+    cfg = compose_config(
+        "train", ["data.segmentation.max_duration_s=10", "data.fps=25", "paths.output_dir=unused"]
+    )
+    assert cfg.model.encoder_window == 250
+
+
+def test_evaluation_tiers_name_their_joint_lists():
+    full, upper = (
+        compose_config("evaluate", ["natural=N", "output=O", f"evaluation={tier}"]).evaluation.joints
+        for tier in ("genea22_full_body", "genea22_upper_body")
+    )
+    assert len(full) == len(set(full)) == 58 and len(upper) == 54
+    assert list(upper) == [joint for joint in full if "leg" not in joint]
+
+
+@pytest.mark.parametrize("override", ["model.free_run_sentences=3", "+model.free_run_sentences=3"])
+def test_a_moved_key_names_its_new_key(override):
+    with pytest.raises(InputError, match=r"^model\.free_run_sentences .*set data\.val_free_run_sentences"):
+        compose_config("train", ["+experiment=demo", override, "paths.output_dir=unused"])
+    with pytest.raises(InputError):
+        check_moved_keys([override])
+
+
+def test_a_run_config_written_before_the_key_moved_builds_the_model(genea22):
+    old = OmegaConf.to_container(genea22, resolve=True)
+    old["model"]["free_run_sentences"] = old["data"]["val_free_run_sentences"]
+    config = without_moved_keys(old)
+    assert "free_run_sentences" not in config["model"] and config["data"] == old["data"]
+    assert "free_run_sentences" in old["model"]  # the checkpoint's own dict is left as it is
+    assert hydra.utils.instantiate(config["model"]).net is not None
 
 
 def test_full_size_net_has_about_24m_parameters(genea22):

@@ -9,7 +9,8 @@ import hydra
 import pytest
 import torch
 
-from gesture.config import compose_config, demo_data_config
+from experiments.configs import demo_data_config
+from gesture.config import compose_config
 from gesture.data.batching import collate_sentences
 from gesture.train import train
 from gesture.training.module import GestureModule, masked_l1

@@ -29,6 +29,8 @@ last_checkpoint:
 rng_state:
   _target_: gesture.training.checkpointing.RngStateCallback
 
+# The paper's curriculum (after Dance Revolution): p = floor(epoch x rate) self-fed frames, at most
+# max_self_fed, then teacher_frames teacher-forced ones, repeating.
 curriculum:
   _target_: gesture.training.curriculum.CurriculumCallback
   teacher_frames: 10

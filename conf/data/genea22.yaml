@@ -16,17 +16,17 @@ splits:
 fps: 30
 audio:
   sample_rate: 24000   # a multiple of fps: hop = 800 samples exactly
-  n_mfcc: 20
+  n_mfcc: 20           # MFCC 20 + delta 20 = 40 per frame (model.encoder.audio_dim)
   n_fft: 2048
   # Top of the mel filterbank, Hz. 8000 is the band of 16 kHz audio, which the GENEA 2022 baseline
   # loads: features (and motion) then do not depend on whether a file comes at 16, 22.05 or 44.1 kHz,
   # whose empty upper bands would otherwise shift the MFCCs. null: the full band (sample_rate / 2).
   fmax_hz: 8000
 segmentation:
-  max_gap_s: 0.5
-  max_duration_s: 30.0
+  max_gap_s: 0.5        # a longer pause starts a new sentence
+  max_duration_s: 30.0  # sentences under 30 s (900 frames; model.encoder_window)
   long_sentences: drop   # or split (at the largest gap)
-# Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56.
+# Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56 (joint_sets.py).
 pose_joints: null
 std_floor: 0.01
 # Audio may end a little before the motion; more than this is an error.

@@ -1,61 +1,6 @@
-# GENEA 2022 evaluation joints, upper-body tier: 54 joints (the full-body list without the legs), in BVH order: the list of the organisers'
-# genea_numerical_evaluations bvh2npy.py (3D positions of these joints, x y z each, make the
-# 162 columns of their .npy files).
+# GENEA 2022 evaluation joints, upper-body tier: the full-body list without the legs
+# (gesture/motion/joint_sets.py).
 name: genea22_upper_body
 # Whether the report may set numbers on these joints beside the paper's (the paper reports the full-body tier only).
 paper_tier: false
-joints:
-  - body_world
-  - b_root
-  - b_spine0
-  - b_spine1
-  - b_spine2
-  - b_spine3
-  - b_neck0
-  - b_head
-  - b_r_shoulder
-  - p_r_scap
-  - b_r_arm
-  - b_r_arm_twist
-  - b_r_forearm
-  - b_r_wrist_twist
-  - b_r_wrist
-  - b_r_index1
-  - b_r_index2
-  - b_r_index3
-  - b_r_ring1
-  - b_r_ring2
-  - b_r_ring3
-  - b_r_middle1
-  - b_r_middle2
-  - b_r_middle3
-  - b_r_pinky1
-  - b_r_pinky2
-  - b_r_pinky3
-  - b_r_thumb0
-  - b_r_thumb1
-  - b_r_thumb2
-  - b_r_thumb3
-  - b_l_shoulder
-  - p_l_scap
-  - b_l_arm
-  - b_l_arm_twist
-  - b_l_forearm
-  - b_l_wrist_twist
-  - b_l_wrist
-  - b_l_thumb0
-  - b_l_thumb1
-  - b_l_thumb2
-  - b_l_thumb3
-  - b_l_index1
-  - b_l_index2
-  - b_l_index3
-  - b_l_middle1
-  - b_l_middle2
-  - b_l_middle3
-  - b_l_ring1
-  - b_l_ring2
-  - b_l_ring3
-  - b_l_pinky1
-  - b_l_pinky2
-  - b_l_pinky3
+joints: ${gesture.joints:genea22_upper_body}

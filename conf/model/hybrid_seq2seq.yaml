@@ -23,8 +23,9 @@ decoder:
   num_layers: 3
   conditioning: concat
 
-# Inputs longer than the training maximum (30 s) are encoded in overlapping windows.
-encoder_window: 900
+# Inputs longer than the training maximum (data.segmentation.max_duration_s, in frames at data.fps:
+# 900) are encoded in overlapping windows of that many frames.
+encoder_window: ${gesture.frames:${data.segmentation.max_duration_s},${data.fps}}
 encoder_overlap: 150
 
 optimizer:
@@ -45,6 +46,6 @@ cuda_graph_cache: 32
 # (TensorFloat-32 on Ampere and later: faster, about 1e-3 relative). No effect on CPU.
 float32_precision: ieee
 
-# Validation also generates free-running on this many fixed val sentences (L1 + a figure).
-free_run_sentences: ${data.val_free_run_sentences}
+# Validation also generates free-running on data.val_free_run_sentences fixed val sentences
+# (L1 + a figure of this joint's height).
 figure_joint: b_r_wrist

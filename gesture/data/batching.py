@@ -198,11 +198,3 @@ class BucketBatchSampler(Sampler[list[int]]):
         if not self.shuffle:
             return math.ceil(len(self._evaluation_share()) / self.batch_size)
         return self._shuffled_batch_count() // self.num_replicas
-
-
-def padding_fraction(batches: Sequence[Sequence[int]], lengths: Sequence[int]) -> float:
-    """Fraction of padded frames over all frames of the padded batches."""
-    lengths = np.asarray(lengths)
-    padded = sum(len(b) * lengths[list(b)].max() for b in batches)
-    real = sum(lengths[list(b)].sum() for b in batches)
-    return float(1.0 - real / padded) if padded else 0.0

@@ -34,6 +34,7 @@ from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import DataNotFoundError, InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import GENEA_56, format_bvh, read_bvh, to_pose_features
+from gesture.motion.representation import FEATURES_PER_JOINT
 
 log = logging.getLogger(__name__)
 
@@ -381,4 +382,4 @@ class GestureDataModule(L.LightningDataModule):
 
     @property
     def pose_dim(self) -> int:
-        return 12 * len(self.pose_joints)
+        return FEATURES_PER_JOINT * len(self.pose_joints)

@@ -25,7 +25,7 @@ def curriculum_self_fed_frames(epoch: int, lam: float, p_max: int) -> int:
     """
     if epoch < 0 or lam < 0 or p_max < 0:
         raise ValueError(
-            f"curriculum.py: epoch, rate and max_self_fed must be >= 0, got {epoch}, {lam}, {p_max}"
+            f"the curriculum's epoch, rate and max_self_fed must be >= 0, got {epoch}, {lam}, {p_max}"
         )
     return min(math.floor(epoch * Fraction(repr(float(lam)))), p_max)
 
@@ -39,7 +39,7 @@ def curriculum_teacher_mask(
     of a batch (expand it to `(B, length)`).
     """
     if length < 0 or p < 0 or q < 0:
-        raise ValueError(f"curriculum.py: length, p and q must be >= 0, got {length}, {p}, {q}")
+        raise ValueError(f"a teacher mask's length, p and q must be >= 0, got {length}, {p}, {q}")
     if p == 0:
         return torch.ones(length, dtype=torch.bool, device=device)
     return torch.arange(length, device=device) % (p + q) >= p
@@ -56,14 +56,10 @@ class CurriculumCallback(Callback):
     def __init__(self, teacher_frames: int, rate: float, max_self_fed: int) -> None:
         super().__init__()
         if teacher_frames < 1:
-            raise ValueError(
-                f"curriculum.py: teacher_frames must be >= 1, got {teacher_frames} "
-                "(set callbacks.curriculum.teacher_frames)"
-            )
+            raise ValueError(f"callbacks.curriculum.teacher_frames must be >= 1, got {teacher_frames}")
         if rate < 0 or max_self_fed < 0:
             raise ValueError(
-                f"curriculum.py: rate and max_self_fed must be >= 0, got {rate}, {max_self_fed} "
-                "(set callbacks.curriculum.rate / max_self_fed)"
+                f"callbacks.curriculum.rate and max_self_fed must be >= 0, got {rate}, {max_self_fed}"
             )
         self.teacher_frames = teacher_frames
         self.rate = rate

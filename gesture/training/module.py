@@ -49,7 +49,6 @@ class GestureModule(L.LightningModule):
             the config keeps them at the top of `model` so sweeps read `model.decoder.hidden_size=...`.
         optimizer: a partial optimizer (Hydra `_partial_: true`), called with the parameters.
         scheduler: optional partial LR scheduler, called with the optimizer; it steps on `val/loss`.
-        free_run_sentences: how many fixed val sentences to generate free-running each validation.
         figure_joint: the joint whose height the validation figure plots.
         cuda_graph_look_ahead: on CUDA, run the curriculum's self-fed steps as CUDA graph replays
             (`HybridSeq2Seq`); the results are the same either way.
@@ -67,7 +66,6 @@ class GestureModule(L.LightningModule):
         encoder_overlap: int,
         optimizer: Callable,
         scheduler: Callable | None = None,
-        free_run_sentences: int = 4,
         figure_joint: str = "b_r_wrist",
         cuda_graph_look_ahead: bool = True,
         cuda_graph_cache: int | None = None,
@@ -80,7 +78,6 @@ class GestureModule(L.LightningModule):
         self.float32_precision = check_float32_precision(float32_precision)
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
-        self.free_run_sentences = free_run_sentences
         self.figure_joint = figure_joint
         # (self-fed frames p, teacher-forced frames q); CurriculumCallback sets it every epoch.
         self.curriculum: tuple[int, int] = (0, 1)
@@ -213,8 +210,9 @@ class GestureModule(L.LightningModule):
         return self.net.generate(audio, start, padding_mask)
 
     def on_validation_epoch_end(self) -> None:
+        """Free-running L1 (and a figure) on the datamodule's `val_free_run_sentences` fixed val sentences."""
         datamodule = getattr(self.trainer, "datamodule", None)
-        if self.free_run_sentences <= 0 or datamodule is None or self.trainer.sanity_checking:
+        if datamodule is None or datamodule.val_free_run_sentences <= 0 or self.trainer.sanity_checking:
             return
         batch = datamodule.free_run_batch()
         batch = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in batch.items()}

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from gesture.config import without_moved_keys
 from gesture.errors import InputError
 from gesture.inference import read_checkpoint
 from gesture.training.module import GestureModule
@@ -110,7 +111,7 @@ def changed_settings(saved: object, current: object, prefix: str) -> list[str]:
 def warn_on_changed_settings(content: dict, run_config: dict, ckpt_path: str) -> None:
     """Log a warning naming the model and data settings in which `run_config` differs from the
     config the checkpoint was written with (paths and run folders are expected to differ)."""
-    saved = content.get("gesture", {}).get("config") or {}
+    saved = without_moved_keys(content.get("gesture", {}).get("config") or {})
     changes = [
         change
         for section in COMPARED_SECTIONS
