@@ -339,7 +339,8 @@ def test_run_folder_that_cannot_be_created(multirun, dataset, cache, tmp_path):
     blocker.write_text("a file where the runs should go")
     command = train_command(dataset, blocker / "logs", cache)
     done = run_process(command[0], *(["-m"] if multirun else []), *command[1:])
-    assert_error(done, blocker / "logs", r"cannot create the run folder: a file is in the way")
+    kind = "sweep" if multirun else "run"
+    assert_error(done, blocker / "logs", rf"cannot create the {kind} folder: a file is in the way")
 
 
 def test_evaluate_output_that_cannot_be_created(demo_dataset, tmp_path):
