@@ -121,7 +121,8 @@ def graphs_recorded(steps) -> bool:
 
 def check_graphs(index: int) -> Outcome:
     """Graphed decoding and the graphed look-ahead on cuda:`index` against plain stepping."""
-    from gesture.config import compose_config, paper_net
+    from experiments.configs import paper_net
+from gesture.config import compose_config
     from gesture.decoding.build import build_stepper
     from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps
     from gesture.decoding.float_step import FrameStepper
@@ -194,7 +195,7 @@ def check_lstm_under_bf16() -> Outcome:
 
 def check_bf16_curriculum_step() -> Outcome:
     """One bf16-mixed training step with the curriculum: finite loss, finite non-zero decoder gradients."""
-    from gesture.config import paper_net
+    from experiments.configs import paper_net
     from gesture.training.module import masked_l1
 
     device = gpu(0)
@@ -236,7 +237,8 @@ def look_ahead_error(net, inputs: dict[str, torch.Tensor]) -> float:
 
 def check_look_ahead_against_fused() -> Outcome:
     """The look-ahead against the fused pass under the config's precision policy (and torch's defaults)."""
-    from gesture.config import compose_config, paper_net
+    from experiments.configs import paper_net
+    from gesture.config import compose_config
     from gesture.model.precision import set_float32_precision
 
     policy = compose_config("train", ["paths.output_dir=unused"]).model.float32_precision

@@ -17,6 +17,7 @@ from pathlib import Path
 import hydra
 import torch
 
+from gesture.config import without_moved_keys
 from gesture.errors import InputError
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, parse_bvh, to_pose_features
@@ -59,7 +60,7 @@ def write_payload(
 
 def saved_config(checkpoint: dict) -> dict:
     """The resolved run config a loaded checkpoint was written with ({} when it holds none)."""
-    return checkpoint.get(ENTRY, {}).get("config") or {}
+    return without_moved_keys(checkpoint.get(ENTRY, {}).get("config") or {})
 
 
 def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
@@ -138,7 +139,7 @@ def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
     """The trained module (a `GestureModule`) of a read checkpoint: `config["model"]` builds it
     (the docs/CONTRACTS.md recipe), and its state dict is loaded strictly after a shape check that
     names any mismatch."""
-    config = entry(checkpoint[ENTRY], "config", dict, path)
+    config = without_moved_keys(entry(checkpoint[ENTRY], "config", dict, path))
     try:
         module = hydra.utils.instantiate(entry(config, "model", dict, path))
     except Exception as error:  # instantiate wraps any constructor failure; the config came from the file

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from gesture.config import paper_net
+from experiments.configs import paper_net
 from gesture.decoding.cuda_graphs import GraphedSteps
 from gesture.decoding.float_step import FrameStepper
 from gesture.decoding.frame_loop import EagerSteps

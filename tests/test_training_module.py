@@ -9,8 +9,9 @@ import hydra
 import pytest
 import torch
 
+from experiments.configs import demo_data_config
 from gesture.checkpoint import load_module
-from gesture.config import compose_config, demo_data_config
+from gesture.config import compose_config
 from gesture.data.batching import collate_sentences
 from gesture.train import train
 from gesture.training.module import GestureModule, masked_l1
