@@ -122,7 +122,7 @@ def graphs_recorded(steps) -> bool:
 def check_graphs(index: int) -> Outcome:
     """Graphed decoding and the graphed look-ahead on cuda:`index` against plain stepping."""
     from experiments.configs import paper_net
-from gesture.config import compose_config
+    from gesture.config import compose_config
     from gesture.decoding.build import build_stepper
     from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps
     from gesture.decoding.float_step import FrameStepper
