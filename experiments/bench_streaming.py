@@ -28,9 +28,9 @@ from omegaconf import OmegaConf
 
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
-from gesture.data.demo_skeleton import demo_skeleton
 from gesture.motion import GENEA_56, Motion, format_bvh, to_pose_features
 from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.synthetic.skeleton import demo_skeleton
 
 EXPERIMENT, SECONDS, STREAM_COUNTS, WORKERS = "genea22_streaming", 10.0, (1, 2, 4, 6, 8), 2
 LATENCY_GOAL_S, STREAMS_GOAL = 0.4, 4

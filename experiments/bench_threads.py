@@ -20,11 +20,12 @@ from collections.abc import Callable
 
 import torch
 
+from experiments.configs import paper_net
 from experiments.targets import BenchReport, Target
-from gesture.config import compose_config, paper_net
+from gesture.config import compose_config
+from gesture.decoding import build_decoding
+from gesture.decoding.int8_step import int8_engine_available
 from gesture.generate import decoding_threads
-from gesture.model.decoding import build_decoding
-from gesture.model.int8_stepper import int8_engine_available
 
 FPS, SECONDS, FILES, ROUNDS = 30, 5, 4, 1
 THREADS = (1, 2)

@@ -11,12 +11,12 @@ from tests.test_inference import run_config, save_checkpoint
 
 RATE = 24000
 # A tiny banded net whose encoder windows (40 frames, a new one every 30) the test audio crosses.
-STREAMING = {
-    "model.encoder.attention_window": "[6,2]",
-    "+data.audio.top_db": "null",
-    "model.encoder_window": 40,
-    "model.encoder_overlap": 10,
-}
+STREAMING = (
+    "model.encoder.attention_window=[6,2]",
+    "+data.audio.top_db=null",
+    "model.encoder_window=40",
+    "model.encoder_overlap=10",
+)
 SECONDS = 2.7
 
 
@@ -36,8 +36,8 @@ def features_of(samples: np.ndarray, audio_settings: dict) -> np.ndarray:
     return audio_features_from_samples(samples, RATE, fps=30, **settings)
 
 
-def checkpoint_for(folder: Path, samples: np.ndarray, **settings) -> Path:
-    config = run_config(**settings)
+def checkpoint_for(folder: Path, samples: np.ndarray, *overrides: str) -> Path:
+    config = run_config(*overrides)
     features = features_of(samples, config["data"]["audio"])
     stats = features.mean(0), np.maximum(features.std(0), 0.01).astype(np.float32)
     return save_checkpoint(folder / "net.ckpt", config, stats)

@@ -11,7 +11,7 @@ import torch
 
 from gesture.audio import audio_features_from_samples, read_audio
 from gesture.errors import InputError
-from gesture.inference import load_generator
+from gesture.generator import load_generator
 from gesture.model.banded import banded_windows
 from gesture.streaming import StreamingGenerator, load_streaming_model
 from gesture.streaming.features import StreamingFeatures
@@ -28,7 +28,7 @@ def speech(tmp_path_factory) -> tuple[Path, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory, speech) -> Path:
-    return checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech[1], **STREAMING)
+    return checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech[1], *STREAMING)
 
 
 @pytest.fixture(scope="module")

@@ -30,9 +30,7 @@ TIMEOUT_S = 30.0
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    return load_streaming_model(
-        checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech_like(2.0), **STREAMING)
-    )
+    return load_streaming_model(checkpoint_for(tmp_path_factory.mktemp("ckpt"), speech_like(2.0), *STREAMING))
 
 
 def run_with_server(model, scenario, settings: ServeSettings = SETTINGS):

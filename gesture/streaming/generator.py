@@ -24,11 +24,11 @@ import soxr
 import torch
 
 from gesture.audio.features import feature_frame_count
+from gesture.decoding.build import build_stepper
+from gesture.decoding.float_step import FrameStepper
 from gesture.errors import InputError
-from gesture.inference import Generator, load_generator
+from gesture.generator import Generator, load_generator
 from gesture.model.banded import receptive_field
-from gesture.model.decoding import build_stepper
-from gesture.model.stepper import FrameStepper
 from gesture.motion import Motion
 from gesture.streaming.encoder import StreamingEncoder
 from gesture.streaming.features import StreamingFeatures
