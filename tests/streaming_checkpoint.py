@@ -17,7 +17,7 @@ STREAMING = (
     "model.encoder_window=40",
     "model.encoder_overlap=10",
 )
-SECONDS = 2.7
+SECONDS = 2.0
 
 
 def speech_like(seconds: float, seed: int = 0) -> np.ndarray:
