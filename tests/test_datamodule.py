@@ -242,3 +242,16 @@ def test_the_longest_sentence_fits_the_encoder_window(experiment):
     """Samples span at most max_duration_s * fps frames (`sentence_frame_spans`): one window."""
     cfg = compose_config("train", [f"+experiment={experiment}", "paths.output_dir=unused"])
     assert cfg.data.segmentation.max_duration_s * cfg.data.fps <= cfg.model.encoder_window
+
+
+def test_statistics_are_those_of_the_concatenated_training_frames(ready):
+    """The streaming pass gives numpy's mean and std of every training sentence frame, in float64."""
+    dm, _ = ready
+    samples = dm.datasets["train"].samples
+    for name, column in (("audio", "audio"), ("pose", "poses")):
+        joined = np.concatenate([getattr(s, column) for s in samples]).astype(np.float64)
+        std = np.maximum(joined.std(0), dm.std_floor)
+        np.testing.assert_allclose(
+            getattr(dm.normalisation, f"{name}_mean"), joined.mean(0), rtol=1e-6, atol=1e-6
+        )
+        np.testing.assert_allclose(getattr(dm.normalisation, f"{name}_std"), std, rtol=1e-6)

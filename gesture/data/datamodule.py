@@ -30,6 +30,7 @@ from gesture.data.batching import (
 from gesture.data.cache import CachedRecording, cached_recordings, settings_digest
 from gesture.data.genea import Recording, scan_split
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
+from gesture.data.statistics import ColumnMoments
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import DataNotFoundError, InputError
 from gesture.files import atomic_write_bytes
@@ -260,13 +261,15 @@ class GestureDataModule(L.LightningDataModule):
             with np.load(path, allow_pickle=False) as data:
                 norm = Normalisation(*(data[k] for k in ("audio_mean", "audio_std", "pose_mean", "pose_std")))
                 return norm, str(data["template_bvh"])
-        audio = np.concatenate([s.audio for s in samples]).astype(np.float64)
-        poses = np.concatenate([s.poses for s in samples]).astype(np.float64)
+        audio, poses = ColumnMoments(), ColumnMoments()
+        for sample in samples:
+            audio.add(sample.audio)
+            poses.add(sample.poses)
         norm = Normalisation(
-            audio_mean=audio.mean(0).astype(np.float32),
-            audio_std=np.maximum(audio.std(0), self.std_floor).astype(np.float32),
-            pose_mean=poses.mean(0).astype(np.float32),
-            pose_std=np.maximum(poses.std(0), self.std_floor).astype(np.float32),
+            audio_mean=audio.mean.astype(np.float32),
+            audio_std=np.maximum(audio.std, self.std_floor).astype(np.float32),
+            pose_mean=poses.mean.astype(np.float32),
+            pose_std=np.maximum(poses.std, self.std_floor).astype(np.float32),
         )
         template = self._template_text(self._split_recordings("train")[0].bvh)
         buffer = io.BytesIO()
