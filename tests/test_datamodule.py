@@ -255,3 +255,23 @@ def test_statistics_are_those_of_the_concatenated_training_frames(ready):
             getattr(dm.normalisation, f"{name}_mean"), joined.mean(0), rtol=1e-6, atol=1e-6
         )
         np.testing.assert_allclose(getattr(dm.normalisation, f"{name}_std"), std, rtol=1e-6)
+
+
+def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
+    """A warm setup maps the cache: sentences are views into the mapped files, and the batches are
+    those of the same entries read into memory."""
+    dm, cache = ready
+    mapped = make_datamodule(dm.root, cache)
+    mapped.setup("fit")
+    samples = mapped.datasets["train"].samples
+    assert all(isinstance(s.audio, np.memmap) and isinstance(s.poses, np.memmap) for s in samples)
+    read = [
+        CachedRecording(e.name, e.key, np.array(e.audio), np.array(e.poses), e.words)
+        for e in mapped._load_split("train")
+    ]
+    expected = list(mapped.train_dataloader())
+    mapped.datasets["train"] = SentenceDataset(mapped.sentences(read), mapped.normalisation)
+    for got, want in zip(mapped.train_dataloader(), expected, strict=True):
+        assert got["names"] == want["names"]
+        for name in ("audio", "poses", "start_pose", "padding_mask"):
+            assert torch.equal(got[name], want[name]), name

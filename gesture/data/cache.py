@@ -4,7 +4,9 @@ An entry is one `.npz` file named `<recording>-<key>.npz`, where the key hashes 
 recording's WAV, BVH and TSV and every setting that changes the result (feature settings, pose
 joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
 run leaves either a whole entry or none (and a hidden temporary file, deleted by the next run once
-it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code.
+it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code, and reads
+no features: its audio and poses are memory-mapped (`map_member`), so a process holds only the
+pages it touches, and the processes of one machine (DDP ranks, DataLoader workers) share them.
 
 File contents are hashed once per (path, size, mtime, ctime, inode): the digests are remembered in
 `digests.json` in the cache folder, so a warm start reads only small files. Size and mtime alone
@@ -21,7 +23,10 @@ import hashlib
 import io
 import json
 import logging
+import math
+import struct
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +44,8 @@ _DIGEST_INDEX = "digests.json"
 RACY_S = 2.0
 """Seconds since a file's last change (ctime or mtime) below which its digest is not remembered:
 coarser than any file system's timestamps (FAT's mtime: 2 s)."""
+_ZIP_LOCAL_HEADER = 30
+"""Bytes of a zip local file header before its file name and extra field (PKWARE APPNOTE 4.3.7)."""
 STALE_TEMPORARY_S = 3600.0
 """A temporary entry file untouched this long (seconds) was left by a killed run: it is deleted.
 Writing an entry takes well under a second, so no live write is that old."""
@@ -136,7 +143,8 @@ def save_entry(path: Path, entry: CachedRecording) -> None:
 
 
 def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
-    """Read one entry; None when it is missing, unreadable or of another CACHE_VERSION."""
+    """Read one entry, its audio and poses memory-mapped (`map_member`); None when it is missing,
+    unreadable or of another CACHE_VERSION."""
     if not path.exists():
         return None
     try:
@@ -146,11 +154,42 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
             times = data["word_times"]
             texts = data["word_texts"]
             words = tuple(Word(float(s), float(e), str(t)) for (s, e), t in zip(times, texts, strict=True))
-            poses = data["poses"] if "poses" in data.files else None
-            return CachedRecording(name=name, key=key, audio=data["audio"], poses=poses, words=words)
-    except (OSError, ValueError, KeyError) as error:
+            has_poses = "poses" in data.files
+        audio = map_member(path, "audio")
+        poses = map_member(path, "poses") if has_poses else None
+        return CachedRecording(name=name, key=key, audio=audio, poses=poses, words=words)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
         log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
         return None
+
+
+def map_member(path: Path, name: str) -> np.ndarray:
+    """The array `name` of the uncompressed `.npz` at `path` (as `np.savez` writes it), memory-mapped
+    read-only where it lies in the file: reading a slice reads only those pages, and every process
+    that maps the entry shares one copy through the page cache. ValueError for a compressed member."""
+    with zipfile.ZipFile(path) as archive:
+        info = archive.getinfo(f"{name}.npy")
+    if info.compress_type != zipfile.ZIP_STORED:
+        raise ValueError(f"member {name} is compressed")
+    with open(path, "rb") as f:
+        f.seek(info.header_offset)
+        local = f.read(_ZIP_LOCAL_HEADER)
+        if local[:4] != b"PK\x03\x04":
+            raise ValueError(f"member {name} has no local zip header")
+        name_length, extra_length = struct.unpack("<HH", local[26:30])
+        f.seek(info.header_offset + _ZIP_LOCAL_HEADER + name_length + extra_length)
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise ValueError(f"member {name} has .npy version {version}")
+        offset = f.tell()
+    if math.prod(shape) == 0:
+        return np.empty(shape, dtype)
+    order = "F" if fortran_order else "C"
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order=order)
 
 
 def cached_recordings(
