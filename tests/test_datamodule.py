@@ -15,6 +15,7 @@ import soundfile as sf
 import torch
 
 import gesture.data.datamodule as datamodule_module
+import gesture.data.features as features_module
 from gesture.config import compose_config, demo_data_config
 from gesture.data.batching import SentenceDataset
 from gesture.data.cache import CachedRecording, FileDigests
@@ -62,7 +63,8 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
         raise AssertionError("a warm setup() must not compute features or read BVH/TSV files")
 
     for name in ("extract_audio_features", "read_bvh", "to_pose_features", "read_transcript"):
-        monkeypatch.setattr(datamodule_module, name, forbidden)
+        monkeypatch.setattr(features_module, name, forbidden)
+    monkeypatch.setattr(datamodule_module, "read_bvh", forbidden)
     again = make_datamodule(dm.root, cache)
     again.setup("fit")
     assert len(again.datasets["train"]) == len(dm.datasets["train"])
@@ -73,14 +75,14 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
 def test_changing_a_feature_setting_invalidates_the_cache(ready, monkeypatch, setting):
     dm, cache = ready
     calls = []
-    original = datamodule_module.extract_audio_features
+    original = features_module.extract_audio_features
 
     def counting(*args, **kwargs):
         calls.append(args[0])
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(datamodule_module, "extract_audio_features", counting)
-    make_datamodule(dm.root, cache, setting).setup("fit")
+    monkeypatch.setattr(features_module, "extract_audio_features", counting)
+    make_datamodule(dm.root, cache, setting, "data.cache_workers=1").setup("fit")
     assert len(calls) == sum(1 for _ in dm.root.glob("*/wav/*.wav"))
 
 
@@ -189,13 +191,13 @@ def test_shuffled_audio_statistics_are_cached_per_seed(demo_dataset, tmp_path):
 
 def count_feature_calls(monkeypatch) -> list[Path]:
     calls: list[Path] = []
-    original = datamodule_module.extract_audio_features
+    original = features_module.extract_audio_features
 
     def counting(path, **kwargs):
         calls.append(Path(path))
         return original(path, **kwargs)
 
-    monkeypatch.setattr(datamodule_module, "extract_audio_features", counting)
+    monkeypatch.setattr(features_module, "extract_audio_features", counting)
     return calls
 
 
@@ -267,7 +269,7 @@ def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     assert all(isinstance(s.audio, np.memmap) and isinstance(s.poses, np.memmap) for s in samples)
     read = [
         CachedRecording(e.name, e.key, np.array(e.audio), np.array(e.poses), e.words)
-        for e in mapped._load_split("train")
+        for e in mapped._load_splits()["train"]
     ]
     expected = list(mapped.train_dataloader())
     mapped.datasets["train"] = SentenceDataset(mapped.sentences(read), mapped.normalisation)

@@ -29,6 +29,8 @@ segmentation:
 # Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56.
 pose_joints: null
 std_floor: 0.01
+# Processes that compute missing feature-cache entries at once (a cold start); null: one per core.
+cache_workers: null
 # Audio may end a little before the motion; more than this is an error.
 max_audio_shortfall_s: 1.0
 min_sentence_frames: 10

@@ -24,10 +24,12 @@ import io
 import json
 import logging
 import math
+import os
 import struct
 import time
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +37,7 @@ import numpy as np
 
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
+from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
@@ -106,6 +109,11 @@ class FileDigests:
         if self._dirty:
             atomic_write_bytes(self._path, json.dumps(self._known).encode())
             self._dirty = False
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def settings_digest(settings: dict) -> str:
@@ -196,38 +204,92 @@ def cached_recordings(
     recordings: list[Recording],
     cache_dir: Path,
     settings: dict,
-    compute: Callable[[Recording, str], CachedRecording],
+    compute: Callable[[Recording, str], CachedRecording] | None,
+    workers: int = 1,
     progress: bool = True,
 ) -> list[CachedRecording]:
-    """Every recording's entry, computing (and caching) only those that are missing.
+    """Every recording's entry (memory-mapped), in the order of `recordings`, computing and caching
+    only those that are missing.
 
-    `compute(recording, key)` builds an entry from the input files; it is called only on a miss.
+    `compute(recording, key)` builds an entry from the input files; it is called only on a miss, in
+    `workers` processes at once when there is more than one miss (`compute` is then pickled: a
+    module-level function or an instance of a module-level class). Each entry is written atomically
+    as soon as it is computed, so a killed run keeps the entries it finished and leaves no partial
+    one. `compute=None` reads only: a missing entry is an InputError (a process that waits for
+    another to fill the cache).
     """
-    from tqdm.auto import tqdm
-
     ensure_dir(cache_dir, "feature cache folder (data.cache_dir)")
-    stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
-    if stale:
-        log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
+    if compute is not None:
+        stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
+        if stale:
+            log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
     digests = FileDigests(cache_dir)
     settings_key = settings_digest(settings)
-    found: dict[str, CachedRecording] = {}
-    missing: list[tuple[Recording, str, Path]] = []
-    for recording in recordings:
+    found: list[CachedRecording | None] = []
+    missing: list[tuple[int, Recording, str, Path]] = []
+    for index, recording in enumerate(recordings):
         key = entry_key(recording, digests, settings_key)
         path = entry_path(cache_dir, recording, key)
-        entry = load_entry(path, recording.name, key)
-        if entry is None:
-            missing.append((recording, key, path))
-        else:
-            found[recording.name] = entry
+        found.append(load_entry(path, recording.name, key))
+        if found[-1] is None:
+            missing.append((index, recording, key, path))
+    if compute is None:
+        if missing:
+            raise InputError(
+                f"{missing[0][3]}: feature cache entry missing after the first process of this machine "
+                f"filled the cache ({len(missing)} missing); data.cache_dir must be one folder all of them see"
+            )
+        return found
     digests.save()
     if missing:
-        log.info("feature cache %s: %d cached, %d to compute", cache_dir, len(found), len(missing))
-    for recording, key, path in tqdm(
-        missing, desc="caching features", unit="rec", disable=not progress or not missing
-    ):
-        entry = compute(recording, key)
-        save_entry(path, entry)
-        found[recording.name] = entry
-    return [found[r.name] for r in recordings]
+        log.info(
+            "feature cache %s: %d cached, %d to compute", cache_dir, len(found) - len(missing), len(missing)
+        )
+    for index, recording, key, path in _build_entries(missing, compute, workers, progress):
+        found[index] = load_entry(path, recording.name, key)
+        if found[index] is None:
+            raise InputError(f"{path}: the feature cache entry just written cannot be read back")
+    return found
+
+
+def _build_entry(
+    compute: Callable[[Recording, str], CachedRecording],
+    index: int,
+    recording: Recording,
+    key: str,
+    path: Path,
+) -> None:
+    """Compute the entry of `recordings[index]` and write it atomically (in a worker process, or in
+    this one)."""
+    save_entry(path, compute(recording, key))
+
+
+def _build_entries(
+    missing: list[tuple[int, Recording, str, Path]],
+    compute: Callable[[Recording, str], CachedRecording],
+    workers: int,
+    progress: bool,
+) -> Iterator[tuple[int, Recording, str, Path]]:
+    """Build the `missing` entries, in `workers` processes when more than one is missing; yields each
+    one's (index, recording, key, path) once it is on disk, in the order they finish. The first error stops
+    the others (those running finish their own entry, whole)."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(missing), desc="caching features", unit="rec", disable=not progress or not missing)
+    with bar:
+        if workers <= 1 or len(missing) <= 1:
+            for item in missing:
+                _build_entry(compute, *item)
+                bar.update()
+                yield item
+            return
+        with ProcessPoolExecutor(max_workers=min(workers, len(missing))) as pool:
+            futures = {pool.submit(_build_entry, compute, *item): item for item in missing}
+            try:
+                for future in as_completed(futures):
+                    future.result()
+                    bar.update()
+                    yield futures[future]
+            finally:
+                for future in futures:
+                    future.cancel()

@@ -19,7 +19,6 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from gesture.audio import extract_audio_features
 from gesture.data.batching import (
     BucketBatchSampler,
     Normalisation,
@@ -27,14 +26,15 @@ from gesture.data.batching import (
     SentenceSample,
     collate_sentences,
 )
-from gesture.data.cache import CachedRecording, cached_recordings, settings_digest
+from gesture.data.cache import CachedRecording, available_cores, cached_recordings, settings_digest
+from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording, scan_split
+from gesture.data.ranks import build_then_wait
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
 from gesture.data.statistics import ColumnMoments
-from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import DataNotFoundError, InputError
 from gesture.files import atomic_write_bytes
-from gesture.motion import GENEA_56, format_bvh, read_bvh, to_pose_features
+from gesture.motion import GENEA_56, format_bvh, read_bvh
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ class GestureDataModule(L.LightningDataModule):
         cache_dir: where cached features and normalisation statistics go.
         splits: {"train": ..., "val": ..., "test": ...} split folder names; test may be absent.
         fps: motion and feature frame rate.
-        audio: feature settings passed to `extract_audio_features` (sample_rate, n_mfcc, n_fft).
+        audio: feature settings passed to `gesture.audio.extract_audio_features` (sample_rate, n_mfcc, n_fft).
         segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
         pose_joints: the joints of the pose features, None for GENEA_56.
         std_floor: lower bound of the per-column std used to standardise.
@@ -61,6 +61,7 @@ class GestureDataModule(L.LightningDataModule):
         shuffle_train_audio: a control experiment: pair each training sentence's poses with the audio
             of another sentence (cut to the shorter), so the audio carries no information.
         seed: the batch order's (and the control's) seed.
+        cache_workers: processes that compute missing cache entries at once; None: one per core.
     """
 
     def __init__(
@@ -84,6 +85,7 @@ class GestureDataModule(L.LightningDataModule):
         missing_hint: str | None = None,
         shuffle_train_audio: bool = False,
         seed: int = 0,
+        cache_workers: int | None = None,
     ):
         super().__init__()
         self.root = Path(root)
@@ -105,9 +107,11 @@ class GestureDataModule(L.LightningDataModule):
         self.missing_hint = missing_hint
         self.shuffle_train_audio = bool(shuffle_train_audio)
         self.seed = int(seed)
+        self.cache_workers = int(cache_workers) if cache_workers is not None else available_cores()
         self.datasets: dict[str, SentenceDataset] = {}
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
+        self._samples: dict[str, list[SentenceSample]] | None = None
 
     # ----- files -> cache ---------------------------------------------------------------------
 
@@ -135,52 +139,45 @@ class GestureDataModule(L.LightningDataModule):
         log.info("%s split: %s", split, scan.summary())
         return scan.recordings
 
-    def _compute_entry(self, recording: Recording, key: str) -> CachedRecording:
-        audio = extract_audio_features(recording.wav, fps=self.fps, **self.audio_settings)
-        if not np.isfinite(audio).all():
-            raise InputError(f"{recording.wav}: audio features contain NaN or infinite values")
-        duration_s = len(audio) / self.fps
-        words: tuple = ()
-        if recording.tsv is not None:
-            words = tuple(read_transcript(recording.tsv))
-            check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
-        poses = None
-        if recording.bvh is not None:
-            poses = self._pose_features(recording.bvh)
-            shortfall = (len(poses) - len(audio)) / self.fps
-            if shortfall > self.max_audio_shortfall_s:
-                raise InputError(
-                    f"{recording.wav}: audio is {shortfall:.2f} s shorter than the motion in {recording.bvh} "
-                    f"(more than data.max_audio_shortfall_s={self.max_audio_shortfall_s}); is it the right file?"
-                )
-            frames = min(len(poses), len(audio))
-            audio, poses = audio[:frames], poses[:frames]
-        return CachedRecording(name=recording.name, key=key, audio=audio, poses=poses, words=words)
+    def features(self) -> RecordingFeatures:
+        """What computes one recording's cache entry (picklable, for the caching workers)."""
+        return RecordingFeatures(self.fps, self.audio_settings, self.pose_joints, self.max_audio_shortfall_s)
 
-    def _pose_features(self, bvh: Path) -> np.ndarray:
-        motion = read_bvh(bvh)
-        if abs(motion.frame_time * self.fps - 1.0) > 1e-3:
-            raise InputError(
-                f"{bvh}: {motion.fps:.2f} fps, but the pipeline runs at data.fps={self.fps}; "
-                f"resample the BVH to {self.fps} fps first"
-            )
-        try:
-            poses = to_pose_features(motion, joints=self.pose_joints)
-        except (KeyError, ValueError) as error:
-            raise InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)") from None
-        if not np.isfinite(poses).all():
-            raise InputError(f"{bvh}: motion contains NaN or infinite values")
-        return poses
-
-    def _load_split(self, split: str) -> list[CachedRecording]:
-        recordings = self._split_recordings(split)
-        return cached_recordings(recordings, self.cache_dir, self.cache_settings(), self._compute_entry)
+    def _load_splits(self, build: bool = True) -> dict[str, list[CachedRecording]]:
+        """Every split's cache entries (cached together, so that workers share the whole cold start);
+        `build`: compute the missing ones, else a missing one is an error."""
+        recordings = {split: self._split_recordings(split) for split in self.splits}
+        entries = cached_recordings(
+            [r for split in self.splits for r in recordings[split]],
+            self.cache_dir,
+            self.cache_settings(),
+            self.features() if build else None,
+            workers=self.cache_workers,
+        )
+        result, start = {}, 0
+        for split in self.splits:
+            result[split] = entries[start : start + len(recordings[split])]
+            start += len(recordings[split])
+        return result
 
     def prepare_data(self) -> None:
-        """Make sure the dataset exists and every split's features are cached (rank 0 only)."""
+        """Make sure the dataset exists, every split's features are cached and the training split's
+        statistics are saved. Lightning calls it in the first process of each machine only; `setup`
+        calls it there when it has not run, and the other processes only read what it wrote."""
         self.check_root()
-        for split in self.splits:
-            self._load_split(split)
+        self._samples = self._read_samples(build=True)
+
+    def _prepare_once(self) -> None:
+        """`prepare_data`, unless it already ran in this process (Lightning calls it before `setup`)."""
+        if self._samples is None:
+            self.prepare_data()
+
+    # ----- cache -> sentences -> datasets --------------------------------------------------------
+
+    def _prepare_once(self) -> None:
+        """`prepare_data`, unless it already ran in this process (Lightning calls it before `setup`)."""
+        if self._samples is None:
+            self.prepare_data()
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 
@@ -205,10 +202,22 @@ class GestureDataModule(L.LightningDataModule):
         return samples
 
     def setup(self, stage: str | None = None) -> None:
+        """Datasets of every split. Under DDP, the first process of each machine fills the cache
+        (`prepare_data`) while the others wait, then they read it: no process computes twice."""
         if self.datasets:
             return
-        self.check_root()
-        entries = {split: self._load_split(split) for split in self.splits}
+        first = self.trainer is None or self.trainer.local_rank == 0
+        build_then_wait(self._prepare_once, builds=first)
+        samples = self._samples if first else self._read_samples(build=False)
+        self._samples = None
+        self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in samples.items() if s}
+        for split, dataset in self.datasets.items():
+            log.info("%s: %d sentences, %.1f min", split, len(dataset), sum(dataset.lengths) / self.fps / 60)
+
+    def _read_samples(self, build: bool) -> dict[str, list[SentenceSample]]:
+        """Every split's sentence samples (views into the cache) and the training statistics
+        (`self.normalisation`, `self.template_bvh`); `build`: compute what the cache lacks."""
+        entries = self._load_splits(build)
         samples = {split: self.sentences(entries[split]) for split in self.splits}
         for split in ("train", "val"):
             if not samples.get(split):
@@ -219,10 +228,8 @@ class GestureDataModule(L.LightningDataModule):
                 )
         if self.shuffle_train_audio:
             samples["train"] = self._shuffled_audio(samples["train"])
-        self.normalisation, self.template_bvh = self._normalisation(entries["train"], samples["train"])
-        self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in samples.items() if s}
-        for split, dataset in self.datasets.items():
-            log.info("%s: %d sentences, %.1f min", split, len(dataset), sum(dataset.lengths) / self.fps / 60)
+        self.normalisation, self.template_bvh = self._normalisation(entries["train"], samples["train"], build)
+        return samples
 
     def _shuffled_audio(self, samples: list[SentenceSample]) -> list[SentenceSample]:
         """Each sample's poses with another sample's audio, both cut to the shorter length."""
@@ -244,9 +251,10 @@ class GestureDataModule(L.LightningDataModule):
         return shuffled
 
     def _normalisation(
-        self, train: list[CachedRecording], samples: list[SentenceSample]
+        self, train: list[CachedRecording], samples: list[SentenceSample], build: bool
     ) -> tuple[Normalisation, str]:
-        """Statistics of the training sentences and a one-frame template BVH, cached by content."""
+        """Statistics of the training sentences and a one-frame template BVH, cached by content;
+        `build`: compute them when they are not cached, else that is an error."""
         key = settings_digest(
             {
                 "entries": [e.key for e in train],
@@ -261,6 +269,11 @@ class GestureDataModule(L.LightningDataModule):
             with np.load(path, allow_pickle=False) as data:
                 norm = Normalisation(*(data[k] for k in ("audio_mean", "audio_std", "pose_mean", "pose_std")))
                 return norm, str(data["template_bvh"])
+        if not build:
+            raise InputError(
+                f"{path}: normalisation statistics missing after the first process of this machine "
+                "computed them; data.cache_dir must be one folder all of them see"
+            )
         audio, poses = ColumnMoments(), ColumnMoments()
         for sample in samples:
             audio.add(sample.audio)

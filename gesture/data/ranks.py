@@ -1,0 +1,42 @@
+"""Which process of a machine fills the shared feature cache, and how the others wait for it.
+
+Under DDP the first process of each machine (local rank 0) builds the cache and the statistics
+while the others wait; then every process reads the same files (memory-mapped, so they share one
+copy). A failure in the building process stops every process, each with a one-line error, instead
+of leaving the others waiting.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch.distributed as dist
+
+from gesture.errors import InputError
+
+
+def _processes() -> int:
+    return dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
+
+
+def build_then_wait(build: Callable[[], None], builds: bool) -> None:
+    """Run `build` if `builds` (this process is its machine's first), then wait until every process
+    of the run gets here. If `build` raised anywhere, that process raises its own error and the
+    others an InputError saying so."""
+    error: BaseException | None = None
+    if builds:
+        try:
+            build()
+        except Exception as raised:  # re-raised below, once every process knows
+            error = raised
+    failed = [error is not None]
+    if _processes() > 1:
+        everyone: list = [None] * _processes()
+        dist.all_gather_object(everyone, failed[0])
+        failed = everyone
+    if error is not None:
+        raise error
+    if any(failed):
+        raise InputError(
+            "the process that fills the feature cache (data.cache_dir) failed; its error is in its output"
+        )
