@@ -16,6 +16,7 @@ from gesture.data.cache import CachedRecording, cached_recordings, load_entry
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
+from tests.test_datamodule import mapped_view
 
 SETTINGS = {"fps": 30}
 RECORDINGS = 8
@@ -72,7 +73,7 @@ def test_workers_build_the_entries_one_process_builds(tmp_path):
     serial = cached_recordings(inputs, tmp_path / "serial", SETTINGS, synthetic, workers=1, progress=False)
     assert [e.name for e in parallel] == [r.name for r in inputs]
     assert_same_entries(parallel, serial)
-    assert all(isinstance(e.audio, np.memmap) for e in parallel)
+    assert all(mapped_view(e.audio) for e in parallel)
 
 
 def test_an_error_in_a_worker_is_the_users_one_line_error(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 import os
 import re
 import shutil
@@ -259,6 +260,14 @@ def test_statistics_are_those_of_the_concatenated_training_frames(ready):
         np.testing.assert_allclose(getattr(dm.normalisation, f"{name}_std"), std, rtol=1e-6)
 
 
+def mapped_view(array: np.ndarray) -> bool:
+    """Whether `array` views a memory-mapped file."""
+    base = array
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
+
+
 def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     """A warm setup maps the cache: sentences are views into the mapped files, and the batches are
     those of the same entries read into memory."""
@@ -266,7 +275,7 @@ def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     mapped = make_datamodule(dm.root, cache)
     mapped.setup("fit")
     samples = mapped.datasets["train"].samples
-    assert all(isinstance(s.audio, np.memmap) and isinstance(s.poses, np.memmap) for s in samples)
+    assert all(mapped_view(s.audio) and mapped_view(s.poses) for s in samples)
     read = [
         CachedRecording(e.name, e.key, np.array(e.audio), np.array(e.poses), e.words)
         for e in mapped._load_splits()["train"]

@@ -20,7 +20,7 @@ from gesture.data.cache import CachedRecording
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording
 from gesture.data.transcripts import read_transcript
-from tests.test_datamodule import make_datamodule
+from tests.test_datamodule import make_datamodule, mapped_view
 
 WORLD = 2
 
@@ -63,7 +63,7 @@ def rank_process(rank: int, root: Path, cache: Path, out: Path) -> None:
         dm.setup("fit")
         result["pose_std"] = dm.normalisation.pose_std.tolist()
         result["sentences"] = {s: [item["name"] for item in d] for s, d in dm.datasets.items()}
-        result["mapped"] = all(isinstance(x.poses, np.memmap) for x in dm.datasets["train"].samples)
+        result["mapped"] = all(mapped_view(x.poses) for x in dm.datasets["train"].samples)
     except ValueError as error:
         result["error"] = str(error)
     (out / f"rank{rank}.json").write_text(json.dumps(result))

@@ -24,6 +24,7 @@ import io
 import json
 import logging
 import math
+import mmap
 import os
 import struct
 import time
@@ -49,6 +50,8 @@ RACY_S = 2.0
 coarser than any file system's timestamps (FAT's mtime: 2 s)."""
 _ZIP_LOCAL_HEADER = 30
 """Bytes of a zip local file header before its file name and extra field (PKWARE APPNOTE 4.3.7)."""
+_NPY_HEADER_MAX = 1 << 16
+"""Bytes that hold any `.npy` header of a cache array (a version 1.0 header is at most 65 KiB)."""
 STALE_TEMPORARY_S = 3600.0
 """A temporary entry file untouched this long (seconds) was left by a killed run: it is deleted.
 Writing an entry takes well under a second, so no live write is that old."""
@@ -62,6 +65,7 @@ class CachedRecording:
     poses: (frames, pose_dim) float32 pose features, or None for audio-only (test) recordings;
         when present it has the same number of frames as `audio`.
     words: the transcript, seconds.
+    mapping: the memory map of the entry file that `audio` and `poses` view, when read from the cache.
     """
 
     name: str
@@ -69,6 +73,7 @@ class CachedRecording:
     audio: np.ndarray
     poses: np.ndarray | None
     words: tuple[Word, ...]
+    mapping: mmap.mmap | None = None
 
 
 class FileDigests:
@@ -162,42 +167,47 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
             times = data["word_times"]
             texts = data["word_texts"]
             words = tuple(Word(float(s), float(e), str(t)) for (s, e), t in zip(times, texts, strict=True))
-            has_poses = "poses" in data.files
-        audio = map_member(path, "audio")
-        poses = map_member(path, "poses") if has_poses else None
-        return CachedRecording(name=name, key=key, audio=audio, poses=poses, words=words)
+            members = {info.filename: info for info in data.zip.infolist()}
+        with open(path, "rb") as file:
+            mapping = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+        audio = map_member(mapping, members["audio.npy"])
+        poses = map_member(mapping, members["poses.npy"]) if "poses.npy" in members else None
+        return CachedRecording(name=name, key=key, audio=audio, poses=poses, words=words, mapping=mapping)
     except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
         log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
         return None
 
 
-def map_member(path: Path, name: str) -> np.ndarray:
-    """The array `name` of the uncompressed `.npz` at `path` (as `np.savez` writes it), memory-mapped
-    read-only where it lies in the file: reading a slice reads only those pages, and every process
-    that maps the entry shares one copy through the page cache. ValueError for a compressed member."""
-    with zipfile.ZipFile(path) as archive:
-        info = archive.getinfo(f"{name}.npy")
+def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
+    """The `.npy` member `info` of the uncompressed `.npz` (as `np.savez` writes it) that `mapping`
+    maps, as a read-only array over the mapped bytes where the member lies in the file: reading a
+    slice reads only those pages, and every process that maps the entry shares one copy through the
+    page cache. ValueError for a compressed or malformed member."""
     if info.compress_type != zipfile.ZIP_STORED:
-        raise ValueError(f"member {name} is compressed")
-    with open(path, "rb") as f:
-        f.seek(info.header_offset)
-        local = f.read(_ZIP_LOCAL_HEADER)
-        if local[:4] != b"PK\x03\x04":
-            raise ValueError(f"member {name} has no local zip header")
-        name_length, extra_length = struct.unpack("<HH", local[26:30])
-        f.seek(info.header_offset + _ZIP_LOCAL_HEADER + name_length + extra_length)
-        version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(f)
-        elif version == (2, 0):
-            shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(f)
-        else:
-            raise ValueError(f"member {name} has .npy version {version}")
-        offset = f.tell()
-    if math.prod(shape) == 0:
-        return np.empty(shape, dtype)
-    order = "F" if fortran_order else "C"
-    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order=order)
+        raise ValueError(f"member {info.filename} is compressed")
+    start = info.header_offset
+    local = mapping[start : start + _ZIP_LOCAL_HEADER]
+    if local[:4] != b"PK\x03\x04":
+        raise ValueError(f"member {info.filename} has no local zip header")
+    name_length, extra_length = struct.unpack("<HH", local[26:30])
+    member = io.BytesIO(mapping[start + _ZIP_LOCAL_HEADER + name_length + extra_length :][:_NPY_HEADER_MAX])
+    version = np.lib.format.read_magic(member)
+    if version == (1, 0):
+        shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(member)
+    elif version == (2, 0):
+        shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(member)
+    else:
+        raise ValueError(f"member {info.filename} has .npy version {version}")
+    offset = start + _ZIP_LOCAL_HEADER + name_length + extra_length + member.tell()
+    values = np.frombuffer(mapping, dtype=dtype, count=math.prod(shape), offset=offset)
+    return values.reshape(shape, order="F" if fortran_order else "C")
+
+
+def release_pages(entry: CachedRecording) -> None:
+    """Drop the entry's mapped pages from this process (they stay in the page cache, and are read
+    again when touched): a pass over every entry then holds one entry's pages at a time."""
+    if entry.mapping is not None:
+        entry.mapping.madvise(mmap.MADV_DONTNEED)
 
 
 def cached_recordings(

@@ -9,6 +9,7 @@ cache and travel in the checkpoint.
 from __future__ import annotations
 
 import io
+import itertools
 import logging
 import zlib
 from collections.abc import Callable
@@ -26,7 +27,13 @@ from gesture.data.batching import (
     SentenceSample,
     collate_sentences,
 )
-from gesture.data.cache import CachedRecording, available_cores, cached_recordings, settings_digest
+from gesture.data.cache import (
+    CachedRecording,
+    available_cores,
+    cached_recordings,
+    release_pages,
+    settings_digest,
+)
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording, scan_split
 from gesture.data.ranks import build_then_wait
@@ -275,9 +282,14 @@ class GestureDataModule(L.LightningDataModule):
                 "computed them; data.cache_dir must be one folder all of them see"
             )
         audio, poses = ColumnMoments(), ColumnMoments()
-        for sample in samples:
-            audio.add(sample.audio)
-            poses.add(sample.poses)
+        entries = {entry.name: entry for entry in train}
+        for name, group in itertools.groupby(samples, key=lambda sample: sample.recording):
+            for sample in group:
+                audio.add(sample.audio)
+                poses.add(sample.poses)
+            release_pages(entries[name])  # so the pass holds one recording's pages at a time
+        for entry in train:  # and the shuffled-audio control's donors
+            release_pages(entry)
         norm = Normalisation(
             audio_mean=audio.mean.astype(np.float32),
             audio_std=np.maximum(audio.std, self.std_floor).astype(np.float32),
