@@ -37,6 +37,7 @@ PLUGIN_CHOICES: dict[tuple[str, str], PluginExtra] = {
     ("hparams_search", "optuna"): _OPTUNA,
     ("hydra/sweeper", "optuna"): _OPTUNA,
     ("hydra/launcher", "slurm"): _SUBMITIT,
+    ("hydra/launcher", "local"): _SUBMITIT,
     ("hydra/launcher", "submitit_slurm"): _SUBMITIT,
     ("hydra/launcher", "submitit_local"): _SUBMITIT,
 }
