@@ -190,7 +190,8 @@ def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
     if local[:4] != b"PK\x03\x04":
         raise ValueError(f"member {info.filename} has no local zip header")
     name_length, extra_length = struct.unpack("<HH", local[26:30])
-    member = io.BytesIO(mapping[start + _ZIP_LOCAL_HEADER + name_length + extra_length :][:_NPY_HEADER_MAX])
+    data_start = start + _ZIP_LOCAL_HEADER + name_length + extra_length
+    member = io.BytesIO(mapping[data_start : data_start + _NPY_HEADER_MAX])  # the header's pages only
     version = np.lib.format.read_magic(member)
     if version == (1, 0):
         shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(member)
@@ -198,7 +199,7 @@ def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
         shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(member)
     else:
         raise ValueError(f"member {info.filename} has .npy version {version}")
-    offset = start + _ZIP_LOCAL_HEADER + name_length + extra_length + member.tell()
+    offset = data_start + member.tell()
     values = np.frombuffer(mapping, dtype=dtype, count=math.prod(shape), offset=offset)
     return values.reshape(shape, order="F" if fortran_order else "C")
 

@@ -1,0 +1,216 @@
+"""Benchmark: the data pipeline's time and memory against the amount of training audio, projected to GENEA 2022's 18 hours.
+
+Demo datasets (`python -m gesture.data.demo OUT --minutes M --seed 0`) of `SIZES_MIN` minutes of
+training audio (modest sizes: the benchmark machine has 2 cores, often shared), with the GENEA 2022
+data settings (`+experiment=genea22`). Each measurement runs in a fresh process and times only the
+data calls: cold = `prepare_data()` + `setup("fit")` on an empty cache (features computed by
+`data.cache_workers` processes, one per core), warm = the same on the filled cache, epoch = a warm
+setup, then one epoch of the train loader with `data.num_workers=2`. Memory is read from /proc every
+`SAMPLE_S` seconds over the process and its children (caching and loader workers): peak RSS of the
+largest process (which counts the cache pages it maps), and the peak private memory of all of them
+(anonymous PSS summed: pages a fork shares count once). Each quantity gets a least-squares line in
+the hours of training audio, projected to 18 hours beside the goals. Under DDP the ranks of a node
+map one cache, so N ranks hold N x the private memory and the cache once: the DDP row is
+`(4 private + cache) / (1 private + cache)`, with the epoch's private memory and the cache size.
+Run as `python -m experiments.bench_scale`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from experiments.targets import BenchReport, Target
+
+REPO = Path(__file__).resolve().parents[1]
+SIZES_MIN = (5.0, 10.0, 20.0)
+DEMO_SEED = 0
+GENEA_HOURS = 18.0
+SAMPLE_S = 0.05
+DDP_RANKS = 4
+GOAL_RSS_GB = 3.0
+GOAL_DDP_RATIO = 1.5
+GOAL_WARM_S = 10.0
+GOAL_COLD_S = 360.0
+PHASES = ("cold", "warm", "epoch")
+
+
+def data_config(root: Path, cache: Path, loader_workers: int):
+    """The GENEA 2022 experiment's data settings on the dataset at `root`."""
+    from gesture.config import compose_config
+
+    cfg = compose_config(
+        "train",
+        ["+experiment=genea22", f"data.root={root}", f"data.cache_dir={cache}",
+         f"data.num_workers={loader_workers}", "paths.output_dir=unused"],
+    )  # fmt: skip
+    return cfg.data
+
+
+def measure(phase: str, root: Path, cache: Path) -> dict:
+    """In the measured process: seconds of the data calls of `phase`."""
+    import hydra
+
+    datamodule = hydra.utils.instantiate(data_config(root, cache, 2 if phase == "epoch" else 0))
+    start = time.perf_counter()
+    datamodule.prepare_data()
+    datamodule.setup("fit")
+    result = {"setup_s": time.perf_counter() - start}
+    if phase == "epoch":
+        start = time.perf_counter()
+        batches = sum(1 for _ in datamodule.train_dataloader())
+        result |= {"epoch_s": time.perf_counter() - start, "batches": batches}
+    return result
+
+
+def process_tree(pid: int) -> list[int]:
+    """`pid` and its descendants (from /proc/PID/task/*/children)."""
+    found, pending = [], [pid]
+    while pending:
+        current = pending.pop()
+        found.append(current)
+        for children in Path(f"/proc/{current}/task").glob("*/children"):
+            try:
+                pending += [int(child) for child in children.read_text().split()]
+            except OSError:
+                continue
+    return found
+
+
+def memory_kb(pid: int) -> tuple[int, int]:
+    """(RSS, anonymous PSS) of one process in KiB, (0, 0) once it is gone."""
+    values = {}
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()[1:]:
+            name, amount = line.split(":", 1)
+            values[name] = int(amount.split()[0])
+    except (OSError, ValueError):
+        return 0, 0
+    return values.get("Rss", 0), values.get("Pss_Anon", 0)
+
+
+@dataclass
+class Measurement:
+    """One phase at one size: seconds (setup, epoch) and peaks in GB."""
+
+    setup_s: float
+    peak_rss_gb: float
+    peak_private_gb: float
+    epoch_s: float = 0.0
+
+
+def run_phase(phase: str, root: Path, cache: Path) -> Measurement:
+    """Run `phase` in a fresh process, sampling its process tree's memory until it exits."""
+    command = [sys.executable, "-m", "experiments.bench_scale", "--measure", phase, str(root), str(cache)]
+    process = subprocess.Popen(
+        command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
+    peak_rss = peak_private = 0
+    while process.poll() is None:
+        samples = [memory_kb(pid) for pid in process_tree(process.pid)]
+        peak_rss = max(peak_rss, max(rss for rss, _ in samples))
+        peak_private = max(peak_private, sum(private for _, private in samples))
+        time.sleep(SAMPLE_S)
+    output = process.stdout.read()
+    if process.returncode != 0:
+        raise RuntimeError(f"bench_scale {phase} on {root} failed (exit {process.returncode})")
+    result = json.loads(output.strip().splitlines()[-1])
+    gb = 1024**2
+    return Measurement(result["setup_s"], peak_rss / gb, peak_private / gb, result.get("epoch_s", 0.0))
+
+
+def folder_gb(folder: Path) -> float:
+    return sum(path.stat().st_size for path in folder.rglob("*") if path.is_file()) / 1024**3
+
+
+def training_hours(root: Path) -> float:
+    """Hours of training audio in the dataset's trn split."""
+    import soundfile
+
+    return sum(soundfile.info(wav).duration for wav in (root / "trn" / "wav").glob("*.wav")) / 3600
+
+
+def projected(hours: list[float], values: list[float]) -> tuple[float, float]:
+    """(slope per hour, value at GENEA_HOURS) of the least-squares line through the points."""
+    slope, intercept = np.polyfit(hours, values, 1)
+    return float(slope), float(intercept + slope * GENEA_HOURS)
+
+
+def main() -> BenchReport:
+    rows: dict[str, list[float]] = {}
+    hours: list[float] = []
+    with tempfile.TemporaryDirectory(prefix="bench_scale_") as scratch:
+        for minutes in SIZES_MIN:
+            root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
+            subprocess.run(
+                [sys.executable, "-m", "gesture.data.demo", str(root), "--minutes", str(minutes),
+                 "--seed", str(DEMO_SEED)], cwd=REPO, check=True, capture_output=True,
+            )  # fmt: skip
+            hours.append(training_hours(root))
+            measured = {phase: run_phase(phase, root, cache) for phase in PHASES}
+            for phase, m in measured.items():
+                rows.setdefault(f"{phase} setup (s)", []).append(m.setup_s)
+                rows.setdefault(f"{phase}: peak RSS of one process (GB)", []).append(m.peak_rss_gb)
+                rows.setdefault(f"{phase}: peak private memory, all processes (GB)", []).append(
+                    m.peak_private_gb
+                )
+            rows.setdefault("epoch of the train loader, num_workers=2 (s)", []).append(
+                measured["epoch"].epoch_s
+            )
+            rows.setdefault("cache size (GB)", []).append(folder_gb(cache))
+    fits = {name: projected(hours, values) for name, values in rows.items()}
+    header = "| quantity | " + " | ".join(f"{h * 60:.1f} min" for h in hours) + " | per hour | at 18 h |"
+    lines = [header, "|---|" + "---|" * (len(hours) + 2)]
+    for name, values in rows.items():
+        slope, at_genea = fits[name]
+        lines.append(
+            f"| {name} | " + " | ".join(f"{v:.3g}" for v in values) + f" | {slope:.3g} | {at_genea:.3g} |"
+        )
+    return BenchReport("\n".join(lines), targets(fits))
+
+
+def targets(fits: dict[str, tuple[float, float]]) -> list[Target]:
+    """The issue's goals against the projections to 18 hours."""
+    at = {name: value for name, (_, value) in fits.items()}
+    slope = {name: value for name, (value, _) in fits.items()}
+    private, cache = at["epoch: peak private memory, all processes (GB)"], at["cache size (GB)"]
+    ddp = (DDP_RANKS * private + cache) / (private + cache)
+    cold_rate = slope["cold setup (s)"]
+    rss_note = (
+        "RSS counts the mapped cache pages a process touched; they are page cache, shared and reclaimable"
+    )
+    return [
+        Target("18 h projected: peak RSS of one process, cold setup (GB)", at["cold: peak RSS of one process (GB)"],
+               GOAL_RSS_GB, "{:.2f}", limit=rss_note),
+        Target("18 h projected: peak RSS of one process, warm setup (GB)", at["warm: peak RSS of one process (GB)"],
+               GOAL_RSS_GB, "{:.2f}", limit=rss_note),
+        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's (epoch)", ddp, GOAL_DDP_RATIO, "{:.2f}",
+               limit=f"{private:.2f} GB private memory per rank (interpreter, torch, loader workers) against a "
+                     f"{cache:.2f} GB cache mapped once"),
+        Target("18 h projected: warm setup (s)", at["warm setup (s)"], GOAL_WARM_S, "{:.1f}",
+               limit=f"{slope['warm setup (s)']:.2f} s per hour of audio: scanning, keying and segmenting every recording"),
+        Target("18 h projected: cold caching (s)", at["cold setup (s)"], GOAL_COLD_S, "{:.0f}",
+               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers: audio features and BVH "
+                     "parsing + forward kinematics per recording"),
+    ]  # fmt: skip
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "--measure", nargs=3, metavar=("PHASE", "ROOT", "CACHE"), help="(internal) one measurement"
+    )
+    args = parser.parse_args()
+    if args.measure:
+        phase, root, cache = args.measure
+        print(json.dumps(measure(phase, Path(root), Path(cache))))
+    else:
+        print(main())
