@@ -25,12 +25,20 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def demo_dataset(tmp_path_factory) -> Path:
     """A small embedded demo dataset (about 2 minutes of training speech), built once per session."""
-    from gesture.data.demo import ensure_demo_dataset
+    from gesture.synthetic.dataset import ensure_demo_dataset
     from tests.demo_training import DEMO_MINUTES
 
     root = tmp_path_factory.mktemp("demo") / "demo"
     ensure_demo_dataset(root, minutes=DEMO_MINUTES, seed=0)
     return root
+
+
+@pytest.fixture(scope="session")
+def demo_cache(tmp_path_factory) -> Path:
+    """A feature cache folder shared by the in-process runs on `demo_dataset`: entries are keyed by
+    file contents and settings, so the first run fills it and the others (and corrupted copies of
+    the dataset, but for their corrupted file) read it."""
+    return tmp_path_factory.mktemp("demo_cache")
 
 
 @pytest.fixture(scope="session")

@@ -20,6 +20,7 @@ from gesture.data.cache import CachedRecording
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording
 from gesture.data.transcripts import read_transcript
+from gesture.motion.representation import FEATURES_PER_JOINT
 from tests.test_datamodule import make_datamodule, mapped_view
 
 WORLD = 2
@@ -42,7 +43,9 @@ def quick_entry(self: RecordingFeatures, recording: Recording, key: str) -> Cach
     rng = np.random.default_rng(frames)
     audio = rng.normal(size=(frames, 2 * self.audio["n_mfcc"])).astype(np.float32)
     poses = (
-        rng.normal(size=(frames, 12 * len(self.pose_joints))).astype(np.float32) if recording.bvh else None
+        rng.normal(size=(frames, FEATURES_PER_JOINT * len(self.pose_joints))).astype(np.float32)
+        if recording.bvh
+        else None
     )
     return CachedRecording(recording.name, key, audio, poses, tuple(read_transcript(recording.tsv)))
 

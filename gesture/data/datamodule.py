@@ -42,6 +42,7 @@ from gesture.data.statistics import ColumnMoments
 from gesture.errors import DataNotFoundError, InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import GENEA_56, format_bvh, read_bvh
+from gesture.motion.representation import FEATURES_PER_JOINT
 
 log = logging.getLogger(__name__)
 
@@ -409,4 +410,4 @@ class GestureDataModule(L.LightningDataModule):
 
     @property
     def pose_dim(self) -> int:
-        return 12 * len(self.pose_joints)
+        return FEATURES_PER_JOINT * len(self.pose_joints)

@@ -1,8 +1,8 @@
 """`GestureModule`: L1 training of the seq2seq net on standardised poses, with a curriculum.
 
 The module holds the training split's normalisation statistics as buffers and writes, into every
-checkpoint, everything inference needs besides the weights: the pose-joint list, a one-frame
-template BVH of the skeleton, and the resolved run config (see docs/CONTRACTS.md).
+checkpoint, everything generation needs besides the weights: the pose-joint list, a one-frame
+template BVH of the skeleton, and the resolved run config (the format: `gesture.checkpoint`).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from torchmetrics import MeanMetric
 
+from gesture.checkpoint import ENTRY, STATISTICS, write_payload
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import check_float32_precision, set_float32_precision
@@ -22,8 +23,6 @@ from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.training.curriculum import curriculum_teacher_mask
 
 log = logging.getLogger(__name__)
-
-CHECKPOINT_FORMAT_VERSION = 1
 
 LOGGED_LOSSES = ("train/loss", "val/loss", "val/free_run_l1", "test/free_run_l1")
 """The L1 losses logged as frame-weighted epoch means (`GestureModule._log_loss`)."""
@@ -49,7 +48,6 @@ class GestureModule(L.LightningModule):
             the config keeps them at the top of `model` so sweeps read `model.decoder.hidden_size=...`.
         optimizer: a partial optimizer (Hydra `_partial_: true`), called with the parameters.
         scheduler: optional partial LR scheduler, called with the optimizer; it steps on `val/loss`.
-        free_run_sentences: how many fixed val sentences to generate free-running each validation.
         figure_joint: the joint whose height the validation figure plots.
         cuda_graph_look_ahead: on CUDA, run the curriculum's self-fed steps as CUDA graph replays
             (`HybridSeq2Seq`); the results are the same either way.
@@ -67,7 +65,6 @@ class GestureModule(L.LightningModule):
         encoder_overlap: int,
         optimizer: Callable,
         scheduler: Callable | None = None,
-        free_run_sentences: int = 4,
         figure_joint: str = "b_r_wrist",
         cuda_graph_look_ahead: bool = True,
         cuda_graph_cache: int | None = None,
@@ -80,7 +77,6 @@ class GestureModule(L.LightningModule):
         self.float32_precision = check_float32_precision(float32_precision)
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
-        self.free_run_sentences = free_run_sentences
         self.figure_joint = figure_joint
         # (self-fed frames p, teacher-forced frames q); CurriculumCallback sets it every epoch.
         self.curriculum: tuple[int, int] = (0, 1)
@@ -111,39 +107,20 @@ class GestureModule(L.LightningModule):
                 "(set model.encoder.audio_dim / model.decoder.pose_dim to match data.audio.n_mfcc and data.pose_joints)"
             )
         norm = datamodule.normalisation
-        for name in ("audio_mean", "audio_std", "pose_mean", "pose_std"):
+        for name in STATISTICS:
             getattr(self, name).copy_(torch.from_numpy(getattr(norm, name)))
         self.pose_joints = list(datamodule.pose_joints)
         self.template_bvh = datamodule.template_bvh
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
-        checkpoint["gesture"] = {
-            "format_version": CHECKPOINT_FORMAT_VERSION,
-            "pose_mean": self.pose_mean.detach().cpu(),
-            "pose_std": self.pose_std.detach().cpu(),
-            "audio_mean": self.audio_mean.detach().cpu(),
-            "audio_std": self.audio_std.detach().cpu(),
-            "pose_joints": list(self.pose_joints or []),
-            "template_bvh": self.template_bvh or "",
-            "config": self.run_config,
-        }
-
-    @classmethod
-    def from_checkpoint_content(cls, content: dict) -> GestureModule:
-        """Rebuild a module from a loaded checkpoint (`torch.load(..., weights_only=True)`): the
-        net is instantiated from the resolved config it carries, then the weights are loaded."""
-        import hydra
-
-        module = hydra.utils.instantiate(content["gesture"]["config"]["model"])
-        module.load_state_dict(content["state_dict"])
-        module.on_load_checkpoint(content)
-        return module
+        statistics = {name: getattr(self, name) for name in STATISTICS}
+        write_payload(checkpoint, statistics, self.pose_joints, self.template_bvh, self.run_config)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         """Take what the checkpoint carries besides the weights. A run that resumes (or tests) a
         checkpoint keeps its own `run_config`, so the checkpoints it writes carry its own output
         folder and settings; a module rebuilt for inference (empty `run_config`) takes the saved one."""
-        extra = checkpoint.get("gesture", {})
+        extra = checkpoint.get(ENTRY, {})
         self.pose_joints = extra.get("pose_joints") or self.pose_joints
         self.template_bvh = extra.get("template_bvh") or self.template_bvh
         self.run_config = self.run_config or extra.get("config") or {}
@@ -213,8 +190,9 @@ class GestureModule(L.LightningModule):
         return self.net.generate(audio, start, padding_mask)
 
     def on_validation_epoch_end(self) -> None:
+        """Free-running L1 (and a figure) on the datamodule's `val_free_run_sentences` fixed val sentences."""
         datamodule = getattr(self.trainer, "datamodule", None)
-        if self.free_run_sentences <= 0 or datamodule is None or self.trainer.sanity_checking:
+        if datamodule is None or datamodule.val_free_run_sentences <= 0 or self.trainer.sanity_checking:
             return
         batch = datamodule.free_run_batch()
         batch = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in batch.items()}
