@@ -1,6 +1,6 @@
 """Benchmark: the data pipeline's time and memory against the amount of training audio, projected to GENEA 2022's 18 hours.
 
-Demo datasets (`python -m gesture.data.demo OUT --minutes M --seed 0`) of `SIZES_MIN` minutes of
+Demo datasets (`python -m gesture.synthetic output=OUT minutes=M seed=0`) of `SIZES_MIN` minutes of
 training audio (modest sizes: the benchmark machine has 2 cores, often shared), with the GENEA 2022
 data settings (`+experiment=genea22`). Each measurement runs in a fresh process and times only the
 data calls: cold = `prepare_data()` + `setup("fit")` on an empty cache (features computed by
@@ -151,8 +151,8 @@ def main() -> BenchReport:
         for minutes in SIZES_MIN:
             root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
             subprocess.run(
-                [sys.executable, "-m", "gesture.data.demo", str(root), "--minutes", str(minutes),
-                 "--seed", str(DEMO_SEED)], cwd=REPO, check=True, capture_output=True,
+                [sys.executable, "-m", "gesture.synthetic", f"output={root}", f"minutes={minutes}",
+                 f"seed={DEMO_SEED}"], cwd=REPO, check=True, capture_output=True,
             )  # fmt: skip
             hours.append(training_hours(root))
             measured = {phase: run_phase(phase, root, cache) for phase in PHASES}
