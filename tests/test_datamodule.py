@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 import os
 import re
 import shutil
@@ -15,6 +16,7 @@ import soundfile as sf
 import torch
 
 import gesture.data.datamodule as datamodule_module
+import gesture.data.features as features_module
 from experiments.configs import demo_data_config
 from gesture.config import compose_config
 from gesture.data.batching import SentenceDataset
@@ -63,7 +65,8 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
         raise AssertionError("a warm setup() must not compute features or read BVH/TSV files")
 
     for name in ("extract_audio_features", "read_bvh", "to_pose_features", "read_transcript"):
-        monkeypatch.setattr(datamodule_module, name, forbidden)
+        monkeypatch.setattr(features_module, name, forbidden)
+    monkeypatch.setattr(datamodule_module, "read_bvh", forbidden)
     again = make_datamodule(dm.root, cache)
     again.setup("fit")
     assert len(again.datasets["train"]) == len(dm.datasets["train"])
@@ -74,14 +77,14 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
 def test_changing_a_feature_setting_invalidates_the_cache(ready, monkeypatch, setting):
     dm, cache = ready
     calls = []
-    original = datamodule_module.extract_audio_features
+    original = features_module.extract_audio_features
 
     def counting(*args, **kwargs):
         calls.append(args[0])
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(datamodule_module, "extract_audio_features", counting)
-    make_datamodule(dm.root, cache, setting).setup("fit")
+    monkeypatch.setattr(features_module, "extract_audio_features", counting)
+    make_datamodule(dm.root, cache, setting, "data.cache_workers=1").setup("fit")
     assert len(calls) == sum(1 for _ in dm.root.glob("*/wav/*.wav"))
 
 
@@ -190,13 +193,13 @@ def test_shuffled_audio_statistics_are_cached_per_seed(demo_dataset, tmp_path):
 
 def count_feature_calls(monkeypatch) -> list[Path]:
     calls: list[Path] = []
-    original = datamodule_module.extract_audio_features
+    original = features_module.extract_audio_features
 
     def counting(path, **kwargs):
         calls.append(Path(path))
         return original(path, **kwargs)
 
-    monkeypatch.setattr(datamodule_module, "extract_audio_features", counting)
+    monkeypatch.setattr(features_module, "extract_audio_features", counting)
     return calls
 
 
@@ -243,3 +246,44 @@ def test_the_longest_sentence_fits_the_encoder_window(experiment):
     """Samples span at most max_duration_s * fps frames (`sentence_frame_spans`): one window."""
     cfg = compose_config("train", [f"+experiment={experiment}", "paths.output_dir=unused"])
     assert cfg.data.segmentation.max_duration_s * cfg.data.fps <= cfg.model.encoder_window
+
+
+def test_statistics_are_those_of_the_concatenated_training_frames(ready):
+    """The streaming pass gives numpy's mean and std of every training sentence frame, in float64."""
+    dm, _ = ready
+    samples = dm.datasets["train"].samples
+    for name, column in (("audio", "audio"), ("pose", "poses")):
+        joined = np.concatenate([getattr(s, column) for s in samples]).astype(np.float64)
+        std = np.maximum(joined.std(0), dm.std_floor)
+        np.testing.assert_allclose(
+            getattr(dm.normalisation, f"{name}_mean"), joined.mean(0), rtol=1e-6, atol=1e-6
+        )
+        np.testing.assert_allclose(getattr(dm.normalisation, f"{name}_std"), std, rtol=1e-6)
+
+
+def mapped_view(array: np.ndarray) -> bool:
+    """Whether `array` views a memory-mapped file."""
+    base = array
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
+
+
+def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
+    """A warm setup maps the cache: sentences are views into the mapped files, and the batches are
+    those of the same entries read into memory."""
+    dm, cache = ready
+    mapped = make_datamodule(dm.root, cache)
+    mapped.setup("fit")
+    samples = mapped.datasets["train"].samples
+    assert all(mapped_view(s.audio) and mapped_view(s.poses) for s in samples)
+    read = [
+        CachedRecording(e.name, e.key, np.array(e.audio), np.array(e.poses), e.words)
+        for e in mapped._load_splits()["train"]
+    ]
+    expected = list(mapped.train_dataloader())
+    mapped.datasets["train"] = SentenceDataset(mapped.sentences(read), mapped.normalisation)
+    for got, want in zip(mapped.train_dataloader(), expected, strict=True):
+        assert got["names"] == want["names"]
+        for name in ("audio", "poses", "start_pose", "padding_mask"):
+            assert torch.equal(got[name], want[name]), name
