@@ -38,7 +38,12 @@ def read_audio(path: Path | str) -> tuple[np.ndarray, int]:
         channels, sample_rate = _read_with_ffmpeg(path, libsndfile_error)
     if channels.shape[0] == 0:
         raise InputError(f"{path}: audio file holds no samples")
-    samples = channels.mean(axis=1, dtype=np.float32)
+    if (
+        channels.shape[1] == 1
+    ):  # the mean of one channel, without a pass over it (+ 0 maps -0.0 to 0.0 as the mean does)
+        samples = channels[:, 0] + np.float32(0.0)
+    else:
+        samples = channels.mean(axis=1, dtype=np.float32)
     if not np.isfinite(samples).all():
         raise InputError(f"{path}: audio holds non-finite samples (NaN or infinity)")
     return samples, int(sample_rate)

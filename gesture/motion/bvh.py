@@ -6,6 +6,7 @@ file, is parsed by numpy in one pass and checked line by line with vectorised to
 
 from __future__ import annotations
 
+import io
 import os
 import re
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSit
 
 CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE)
-_WHITESPACE_BYTES = np.array([9, 10, 11, 12, 13, 32], dtype=np.uint8)
+_WHITESPACE_LOW, _WHITESPACE_HIGH, _SPACE, _NEWLINE = 9, 13, 32, 10  # bytes: tab..CR, space, LF
 
 
 class BVHError(InputError):
@@ -39,7 +40,9 @@ def read_bvh(path: str | os.PathLike[str]) -> Motion:
 
 def parse_bvh(text: str, source: str = "<string>") -> Motion:
     """Parse BVH text; `source` names it in error messages."""
-    text = text.lstrip("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
+    text = text.lstrip("\ufeff")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     motion_line = _MOTION_LINE.search(text)
     if motion_line is None:
         raise BVHError(f"{source}: no MOTION line (truncated file, or not a BVH file?)")
@@ -283,11 +286,8 @@ def _parse_frames(
     """`(frames, channels)` float64 from the frame lines. `block` is the text after line `line_before`
     (the Frame Time line), starting at that line's newline, so the k-th newline begins line
     `line_before + k`."""
-    raw = np.frombuffer(block.encode("utf-8"), dtype=np.uint8)
-    in_token = ~np.isin(raw, _WHITESPACE_BYTES)
-    token_starts = np.flatnonzero(in_token & ~np.concatenate([[False], in_token[:-1]]))
-    token_lines = np.searchsorted(np.flatnonzero(raw == 10), token_starts)
-    per_line = np.bincount(token_lines, minlength=1)
+    per_line = _tokens_per_line(np.frombuffer(block.encode("utf-8"), dtype=np.uint8))
+    tokens = int(per_line.sum(dtype=np.int64))
     data_lines = np.flatnonzero(per_line)
     wrong = data_lines[per_line[data_lines] != channels]
     if wrong.size:
@@ -301,15 +301,46 @@ def _parse_frames(
             f"{source}: line {frames_line}: 'Frames: {declared}' but the MOTION section has {data_lines.size} frame lines"
             + (" (truncated file?)" if data_lines.size < declared else "")
         )
-    if not token_starts.size:
+    if not tokens:
         return np.empty((0, channels))
+    values = _loadtxt_values(block, (declared, channels))
+    if values is not None:
+        return values
     try:
         values = np.fromstring(block, dtype=np.float64, sep=" ")
     except ValueError:
         values = np.empty(0)
-    if values.size != token_starts.size or not np.all(np.isfinite(values)):
+    if values.size != tokens or not np.all(np.isfinite(values)):
         _raise_first_bad_value(block, line_before, source)
     return values.reshape(declared, channels)
+
+
+def _loadtxt_values(block: str, shape: tuple[int, int]) -> np.ndarray | None:
+    """The fast path: numpy's C `loadtxt` reads the frame lines about 1.5x as fast as `fromstring`,
+    and both round each decimal correctly, so the values are the same to the bit. None wherever it
+    does not give `shape` finite values (any token it cannot read, other separators): `fromstring`
+    and the checks then decide, as without it."""
+    try:
+        values = np.loadtxt(io.StringIO(block), dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    return values if values.shape == shape and np.all(np.isfinite(values)) else None
+
+
+def _tokens_per_line(raw: np.ndarray) -> np.ndarray:
+    """`(newlines + 1,)` int: how many whitespace-separated tokens each line of the `(bytes,)` uint8
+    text holds (entry k: the line after the k-th newline). Whitespace: tab, LF, VT, FF, CR, space."""
+    if not raw.size:
+        return np.zeros(1, dtype=np.int64)
+    space = (raw >= _WHITESPACE_LOW) & (raw <= _WHITESPACE_HIGH)
+    space |= raw == _SPACE
+    starts = ~space  # a token starts at a non-space byte after a space byte, or at the very start
+    starts[1:] &= space[:-1]
+    newlines = np.flatnonzero(raw == _NEWLINE)
+    bounds = np.concatenate([[0], newlines])
+    # Only the first line can be empty (text starting with a newline): reduceat then gives it
+    # starts[0], which is 0 there.
+    return np.add.reduceat(starts.view(np.uint8), bounds, dtype=np.int32)  # int32: 6x faster than int64
 
 
 def _raise_first_bad_value(block: str, line_before: int, source: str) -> None:

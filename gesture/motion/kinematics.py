@@ -29,21 +29,22 @@ def joint_positions(
     _check_convention(convention)
     skeleton = motion.skeleton
     wanted = list(range(skeleton.num_joints)) if joints is None else skeleton.indices(joints)
+    needed = _with_ancestors(wanted, skeleton.parents)
+    translations = local_translations(motion, convention, needed)
+    rotations = local_rotations(motion, needed)
     world_rotation: dict[int, np.ndarray] = {}
     world_position: dict[int, np.ndarray] = {}
-    for joint in _with_ancestors(wanted, skeleton.parents):
+    for k, joint in enumerate(needed):
         parent = skeleton.parents[joint]
-        translation = _local_translation(motion, joint, convention)
-        rotation = _local_rotation(motion, joint)
         if parent < 0:
-            world_rotation[joint] = rotation
-            world_position[joint] = translation
+            world_rotation[joint] = rotations[:, k]
+            world_position[joint] = translations[:, k]
         else:
             parent_rotation = world_rotation[parent]
             world_position[joint] = (
-                world_position[parent] + np.matmul(parent_rotation, translation[..., None])[..., 0]
+                world_position[parent] + np.matmul(parent_rotation, translations[:, k, :, None])[..., 0]
             )
-            world_rotation[joint] = np.matmul(parent_rotation, rotation)
+            world_rotation[joint] = np.matmul(parent_rotation, rotations[:, k])
     if not wanted:
         return np.empty((motion.num_frames, 0, 3))
     return np.stack([world_position[j] for j in wanted], axis=1)
@@ -55,43 +56,42 @@ def local_translations(
     """`(frames, joints, 3)` float64, file units: each joint's translation from its parent, in the
     parent's frame, under `convention` (see the module docstring); all joints or the indices `joints`."""
     _check_convention(convention)
-    joints = range(motion.skeleton.num_joints) if joints is None else joints
-    result = np.empty((motion.num_frames, len(joints), 3))
+    skeleton = motion.skeleton
+    joints = list(range(skeleton.num_joints) if joints is None else joints)
+    result = np.repeat(skeleton.offsets[joints][None], motion.num_frames, axis=0)
+    slots, axes, columns = [], [], []  # each position channel: its column -> (joint slot, axis)
     for k, joint in enumerate(joints):
-        result[:, k] = _local_translation(motion, joint, convention)
+        joint_columns, joint_axes = skeleton.position_columns(joint)
+        slots += [k] * len(joint_columns)
+        axes += joint_axes.tolist()
+        columns += joint_columns.tolist()
+    slots, axes = np.array(slots, dtype=np.int64), np.array(axes, dtype=np.int64)
+    channels = np.asarray(motion.values[:, np.array(columns, dtype=np.int64)], dtype=np.float64)
+    if convention == "genea_official":
+        roots = [k for k, joint in enumerate(joints) if skeleton.parents[joint] < 0]
+        result[:, roots] = 0.0  # a root's translation is its channels alone, another's OFFSET + channels
+        on_offset = ~np.isin(slots, roots)
+        channels[:, on_offset] += result[:, slots[on_offset], axes[on_offset]]
+    result[:, slots, axes] = channels
     return result
 
 
 def local_rotations(motion: Motion, joints: Sequence[int] | None = None) -> np.ndarray:
     """`(frames, joints, 3, 3)` float64: each joint's rotation relative to its parent, from its rotation
-    channels in its own channel order (identity for a joint without rotation channels)."""
-    joints = range(motion.skeleton.num_joints) if joints is None else joints
-    result = np.empty((motion.num_frames, len(joints), 3, 3))
-    for k, joint in enumerate(joints):
-        result[:, k] = _local_rotation(motion, joint)
-    return result
-
-
-def _local_translation(motion: Motion, joint: int, convention: str) -> np.ndarray:
-    """`(frames, 3)` float64 translation of one joint from its parent."""
+    channels in its own channel order (identity for a joint without rotation channels); one
+    `euler_to_matrix` pass per rotation order."""
     skeleton = motion.skeleton
-    columns, axes = skeleton.position_columns(joint)
-    translation = np.repeat(skeleton.offsets[joint][None], motion.num_frames, axis=0)
-    channels = np.asarray(motion.values[:, columns], dtype=np.float64)
-    if convention == "fk":
-        translation[:, axes] = channels
-    elif skeleton.parents[joint] < 0:
-        translation[:] = 0.0
-        translation[:, axes] = channels
-    else:
-        translation[:, axes] += channels
-    return translation
-
-
-def _local_rotation(motion: Motion, joint: int) -> np.ndarray:
-    """`(frames, 3, 3)` float64 rotation of one joint relative to its parent."""
-    columns, order = motion.skeleton.rotation_columns(joint)
-    return euler_to_matrix(motion.values[:, columns], order)
+    joints = list(range(skeleton.num_joints) if joints is None else joints)
+    by_order: dict[str, list[tuple[int, np.ndarray]]] = {}
+    for k, joint in enumerate(joints):
+        columns, order = skeleton.rotation_columns(joint)
+        by_order.setdefault(order, []).append((k, columns))
+    result = np.empty((motion.num_frames, len(joints), 3, 3))
+    for order, group in by_order.items():
+        slots = [k for k, _ in group]
+        columns = np.array([joint_columns for _, joint_columns in group], dtype=np.int64)
+        result[:, slots] = euler_to_matrix(motion.values[:, columns], order)
+    return result
 
 
 def _check_convention(convention: str) -> None:

@@ -14,11 +14,19 @@ from scipy.spatial.transform import Rotation
 
 TAIT_BRYAN_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
+_AXES = "XYZ"
+_Quaternion = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""A quaternion's (x, y, z, w) components, each an array of the same shape."""
+
 
 def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
     """`(..., len(order))` degrees -> `(..., 3, 3)` float64 rotation matrices.
 
     `order` may name 0 to 3 axes (a BVH joint can lack some rotation channels); "" gives identities.
+    One vectorised pass over every leading index: each angle becomes a unit quaternion about its axis,
+    the quaternions are multiplied in `order` (intrinsic) and the product becomes a matrix. This is
+    the arithmetic of scipy's `Rotation.from_euler(order, angles, degrees=True).as_matrix()`, operation
+    for operation, so the two agree to the last bit.
     """
     angles = np.asarray(angles, dtype=np.float64)
     if angles.shape[-1:] != (len(order),):
@@ -26,8 +34,19 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
     lead = angles.shape[:-1]
     if not order:
         return np.broadcast_to(np.eye(3), (*lead, 3, 3)).copy()
-    flat = angles.reshape(-1, len(order))
-    return Rotation.from_euler(order, flat, degrees=True).as_matrix().reshape(*lead, 3, 3)
+    if (
+        len(order) > 3
+        or set(order) - set(_AXES)
+        or any(a == b for a, b in zip(order[:-1], order[1:], strict=True))
+    ):
+        raise ValueError(f"rotation order {order!r} must name up to 3 of X, Y, Z, no axis twice in a row")
+    half_radians = angles * (np.pi / 180.0) / 2.0
+    quaternion = _axis_quaternion(order[0], half_radians[..., 0])
+    for position in range(1, len(order)):
+        quaternion = _quaternion_product(
+            quaternion, _axis_quaternion(order[position], half_radians[..., position])
+        )
+    return _quaternion_matrix(quaternion)
 
 
 def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
@@ -82,3 +101,41 @@ def continuous_euler(angles: np.ndarray) -> np.ndarray:
 def _wrap(degrees: np.ndarray) -> np.ndarray:
     """Angles mapped into [-180, 180)."""
     return (degrees + 180.0) % 360.0 - 180.0
+
+
+def _axis_quaternion(axis: str, half_radians: np.ndarray) -> _Quaternion:
+    """The unit quaternions of rotations by `2 * half_radians` about `axis` ("X", "Y" or "Z")."""
+    parts = [np.zeros_like(half_radians) for _ in _AXES]
+    parts[_AXES.index(axis)] = np.sin(half_radians)
+    return parts[0], parts[1], parts[2], np.cos(half_radians)
+
+
+def _quaternion_product(p: _Quaternion, q: _Quaternion) -> _Quaternion:
+    """The Hamilton product p q: the rotation q, then p, in column-vector terms."""
+    px, py, pz, pw = p
+    qx, qy, qz, qw = q
+    cross = (py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx)
+    return (
+        pw * qx + qw * px + cross[0],
+        pw * qy + qw * py + cross[1],
+        pw * qz + qw * pz + cross[2],
+        pw * qw - px * qx - py * qy - pz * qz,
+    )
+
+
+def _quaternion_matrix(quaternion: _Quaternion) -> np.ndarray:
+    """`(..., 3, 3)` rotation matrices of unit quaternions."""
+    x, y, z, w = quaternion
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    matrix = np.empty((*x.shape, 3, 3))
+    matrix[..., 0, 0] = x2 - y2 - z2 + w2
+    matrix[..., 0, 1] = 2 * (xy - zw)
+    matrix[..., 0, 2] = 2 * (xz + yw)
+    matrix[..., 1, 0] = 2 * (xy + zw)
+    matrix[..., 1, 1] = -x2 + y2 - z2 + w2
+    matrix[..., 1, 2] = 2 * (yz - xw)
+    matrix[..., 2, 0] = 2 * (xz - yw)
+    matrix[..., 2, 1] = 2 * (yz + xw)
+    matrix[..., 2, 2] = -x2 - y2 + z2 + w2
+    return matrix
