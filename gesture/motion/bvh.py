@@ -21,6 +21,8 @@ from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSit
 CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE)
 _WHITESPACE_LOW, _WHITESPACE_HIGH, _SPACE, _NEWLINE = 9, 13, 32, 10  # bytes: tab..CR, space, LF
+_PLAIN_BYTES = bytes(range(_SPACE, 127)) + bytes(range(_WHITESPACE_LOW, _WHITESPACE_HIGH + 1))
+"""Printable ASCII and the whitespace bytes: text that `_loadtxt_values` may read."""
 
 
 class BVHError(InputError):
@@ -286,7 +288,8 @@ def _parse_frames(
     """`(frames, channels)` float64 from the frame lines. `block` is the text after line `line_before`
     (the Frame Time line), starting at that line's newline, so the k-th newline begins line
     `line_before + k`."""
-    per_line = _tokens_per_line(np.frombuffer(block.encode("utf-8"), dtype=np.uint8))
+    data = block.encode("utf-8")
+    per_line = _tokens_per_line(np.frombuffer(data, dtype=np.uint8))
     tokens = int(per_line.sum(dtype=np.int64))
     data_lines = np.flatnonzero(per_line)
     wrong = data_lines[per_line[data_lines] != channels]
@@ -303,9 +306,10 @@ def _parse_frames(
         )
     if not tokens:
         return np.empty((0, channels))
-    values = _loadtxt_values(block, (declared, channels))
-    if values is not None:
-        return values
+    if not data.translate(None, _PLAIN_BYTES):
+        values = _loadtxt_values(block, (declared, channels))
+        if values is not None:
+            return values
     try:
         values = np.fromstring(block, dtype=np.float64, sep=" ")
     except ValueError:
@@ -316,10 +320,11 @@ def _parse_frames(
 
 
 def _loadtxt_values(block: str, shape: tuple[int, int]) -> np.ndarray | None:
-    """The fast path: numpy's C `loadtxt` reads the frame lines about 1.5x as fast as `fromstring`,
-    and both round each decimal correctly, so the values are the same to the bit. None wherever it
-    does not give `shape` finite values (any token it cannot read, other separators): `fromstring`
-    and the checks then decide, as without it."""
+    """The fast path for text of `_PLAIN_BYTES`: numpy's C `loadtxt` reads the frame lines about 1.5x
+    as fast as `fromstring`; on such text both split tokens at the same whitespace and round each
+    decimal correctly, so the values are the same to the bit. None wherever it does not give `shape`
+    finite values (a token it cannot read): `fromstring` and the checks then decide, as without it.
+    (Other text stays with `fromstring`: `loadtxt` would also split at Unicode spaces.)"""
     try:
         values = np.loadtxt(io.StringIO(block), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
