@@ -307,7 +307,7 @@ def _parse_frames(
     if not tokens:
         return np.empty((0, channels))
     if not data.translate(None, _PLAIN_BYTES):
-        values = _loadtxt_values(block, (declared, channels))
+        values = _loadtxt_values(data, (declared, channels))
         if values is not None:
             return values
     try:
@@ -319,14 +319,14 @@ def _parse_frames(
     return values.reshape(declared, channels)
 
 
-def _loadtxt_values(block: str, shape: tuple[int, int]) -> np.ndarray | None:
-    """The fast path for text of `_PLAIN_BYTES`: numpy's C `loadtxt` reads the frame lines about 1.5x
-    as fast as `fromstring`; on such text both split tokens at the same whitespace and round each
-    decimal correctly, so the values are the same to the bit. None wherever it does not give `shape`
-    finite values (a token it cannot read): `fromstring` and the checks then decide, as without it.
-    (Other text stays with `fromstring`: `loadtxt` would also split at Unicode spaces.)"""
+def _loadtxt_values(data: bytes, shape: tuple[int, int]) -> np.ndarray | None:
+    """The fast path for frame lines `data` of `_PLAIN_BYTES` only: numpy's C `loadtxt` reads them
+    about 1.6x as fast as `fromstring`; on such text both split tokens at the same whitespace and
+    round each decimal correctly, so the values are the same to the bit. None wherever it does not
+    give `shape` finite values (a token it cannot read): `fromstring` and the checks then decide, as
+    without it. (Other text stays with `fromstring`: `loadtxt` would also split at Unicode spaces.)"""
     try:
-        values = np.loadtxt(io.StringIO(block), dtype=np.float64, comments=None, ndmin=2)
+        values = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2, encoding="ascii")
     except ValueError:
         return None
     return values if values.shape == shape and np.all(np.isfinite(values)) else None
