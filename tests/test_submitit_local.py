@@ -1,17 +1,26 @@
 """A sweep through the submitit launcher, run locally (`hydra/launcher=local`, the engine of
 `hydra/launcher=slurm`): its config, each job's own run folder and checkpoints, and a resume of
-the sweep from each job's own last checkpoint."""
+the sweep from each job's own last checkpoint.
+
+The sweep's own process is this one (`gesture.train.main` on a patched command line); submitit
+starts each job as a process of its own, as on SLURM. The jobs do the least that shows it: the
+tiny net, one training batch an epoch, no validation, the features already cached."""
 
 from __future__ import annotations
 
 import csv
 import importlib.util
+import logging
+import sys
 from pathlib import Path
 
+import hydra
 import pytest
 import torch
+from hydra.core.hydra_config import HydraConfig
 
-from tests.demo_training import TINY_NET, run, train_command
+from gesture.config import compose_config
+from tests.demo_training import REPO, TINY_NET, environment
 
 pytestmark = [
     pytest.mark.slow,
@@ -21,31 +30,71 @@ pytestmark = [
     ),
 ]
 
-SWEEP = ["model.optimizer.lr=1e-3,2e-3", "+trainer.limit_train_batches=2", "+trainer.limit_val_batches=1",
-         "+trainer.num_sanity_val_steps=0", "data.val_free_run_sentences=1", "logger=csv", *TINY_NET]  # fmt: skip
+SWEEP = ["hydra/launcher=local", "model.optimizer.lr=1e-3,2e-3", "+trainer.limit_train_batches=1",
+         "+trainer.limit_val_batches=0", "logger=csv", "data.builder=null", "data.num_workers=0", *TINY_NET]  # fmt: skip
 
 
-def test_a_two_job_sweep_runs_and_resumes_through_the_submitit_launcher(demo_dataset, tmp_path):
-    cache = tmp_path / "cache"
-    first = run(train_command(tmp_path, demo_dataset, cache, "hydra/launcher=local", *SWEEP,
-                              "trainer.max_epochs=1", multirun=True))  # fmt: skip
-    assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-3000:]
+@pytest.fixture
+def filled_cache(demo_dataset, demo_cache) -> Path:
+    """The session's feature cache, holding every demo recording and the statistics (so that the
+    jobs compute no features)."""
+    cfg = compose_config(
+        "train", ["+experiment=demo", f"data.root={demo_dataset}", "data.builder=null",
+                  f"data.cache_dir={demo_cache}", "paths.output_dir=unused"],
+    )  # fmt: skip
+    hydra.utils.instantiate(cfg.data).prepare_data()
+    return demo_cache
+
+
+@pytest.fixture
+def sweep_here(monkeypatch):
+    """`sweep_here(*overrides)` runs `python -m gesture.train -m ...` in this process, with the job
+    processes' environment and working folder of a user's run; Hydra's logging and run state are
+    put back afterwards."""
+    for name, value in environment().items():
+        monkeypatch.setenv(name, value)
+    monkeypatch.chdir(REPO)
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+    from gesture.train import main
+
+    def sweep(*overrides: str) -> None:
+        # The configs by path: imported as a module (not run as a file), gesture.train would look for
+        # them as a package.
+        monkeypatch.setattr(
+            sys, "argv", ["gesture.train", "-m", f"--config-path={REPO / 'conf'}", *overrides]
+        )
+        main()
+
+    yield sweep
+    root.handlers[:], root.level = handlers, level
+    HydraConfig.instance().cfg = None
+
+
+def job_logs(sweep: Path) -> str:
+    """The end of every job's stderr, for a failure message."""
+    return "\n".join(log.read_text()[-2000:] for log in sweep.glob(".submitit/*/*_log.err"))
+
+
+def test_a_two_job_sweep_runs_and_resumes_through_the_submitit_launcher(
+    demo_dataset, filled_cache, sweep_here, tmp_path
+):
+    common = ["+experiment=demo", f"paths.log_dir={tmp_path}", f"data.root={demo_dataset}",
+              f"data.cache_dir={filled_cache}", *SWEEP]  # fmt: skip
+    sweep_here(*common, "trainer.max_epochs=1")
     (sweep,) = tmp_path.glob("train/demo/multiruns/*")
-    assert sorted(p.name for p in sweep.iterdir() if p.name.isdigit()) == ["0", "1"]
-    assert list(sweep.glob(".submitit/*")), "the jobs ran through submitit"
+    assert sorted(p.name for p in sweep.iterdir() if p.name.isdigit()) == ["0", "1"], job_logs(sweep)
+    assert list(sweep.glob(".submitit/*/*_log.out")), "the jobs ran through submitit"
     for job, lr in (("0", 1e-3), ("1", 2e-3)):
         saved = torch.load(sweep / job / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
         assert saved["epoch"] == 0
         config = saved["gesture"]["config"]
         assert config["model"]["optimizer"]["lr"] == pytest.approx(lr)
         assert Path(config["paths"]["output_dir"]) == sweep / job, "each job writes into its own folder"
-    again = run(train_command(tmp_path, demo_dataset, cache, "hydra/launcher=local", *SWEEP,
-                              "trainer.max_epochs=2", "ckpt_path=last", f"hydra.sweep.dir={sweep}",
-                              multirun=True))  # fmt: skip
-    assert again.returncode == 0, again.stdout[-2000:] + again.stderr[-3000:]
+    sweep_here(*common, "trainer.max_epochs=2", "ckpt_path=last", f"hydra.sweep.dir={sweep}")
     for job in ("0", "1"):
         saved = torch.load(sweep / job / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
-        assert saved["epoch"] == 1
+        assert saved["epoch"] == 1, job_logs(sweep)
         with open(sweep / job / "csv" / "version_1" / "metrics.csv", newline="") as file:
             epochs = {row["epoch"] for row in csv.DictReader(file) if row["epoch"]}
         assert epochs == {"1"}, (
