@@ -39,9 +39,9 @@ def check_attention_window(window: Sequence[int] | None) -> AttentionWindow | No
 
 
 def band_mask(queries: torch.Tensor, keys: torch.Tensor, window: AttentionWindow) -> torch.Tensor:
-    """`(Q, K)` bool, True where the query at frame `queries[i]` may attend to the key at frame
-    `keys[j]` (`(Q,)` and `(K,)` frame indices): `-past <= keys[j] - queries[i] <= future`."""
-    offset = keys[None, :] - queries[:, None]
+    """`(.., Q, K)` bool, True where the query at frame `queries[.., i]` may attend to the key at
+    frame `keys[.., j]` (`(.., Q)` and `(.., K)` frame indices): `-past <= keys[j] - queries[i] <= future`."""
+    offset = keys[..., None, :] - queries[..., :, None]
     return (offset >= -window[0]) & (offset <= window[1])
 
 

@@ -57,11 +57,23 @@ class MultiHeadSelfAttention(nn.Module):
         """`x (B, T, model_dim)`, `key_mask (B, 1, 1 or Q, T)` bool True = attend (or None) ->
         `(B, Q, model_dim)`: the outputs of the `queries` frames of `x` (all T by default), each
         attending to all T frames as the mask allows."""
-        batch, frames, _ = x[:, queries].shape
+        return self.attend(x[:, queries], *self.keys_values(x), key_mask)
+
+    def keys_values(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """`x (.., T, model_dim)` -> its frames' keys `(.., T, num_heads * key_dim)` and values
+        `(.., T, num_heads * value_dim)` (a stream computes them once per frame)."""
+        return self.key(x), self.value(x)
+
+    def attend(
+        self, x: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, key_mask: torch.Tensor | None
+    ) -> torch.Tensor:
+        """Queries from `x (B, Q, model_dim)` attending to `keys`, `values (B, T, ..)` (`keys_values`)
+        as `key_mask (B, 1, 1 or Q, T)` allows -> `(B, Q, model_dim)`."""
+        batch, frames, _ = x.shape
         attended = F.scaled_dot_product_attention(
-            self._heads(self.query(x[:, queries]), self.key_dim),
-            self._heads(self.key(x), self.key_dim),
-            self._heads(self.value(x), self.value_dim),
+            self._heads(self.query(x), self.key_dim),
+            self._heads(keys, self.key_dim),
+            self._heads(values, self.value_dim),
             attn_mask=key_mask,
             dropout_p=self.dropout if self.training else 0.0,
         )
@@ -94,7 +106,12 @@ class EncoderBlock(nn.Module):
     ) -> torch.Tensor:
         """`(B, T, model_dim)`, a mask as `MultiHeadSelfAttention` takes -> the `queries` frames'
         outputs `(B, Q, model_dim)`."""
-        x = self.attention_norm(x[:, queries] + self.dropout(self.attention(x, key_mask, queries)))
+        return self.around_attention(x[:, queries], self.attention(x, key_mask, queries))
+
+    def around_attention(self, x: torch.Tensor, attended: torch.Tensor) -> torch.Tensor:
+        """The block's input at its queries `(.., Q, model_dim)` and their attention outputs -> the
+        block's outputs: residual and norm, then the feed-forward with its residual and norm."""
+        x = self.attention_norm(x + self.dropout(attended))
         return self.feedforward_norm(x + self.dropout(self.feedforward(x)))
 
 

@@ -3,7 +3,7 @@
 from gesture.motion.bvh import BVHError, format_bvh, parse_bvh, read_bvh, write_bvh
 from gesture.motion.joint_sets import GENEA_56
 from gesture.motion.kinematics import CONVENTIONS, joint_positions
-from gesture.motion.representation import from_pose_features, to_pose_features
+from gesture.motion.representation import PoseChannels, from_pose_features, to_pose_features
 from gesture.motion.skeleton import EndSite, Motion, Skeleton
 
 __all__ = [
@@ -12,6 +12,7 @@ __all__ = [
     "BVHError",
     "EndSite",
     "Motion",
+    "PoseChannels",
     "Skeleton",
     "format_bvh",
     "from_pose_features",

@@ -37,35 +37,59 @@ def from_pose_features(features: np.ndarray, template: Motion, joints: Sequence[
     channels from the nearest rotation (SVD) to its 3x3 block, as Euler angles in its channel order
     that are continuous across frames. Frame time is the template's.
     """
-    skeleton = template.skeleton
-    indices = _rotating_joints(skeleton, joints)
+    layout = PoseChannels(template, joints)
     features = np.asarray(features, dtype=np.float64)
-    width = FEATURES_PER_JOINT * len(indices)
-    if features.ndim != 2 or features.shape[1] != width:
+    if features.ndim != 2 or features.shape[1] != layout.width:
         raise InputError(
-            f"pose features of shape {features.shape} do not fit {len(indices)} joints: expected (frames, {width}) "
-            f"= {FEATURES_PER_JOINT} per joint; the features and the joint list must match"
+            f"pose features of shape {features.shape} do not fit {layout.joints} joints: expected (frames, "
+            f"{layout.width}) = {FEATURES_PER_JOINT} per joint; the features and the joint list must match"
         )
     if not np.all(np.isfinite(features)):
         frame = int(np.flatnonzero(~np.all(np.isfinite(features), axis=1))[0])
         raise InputError(f"pose features are not finite (first at frame {frame})")
-    if template.num_frames == 0:
-        raise InputError("the template motion has no frames; it needs one to fill the unselected joints")
-    frames = features.shape[0]
-    per_joint = features.reshape(frames, len(indices), FEATURES_PER_JOINT)
-    rotations = nearest_rotation(per_joint[:, :, 3:].reshape(frames, len(indices), 3, 3))
-    values = np.repeat(np.asarray(template.values, dtype=np.float64)[:1], frames, axis=0)
-    rotation_columns = [skeleton.rotation_columns(joint) for joint in indices]
-    angles = np.empty((frames, len(indices), 3))
-    for order in {order for _, order in rotation_columns}:  # one decomposition per rotation order
-        group = [k for k, (_, joint_order) in enumerate(rotation_columns) if joint_order == order]
-        angles[:, group] = matrix_to_euler(rotations[:, group], order)
-    angles = continuous_euler(angles)
-    for k, joint in enumerate(indices):
-        columns, axes = skeleton.position_columns(joint)
-        values[:, columns] = per_joint[:, k, axes]
-        values[:, rotation_columns[k][0]] = angles[:, k]
-    return Motion(skeleton=skeleton, frame_time=template.frame_time, values=values)
+    return Motion(skeleton=template.skeleton, frame_time=template.frame_time, values=layout.values(features))
+
+
+class PoseChannels:
+    """Where the pose features of `joints` go among `template`'s BVH channels, worked out once.
+
+    `values(features (frames, .., width))` -> `(frames, .., channels)` float64: the rows
+    `from_pose_features` gives, with any batch axes after the frame axis (the Euler angles are
+    continuous along axis 0 only). Features are not checked (see `from_pose_features`).
+    """
+
+    def __init__(self, template: Motion, joints: Sequence[str] = GENEA_56) -> None:
+        skeleton = template.skeleton
+        indices = _rotating_joints(skeleton, joints)
+        if template.num_frames == 0:
+            raise InputError("the template motion has no frames; it needs one to fill the unselected joints")
+        self.joints = len(indices)
+        self.width = FEATURES_PER_JOINT * self.joints
+        self.rest = np.asarray(template.values, dtype=np.float64)[0]
+        positions = [skeleton.position_columns(joint) for joint in indices]
+        self.position_columns = np.concatenate([columns for columns, _ in positions])
+        # Into the features' translations `(.., joints * 3)`: joint k's axis a is column 3k + a.
+        self.position_sources = np.concatenate([3 * k + axes for k, (_, axes) in enumerate(positions)])
+        rotations = [skeleton.rotation_columns(joint) for joint in indices]
+        self.rotation_columns = np.stack([columns for columns, _ in rotations])  # (joints, 3)
+        orders = [order for _, order in rotations]
+        self.order_groups = [
+            (order, np.array([k for k, joint_order in enumerate(orders) if joint_order == order]))
+            for order in sorted(set(orders))
+        ]  # one decomposition per rotation order
+
+    def values(self, features: np.ndarray) -> np.ndarray:
+        lead = features.shape[:-1]
+        per_joint = np.asarray(features, dtype=np.float64).reshape(*lead, self.joints, FEATURES_PER_JOINT)
+        rotations = nearest_rotation(per_joint[..., 3:].reshape(*lead, self.joints, 3, 3))
+        angles = np.empty((*lead, self.joints, 3))
+        for order, group in self.order_groups:
+            angles[..., group, :] = matrix_to_euler(rotations[..., group, :, :], order)
+        values = np.repeat(self.rest[None], int(np.prod(lead)), axis=0).reshape(*lead, -1)
+        translations = per_joint[..., :3].reshape(*lead, 3 * self.joints)
+        values[..., self.position_columns] = translations[..., self.position_sources]
+        values[..., self.rotation_columns] = continuous_euler(angles)
+        return values
 
 
 def _rotating_joints(skeleton: Skeleton, joints: Sequence[str]) -> list[int]:

@@ -1,61 +1,71 @@
-"""Pose features -> BVH channel values, a few frames at a time, equal to converting the whole motion.
+"""Pose features -> BVH channel values for many streams at once, equal to converting each whole motion.
 
 `gesture.motion.from_pose_features` writes each joint's rotation as Euler angles continuous along
 the motion: a frame may take the twin triple (a + 180, 180 - b, c + 180) of its angles, and every
-angle is unwrapped against the previous frame. Here each batch of frames is converted together with
-the last frame before it, which `from_pose_features` keeps as decomposed; the batch then follows
-the branch and the unwrapping that frame had in the output so far.
+angle is unwrapped against the previous frame. Here each stream's new frames are converted together
+with the last frame before them, which the conversion keeps as decomposed; the new frames then
+follow the branch and the unwrapping that frame had in the stream's output so far. All streams of a
+call are decomposed in one vectorised pass (`PoseChannels`, frames along axis 0, streams along 1).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from gesture.motion import Motion, from_pose_features
+from gesture.motion import Motion, PoseChannels
 
 TWIN_SHIFT = np.array([180.0, 0.0, 180.0])
 """Added to (a, b, c), with b replaced by 180 - b, gives the same rotation (the twin triple)."""
 
 
+@dataclass
+class MotionTrack:
+    """One stream's last frame: its pose features `(pose_dim,)` and its output values `(channels,)`
+    (None before the first frame)."""
+
+    features: np.ndarray | None = None
+    values: np.ndarray | None = None
+
+
 class StreamingMotion:
-    """`convert(features (n, pose_dim))` raw pose features -> `(n, channels)` float64 channel values
-    of `template`'s skeleton, in BVH channel order: the rows `from_pose_features` gives for the
-    whole motion so far, up to float rounding."""
+    """`convert(tracks, features (B, T, pose_dim), counts)` raw pose features of B streams, stream b's
+    first `counts[b]` rows new -> each stream's `(counts[b], channels)` float64 channel values of
+    `template`'s skeleton in BVH channel order: the rows `from_pose_features` gives for its whole
+    motion so far, up to float rounding. Rows past a stream's count are ignored."""
 
     def __init__(self, template: Motion, joints: Sequence[str]) -> None:
-        self.template = template
-        self.joints = tuple(joints)
-        skeleton = template.skeleton
-        self.rotation_columns = np.stack([skeleton.rotation_columns(j)[0] for j in skeleton.indices(joints)])
-        self._previous_features: np.ndarray | None = None
-        self._previous_values: np.ndarray | None = None
+        self.layout = PoseChannels(template, joints)
+        self.channels = template.skeleton.num_channels
 
-    def convert(self, features: np.ndarray) -> np.ndarray:
-        if features.shape[0] == 0:
-            return np.zeros((0, self.template.skeleton.num_channels))
-        if self._previous_features is None:
-            values = from_pose_features(features, self.template, self.joints).values
-        else:
-            joined = np.concatenate([self._previous_features, features])
-            values = from_pose_features(joined, self.template, self.joints).values
-            values = self._continue(values)
-        self._previous_features = features[-1:]
-        self._previous_values = values[-1]
-        return values
-
-    def _continue(self, values: np.ndarray) -> np.ndarray:
-        """`values` of the previous frame and the new ones, converted on their own -> the new rows on
-        the previous frame's branch and unwrapping."""
-        columns = self.rotation_columns
-        angles = values[:, columns]  # (1 + n, joints, 3); row 0 as decomposed
-        previous = self._previous_values[columns]  # (joints, 3) as output before
-        twin = np.abs((previous[:, 0] - angles[0, :, 0] + 180.0) % 360.0 - 180.0) > 90.0
-        new = angles[1:].copy()
-        new[:, twin] = new[:, twin] + TWIN_SHIFT
-        new[:, twin, 1] = 180.0 - angles[1:, twin, 1]
+    def convert(
+        self, tracks: Sequence[MotionTrack], features: np.ndarray, counts: Sequence[int]
+    ) -> list[np.ndarray]:
+        if features.shape[1] == 0:
+            return [np.zeros((0, self.channels)) for _ in tracks]
+        # Row 0 of each stream: its last frame so far, or its first new frame again (no motion: no
+        # branch switch, nothing to unwrap), so that the new rows continue from it.
+        before = np.stack(
+            [f[0] if t.features is None else t.features for t, f in zip(tracks, features, strict=True)]
+        )
+        joined = np.concatenate([before[:, None], features], axis=1).transpose(1, 0, 2)
+        values = self.layout.values(joined)  # (1 + T, B, channels)
+        columns = self.layout.rotation_columns
+        angles = values[..., columns]  # (1 + T, B, joints, 3); row 0 as decomposed
+        previous = np.stack(
+            [angles[0, b] if t.values is None else t.values[columns] for b, t in enumerate(tracks)]
+        )  # (B, joints, 3) as output before
+        twin = np.abs((previous[..., 0] - angles[0, ..., 0] + 180.0) % 360.0 - 180.0) > 90.0
+        new = np.where(twin[..., None], angles[1:] + TWIN_SHIFT, angles[1:])
+        new[..., 1] = np.where(twin, 180.0 - angles[1:, ..., 1], angles[1:, ..., 1])
         path = np.unwrap(np.concatenate([previous[None], new]), period=360.0, axis=0)
-        rows = values[1:].copy()
-        rows[:, columns] = path[1:]
-        return rows
+        rows = values[1:]
+        rows[..., columns] = path[1:]
+        out = []
+        for b, (track, count) in enumerate(zip(tracks, counts, strict=True)):
+            out.append(rows[:count, b].copy())
+            if count:
+                track.features, track.values = features[b, count - 1], out[-1][-1]
+        return out
