@@ -57,7 +57,7 @@ class MultiHeadSelfAttention(nn.Module):
         """`x (B, T, model_dim)`, `key_mask (B, 1, 1 or Q, T)` bool True = attend (or None) ->
         `(B, Q, model_dim)`: the outputs of the `queries` frames of `x` (all T by default), each
         attending to all T frames as the mask allows."""
-        return self.attend(x[:, queries], *self.keys_values(x), key_mask)
+        return self.output(self.attend(self.query(x[:, queries]), *self.keys_values(x), key_mask))
 
     def keys_values(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """`x (.., T, model_dim)` -> its frames' keys `(.., T, num_heads * key_dim)` and values
@@ -65,19 +65,20 @@ class MultiHeadSelfAttention(nn.Module):
         return self.key(x), self.value(x)
 
     def attend(
-        self, x: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, key_mask: torch.Tensor | None
+        self, queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, key_mask: torch.Tensor | None
     ) -> torch.Tensor:
-        """Queries from `x (B, Q, model_dim)` attending to `keys`, `values (B, T, ..)` (`keys_values`)
-        as `key_mask (B, 1, 1 or Q, T)` allows -> `(B, Q, model_dim)`."""
-        batch, frames, _ = x.shape
+        """Projected `queries (B, Q, num_heads * key_dim)` (`self.query`) attending to `keys`, `values
+        (B, T, ..)` (`keys_values`) as `key_mask (B, 1, 1 or Q, T)` allows -> the heads' outputs side
+        by side, `(B, Q, num_heads * value_dim)`, before the output projection (`self.output`)."""
+        batch, frames, _ = queries.shape
         attended = F.scaled_dot_product_attention(
-            self._heads(self.query(x), self.key_dim),
+            self._heads(queries, self.key_dim),
             self._heads(keys, self.key_dim),
             self._heads(values, self.value_dim),
             attn_mask=key_mask,
             dropout_p=self.dropout if self.training else 0.0,
         )
-        return self.output(attended.transpose(1, 2).reshape(batch, frames, self.num_heads * self.value_dim))
+        return attended.transpose(1, 2).reshape(batch, frames, self.num_heads * self.value_dim)
 
 
 class EncoderBlock(nn.Module):

@@ -9,9 +9,10 @@ A frame's z, the cross-fade of the windows that hold it, is known when every suc
 computed it: `receptive_field(window, num_blocks)[1]` frames after it.
 
 `StreamingEncoder.push` advances any number of streams together: one embedding product for all
-their new frames, and per block one key/value product, one padded attention call and one
-feed-forward pass over the new frames of every window of every stream. Padding keys are masked
-out, so each stream's frames equal its frames alone, up to float rounding.
+their new frames, and per block one key/value product, one query and one output product and one
+feed-forward pass over the new frames of every window of every stream; the attention itself runs
+per window, on its cached keys and values (no copies). Each stream's frames equal its frames
+alone, up to float rounding.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import torch
-from torch.nn.utils.rnn import pad_sequence
 
 from gesture.model.banded import band_mask, banded_window_weights
 from gesture.model.encoder import TransformerEncoder
@@ -175,36 +175,32 @@ class StreamingEncoder:
                 work.append(_Queries(window, first, stop, max(0, first - past), min(below, stop + future)))
         if not work:
             return
-        inputs = [q.window.layers[k - 1][q.first : q.stop] for q in work]
-        keys = pad_sequence([q.window.keys[k][q.keys_start : q.keys_stop] for q in work], batch_first=True)
-        values = pad_sequence(
-            [q.window.values[k][q.keys_start : q.keys_stop] for q in work], batch_first=True
-        )
-        queries = pad_sequence(inputs, batch_first=True)
-        attended = block.attention.attend(
-            queries, keys, values, self._mask(work, queries.shape[1], keys.shape[1])
-        )
-        rows = torch.cat([attended[i, : q.stop - q.first] for i, q in enumerate(work)])
-        outputs = block.around_attention(torch.cat(inputs), rows)
+        inputs = torch.cat([q.window.layers[k - 1][q.first : q.stop] for q in work])
+        attention = block.attention
+        queries = attention.query(inputs)
+        attended, row = [], 0
+        for q in work:
+            rows = slice(row, row + q.stop - q.first)
+            keys = q.window.keys[k][None, q.keys_start : q.keys_stop]
+            values = q.window.values[k][None, q.keys_start : q.keys_stop]
+            attended.append(attention.attend(queries[None, rows], keys, values, self._mask(q))[0])
+            row = rows.stop
+        outputs = block.around_attention(inputs, attention.output(torch.cat(attended)))
         row = 0
         for q in work:
             q.window.layers[k][q.first : q.stop] = outputs[row : row + q.stop - q.first]
             q.window.done[k] = q.stop
             row += q.stop - q.first
 
-    def _mask(self, work: list[_Queries], queries: int, keys: int) -> torch.Tensor:
-        """`(N, 1, queries, keys)` bool: each item's band over its own keys; padding keys never, and
-        padding query rows (dropped) all real keys, so that every row stays finite."""
+    def _mask(self, q: _Queries) -> torch.Tensor | None:
+        """`(1, 1, Q, K)` bool: the band of `q`'s queries over its keys; None for one query (its keys
+        are its band)."""
+        if q.stop - q.first == 1:
+            return None
         device = self.encoder.embedding.weight.device
-        first = torch.tensor([q.first for q in work], device=device)[:, None]
-        keys_start = torch.tensor([q.keys_start for q in work], device=device)[:, None]
-        counts = torch.tensor([[q.stop - q.first, q.keys_stop - q.keys_start] for q in work], device=device)
-        band = band_mask(first + torch.arange(queries, device=device), keys_start + torch.arange(keys, device=device),
-                         self.encoder.attention_window)  # fmt: skip
-        real_keys = torch.arange(keys, device=device) < counts[:, 1:]  # (N, keys)
-        real_rows = torch.arange(queries, device=device) < counts[:, :1]  # (N, queries)
-        mask = torch.where(real_rows[:, :, None], band & real_keys[:, None], real_keys[:, None])
-        return mask[:, None]
+        queries = torch.arange(q.first, q.stop, device=device)
+        keys = torch.arange(q.keys_start, q.keys_stop, device=device)
+        return band_mask(queries, keys, self.encoder.attention_window)[None, None]
 
     def _collect(self, track: EncoderTrack) -> torch.Tensor:
         """The frames from `frames_out` on that every window holding them has encoded."""
