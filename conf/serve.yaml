@@ -14,8 +14,7 @@ host: 127.0.0.1
 port: 8765
 # float32 (the net's own arithmetic) or int8 decoder weights (CPU; faster, close to float32).
 decoder_weights: float32
-# Threads that compute frames (one per core); each runs one torch thread.
-workers: 2
+# Torch threads of the worker that steps all streams together (one tick at a time).
 threads: 1
 # A message over this many bytes is refused (1 s of 48 kHz stereo 16-bit PCM is 192000 bytes).
 max_message_bytes: 262144

@@ -3,8 +3,10 @@
 Composes `conf/serve.yaml`, loads a streaming checkpoint once (`gesture.streaming`) and serves any
 number of clients at once with the protocol of `gesture.streaming.protocol`: a JSON header, then
 binary PCM chunks in; the BVH hierarchy, then JSON pose frames out. Each connection has its own
-stream state, freed when it closes (also mid-stream). The frames are computed in a pool of
-`workers` threads, so the server keeps answering while a chunk computes. Bad input (a malformed
+stream in one `StreamScheduler`, freed when it closes (also mid-stream). The streams are stepped
+together: the chunks that have arrived from any client while a tick computes form the next tick
+(one batch through the encoder, the decoder and the BVH values), computed in a worker thread so
+that the server keeps answering meanwhile. Bad input (a malformed
 header, an unknown format, an oversized message, no message for `idle_timeout_s`) gets an error
 message and a close; other streams go on. One log line per connection says what it streamed and
 its compute latency.
@@ -28,8 +30,9 @@ from websockets.exceptions import ConnectionClosed
 
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
-from gesture.streaming import StreamingGenerator, StreamingModel, load_streaming_model
+from gesture.streaming import StreamingModel, StreamScheduler, load_streaming_model
 from gesture.streaming.protocol import (
+    StreamHeader,
     error_message,
     frames_message,
     hierarchy_message,
@@ -44,13 +47,12 @@ UNSUPPORTED, POLICY, TOO_BIG = 1003, 1008, 1009
 
 @dataclass(frozen=True)
 class ServeSettings:
-    """Limits of one server: message size in bytes, seconds a client may stay silent, the highest
-    sample rate a header may ask for, and the threads that compute frames."""
+    """Limits of one server: message size in bytes, seconds a client may stay silent and the highest
+    sample rate a header may ask for."""
 
     max_message_bytes: int
     idle_timeout_s: float
     max_sample_rate: int
-    workers: int
 
 
 @dataclass
@@ -84,13 +86,63 @@ class _Refusal(Exception):
         self.code = code
 
 
+class Ticks:
+    """Runs a `StreamScheduler`'s ticks one at a time in a worker thread: `compute(id, chunk)` waits
+    for the tick that takes the chunk (the next one to start), which takes every chunk pending then.
+    Streams open and close on the event loop, between ticks."""
+
+    def __init__(self, scheduler: StreamScheduler) -> None:
+        self.scheduler = scheduler
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="gesture-ticks")
+        self._pending: dict[int, tuple[np.ndarray | None, asyncio.Future]] = {}
+        self._closing: list[int] = []
+        self._running: asyncio.Task | None = None
+
+    async def compute(self, stream_id: int, chunk: np.ndarray | None) -> np.ndarray:
+        """Stream `stream_id`'s new frames for `chunk` (None: its end, after which it is closed)."""
+        future = asyncio.get_running_loop().create_future()
+        self._pending[stream_id] = (chunk, future)
+        if self._running is None:
+            self._running = asyncio.create_task(self._run())
+        return await future
+
+    def close(self, stream_id: int) -> None:
+        """Free a stream's state, now or after the tick that is computing."""
+        if self._running is None:
+            self.scheduler.close(stream_id)
+        else:
+            self._closing.append(stream_id)
+
+    async def _run(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            while self._pending:
+                tick, self._pending = self._pending, {}
+                chunks = {stream_id: chunk for stream_id, (chunk, _) in tick.items()}
+                try:
+                    frames = await loop.run_in_executor(self.pool, self.scheduler.step, chunks)
+                except Exception as error:  # a bug: every stream of the tick reports it
+                    for _, future in tick.values():
+                        if not future.done():  # done: its handler was cancelled
+                            future.set_exception(error)
+                else:
+                    for stream_id, (_, future) in tick.items():
+                        if not future.done():
+                            future.set_result(frames[stream_id])
+                for stream_id in self._closing:
+                    self.scheduler.close(stream_id)
+                self._closing.clear()
+        finally:
+            self._running = None
+
+
 class StreamingServer:
     """Serves `model` to every client that connects (see the module docstring)."""
 
     def __init__(self, model: StreamingModel, settings: ServeSettings) -> None:
         self.model = model
         self.settings = settings
-        self.pool = ThreadPoolExecutor(settings.workers, thread_name_prefix="gesture-stream")
+        self.ticks = Ticks(StreamScheduler(model))
         self.hierarchy = hierarchy_message(model.template, model.fps, model.algorithmic_latency_s)
         self.active = 0
 
@@ -128,17 +180,25 @@ class StreamingServer:
             raise _Refusal(str(error), POLICY) from None
         record.sample_rate = header.sample_rate
         try:
-            generator = StreamingGenerator(self.model, header.sample_rate)
+            stream_id = self.ticks.scheduler.open(header.sample_rate)
         except InputError as error:
             raise _Refusal(str(error), POLICY) from None
+        try:
+            return await self._frames(connection, record, header, stream_id)
+        finally:
+            self.ticks.close(stream_id)
+
+    async def _frames(
+        self, connection: ServerConnection, record: _Connection, header: StreamHeader, stream_id: int
+    ) -> str:
+        """The audio messages of an open stream in, its frames out, up to its end message."""
         await connection.send(self.hierarchy)
-        loop = asyncio.get_running_loop()
         chunk = 0
         while True:
             message = await self._receive(connection)
             if isinstance(message, str):
                 self._check_end(message)
-                values = await loop.run_in_executor(self.pool, generator.finish)
+                values = await self.ticks.compute(stream_id, None)
                 await self._send_frames(connection, record, chunk, values)
                 await connection.send(json.dumps({"type": "end", "frames": record.frames}))
                 await connection.close()
@@ -149,7 +209,7 @@ class StreamingServer:
                 raise _Refusal(str(error), UNSUPPORTED) from None
             record.samples += samples.shape[0]
             began = time.perf_counter()
-            values = await loop.run_in_executor(self.pool, generator.push, samples)
+            values = await self.ticks.compute(stream_id, samples)
             record.latencies.append(time.perf_counter() - began)
             await self._send_frames(connection, record, chunk, values)
             chunk += 1
@@ -199,7 +259,6 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
         max_message_bytes=int(cfg.max_message_bytes),
         idle_timeout_s=float(cfg.idle_timeout_s),
         max_sample_rate=int(cfg.max_sample_rate),
-        workers=int(cfg.workers),
     )
 
 

@@ -23,7 +23,7 @@ from gesture.streaming import StreamingGenerator, load_streaming_model
 from gesture.streaming.protocol import StreamHeader
 from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
 
-SETTINGS = ServeSettings(max_message_bytes=16384, idle_timeout_s=0.5, max_sample_rate=48000, workers=2)
+SETTINGS = ServeSettings(max_message_bytes=16384, idle_timeout_s=0.5, max_sample_rate=48000)
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
 
