@@ -1,8 +1,9 @@
 """`StreamScheduler`: many streams of one checkpoint stepped together, one batch per tick.
 
 A tick (`step`) takes the audio that has arrived for any of the open streams and returns each
-one's newly determined BVH frames. Per stream: resampling (when its rate is not the features') and
-the incremental MFCC + delta (`StreamingFeatures`). Then for all of them at once: the
+one's newly determined BVH frames. Per stream: resampling (when its rate is not the features').
+Then for all of them at once: the incremental MFCC + delta (`StreamingFeatures`, one MFCC call
+for all streams that complete as many frames), the
 standardisation, the banded encoder's increments (`StreamingEncoder`: one product per step over
 every stream's new frames), the decoder's steps (one batched `FrameStepper.step` per frame offset
 over the streams that have a frame there, so that the decoder's weights are read once per offset,
@@ -34,7 +35,7 @@ from gesture.audio.features import feature_frame_count
 from gesture.decoding.lstm_state import StepState
 from gesture.errors import InputError
 from gesture.streaming.encoder import EncoderTrack, StreamingEncoder
-from gesture.streaming.features import StreamingFeatures
+from gesture.streaming.features import StreamingFeatures, push_streams
 from gesture.streaming.model import StreamingModel
 from gesture.streaming.motion import MotionTrack, StreamingMotion
 
@@ -107,10 +108,15 @@ class StreamScheduler:
                     raise InputError("audio samples hold NaN or infinity")
         ids = list(chunks)
         streams = [self.streams[i] for i in ids]
-        features = [
-            self._features(stream) if chunks[i] is None else self._push(stream, samples[i])
-            for i, stream in zip(ids, streams, strict=True)
-        ]
+        pushed = [i for i in ids if chunks[i] is not None]
+        new = dict(
+            zip(
+                pushed,
+                self._push([self.streams[i] for i in pushed], [samples[i] for i in pushed]),
+                strict=True,
+            )
+        )
+        features = [self._features(self.streams[i]) if chunks[i] is None else new[i] for i in ids]
         frames = self._frames(streams, features, [chunks[i] is None for i in ids])
         for stream_id in ids:
             if chunks[stream_id] is None:
@@ -118,11 +124,15 @@ class StreamScheduler:
         return dict(zip(ids, frames, strict=True))
 
     @staticmethod
-    def _push(stream: StreamState, samples: np.ndarray) -> np.ndarray:
-        stream.samples_in += samples.shape[0]
-        if stream.resampler is not None:
-            samples = stream.resampler.resample_chunk(samples)
-        return stream.features.push(samples)
+    def _push(streams: list[StreamState], samples: list[np.ndarray]) -> list[np.ndarray]:
+        """Each stream's new samples -> its feature frames now determined (MFCCs batched)."""
+        for stream, chunk in zip(streams, samples, strict=True):
+            stream.samples_in += chunk.shape[0]
+        resampled = [
+            chunk if stream.resampler is None else stream.resampler.resample_chunk(chunk)
+            for stream, chunk in zip(streams, samples, strict=True)
+        ]
+        return push_streams([stream.features for stream in streams], resampled)
 
     def _features(self, stream: StreamState) -> np.ndarray:
         """The feature frames after a stream's last chunk, up to `feature_frame_count(samples,
