@@ -8,8 +8,9 @@ coming back, as p50 / p95 / p99; the real-time factor is the compute time over t
 duration. Concurrent streams: N streams in one `StreamScheduler` (as `gesture.serve` runs them),
 each getting its next chunk every tick and all stepped together in one batch; each stream's chunk
 latency is its tick's wall time (every chunk of a tick arrives at its start), so the p95 of each
-stream is the p95 of the ticks. N streams are sustained in real time while that p95 stays within
-the chunk (33 ms). Exactness: the largest difference between a stream's BVH values stepped with
+stream is the p95 of the ticks. Each count runs `ROUNDS` times on a part of the audio, the counts
+interleaved, and the median of the rounds' p95 is reported; N streams are sustained in real time
+when that p95 stays within the chunk (33 ms) at every count up to N. Exactness: the largest difference between a stream's BVH values stepped with
 N - 1 others and alone (float32: float rounding; int8: a rounding may cross a quantization step,
 which free-running decoding carries on). The algorithmic latency (the features' and the encoder's
 look-ahead, `StreamingModel.algorithmic_latency_s`) comes from the config.
@@ -35,7 +36,7 @@ from gesture.motion import GENEA_56, Motion, format_bvh, to_pose_features
 from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
 from gesture.synthetic.skeleton import demo_skeleton
 
-EXPERIMENT, SECONDS, STREAM_COUNTS = "genea22_streaming", 10.0, (1, 2, 4, 6, 8, 12, 16)
+EXPERIMENT, SECONDS, STREAM_COUNTS, ROUNDS = "genea22_streaming", 10.0, (1, 2, 4, 6, 8, 12, 16), 3
 LATENCY_GOAL_S, STREAMS_GOAL = 0.4, 4
 """Goals: algorithmic latency at most 0.4 s; p95 compute per chunk within the chunk (33 ms);
 at least 4 concurrent real-time streams on 2 cores."""
@@ -128,6 +129,7 @@ def main(seconds: float = SECONDS) -> BenchReport:
     chunk_s = chunk / model.sample_rate
     audios = [speech_like(seconds, model.sample_rate, seed) for seed in range(max(STREAM_COUNTS))]
     warm = speech_like(2.0, model.sample_rate, seed=100)
+    round_samples = audios[0].shape[0] // ROUNDS
     rows = ["| precision | p50 ms | p95 ms | p99 ms | RTF | " + " | ".join(
         f"p95 ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | largest difference together vs alone | ms per frame by step, one stream |",
         "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|---|---|"]  # fmt: skip
@@ -144,13 +146,18 @@ def main(seconds: float = SECONDS) -> BenchReport:
         latencies = chunk_latencies(StreamingGenerator(each), audios[0], chunk)
         p50, p95, p99 = np.percentile(latencies, [50, 95, 99]) * 1e3
         alone = StreamingGenerator(each).push(audios[0])
-        ticks, difference = {}, 0.0
-        for n in STREAM_COUNTS:
-            times, frames = concurrent(each, audios[:n], chunk)
-            ticks[n] = np.percentile(times, 95)
-            shared = min(frames[0].shape[0], alone.shape[0])
-            difference = max(difference, float(np.abs(frames[0][:shared] - alone[:shared]).max()))
-        sustained = max([n for n, tick in ticks.items() if tick <= chunk_s], default=0)
+        rounds, difference = {n: [] for n in STREAM_COUNTS}, 0.0
+        for _ in range(ROUNDS):  # the counts interleaved, so that the machine's load drifts over all alike
+            for n in STREAM_COUNTS:
+                times, frames = concurrent(each, [a[:round_samples] for a in audios[:n]], chunk)
+                rounds[n].append(np.percentile(times, 95))
+                shared = min(frames[0].shape[0], alone.shape[0])
+                if shared:
+                    difference = max(difference, float(np.abs(frames[0][:shared] - alone[:shared]).max()))
+        ticks = {n: float(np.median(p95s)) for n, p95s in rounds.items()}
+        sustained = max(
+            [n for n in STREAM_COUNTS if all(ticks[m] <= chunk_s for m in STREAM_COUNTS if m <= n)], default=0
+        )
         rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
         cells = " | ".join(f"{tick * 1e3:.1f}" for tick in ticks.values())
         stages = stage_costs(each, audios[0], chunk)
@@ -188,8 +195,8 @@ def main(seconds: float = SECONDS) -> BenchReport:
         f"{seconds:.0f} s of audio per case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
         f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s; machine load "
         f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
-        "that other jobs share. The p95 of N streams is each stream's p95 chunk latency (a tick's wall time).\n\n"
-        + "\n".join(rows)
+        "that other jobs share. The p95 of N streams is each stream's p95 chunk latency (a tick's wall time), "
+        f"the median of {ROUNDS} rounds of {seconds / ROUNDS:.1f} s.\n\n" + "\n".join(rows)
     )
     return BenchReport(markdown, targets)
 
