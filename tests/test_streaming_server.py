@@ -86,14 +86,18 @@ async def refused(url: str, *messages: str | bytes) -> tuple[dict, int]:
 
 def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
     audios = [speech_like(1.0, seed) for seed in range(4)]
+    ticks = []
 
     async def scenario(server, url):
+        step = server.ticks.scheduler.step
+        server.ticks.scheduler.step = lambda chunks: ticks.append(len(chunks)) or step(chunks)
         results = await asyncio.gather(*(client(url, audio) for audio in audios))
-        return results, await settled(server)
+        return results, await settled(server), server.ticks.scheduler.streams
 
     caplog.set_level(logging.INFO, logger="gesture.serve")
-    results, active = run_with_server(model, scenario)
-    assert active == 0
+    results, active, streams = run_with_server(model, scenario)
+    assert active == 0 and streams == {}  # every stream freed
+    assert max(ticks) > 1  # the clients' chunks were stepped together
     for audio, (hierarchy, frames) in zip(audios, results, strict=True):
         assert hierarchy["type"] == "hierarchy" and hierarchy["bvh"].startswith("HIERARCHY")
         assert len(hierarchy["channels"]) == model.template.skeleton.num_channels
@@ -114,12 +118,13 @@ def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
         await connection.recv()
         connection.transport.abort()  # no close handshake: the client just vanishes
         active_after = await settled(server)
+        freed = server.ticks.scheduler.streams == {}
         _, frames = await client(url, speech_like(0.5))
-        return active_after, frames
+        return active_after, freed, frames
 
     caplog.set_level(logging.INFO, logger="gesture.serve")
-    active_after, frames = run_with_server(model, scenario)
-    assert active_after == 0 and len(frames) == 15
+    active_after, freed, frames = run_with_server(model, scenario)
+    assert active_after == 0 and freed and len(frames) == 15
     assert any("disconnected mid-stream" in r.getMessage() for r in caplog.records)
 
 
