@@ -6,6 +6,7 @@ defaults:
   - _self_
   - paths: default
   - hydra: default
+  - render/contact_sheet@contact_sheet
 
 task_name: generate
 experiment_name: default
@@ -39,7 +40,7 @@ seed: 1234
 smoothing_sigma: 0.0
 # Render a stick-figure MP4 (with the speech) and a PNG contact sheet next to the first BVH,
 # or next to every BVH with render_all=true; `natural` is a folder of natural-motion BVH files
-# shown beside the generated motion of the same name.
+# shown beside the generated motion of the same name; contact_sheet.frames: frames on the sheet.
 render: false
 render_all: false
 natural: null

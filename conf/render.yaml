@@ -1,6 +1,10 @@
 # Root config of `python -m gesture.render`: a stick-figure MP4 (with the speech) and a PNG contact
 # sheet of a BVH file.
 #   python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
+defaults:
+  - render/contact_sheet@_here_  # frames: on the contact sheet
+  - _self_
+
 # BVH file to render.
 motion: ???
 # Speech muxed into the video (cut or padded to the motion's duration); null: a silent video.
@@ -10,7 +14,5 @@ natural: null
 # Output MP4 and PNG; null: beside the motion, with .mp4 / .png.
 video: null
 sheet: null
-# Frames on the contact sheet, evenly spaced.
-frames: 6
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

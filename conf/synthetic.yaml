@@ -3,13 +3,13 @@
 #   python -m gesture.synthetic output=data/demo minutes=4 seed=0
 # Equal settings give byte-identical files; a folder that already holds them is left as it is.
 # `+experiment=demo` builds its own on first use (conf/data/demo.yaml, `builder:`).
+defaults:
+  - synthetic/dataset@_here_  # seed, recording_minutes, eval_recordings
+  - _self_
+
 # Folder to hold the dataset.
 output: ???
-# Minutes of training audio, split evenly into recordings of about recording_minutes each.
+# Minutes of training audio.
 minutes: 6.0
-seed: 0
-recording_minutes: 1.0
-# Recordings in val/ and in tst/, each recording_minutes long.
-eval_recordings: 2
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

@@ -25,14 +25,13 @@ import hydra
 import soundfile
 from omegaconf import DictConfig
 
-from experiments.configs import demo_data_config
+from experiments.configs import build_demo_dataset, demo_data_config
 from experiments.targets import BenchReport, Target
 from gesture.audio import extract_audio_features
 from gesture.data.cache import FileDigests
 from gesture.data.datamodule import GestureDataModule
-from gesture.synthetic.dataset import ensure_demo_dataset
 
-DEMO_MINUTES, DEMO_SEED = 4.0, 0
+DEMO_MINUTES = 4.0
 WARM_REPEATS = 3
 WARM_TARGET = 0.02
 """Warm setup should take at most this fraction of the cold setup's wall time (issue 3)."""
@@ -92,7 +91,7 @@ def main() -> BenchReport:
     with tempfile.TemporaryDirectory(prefix="bench-data-") as folder:
         tmp = Path(folder)
         start = time.perf_counter()
-        root = ensure_demo_dataset(tmp / "demo", minutes=DEMO_MINUTES, seed=DEMO_SEED)
+        root = build_demo_dataset(tmp / "demo", DEMO_MINUTES)
         build = time.perf_counter() - start
         cfg = demo_data_config(root, tmp / "cache")
         wavs = sorted(root.glob("*/wav/*.wav"))

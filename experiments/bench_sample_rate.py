@@ -28,12 +28,12 @@ from pathlib import Path
 import numpy as np
 import soundfile
 
+from experiments.configs import build_demo_dataset
 from experiments.targets import BenchReport, Target
 from gesture.audio import read_audio, resample_audio
 from gesture.config import compose_config
 from gesture.generator import load_generator
 from gesture.motion import joint_positions
-from gesture.synthetic.dataset import ensure_demo_dataset
 from gesture.train import train
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -113,7 +113,7 @@ def main(
     """Train (or take) the two models, generate every copy, and tabulate the deviations."""
     with tempfile.TemporaryDirectory(prefix="bench-sample-rate-") as folder:
         tmp = Path(folder)
-        demo_root = ensure_demo_dataset(tmp / "demo", minutes=minutes, seed=0)
+        demo_root = build_demo_dataset(tmp / "demo", minutes)
         source = SPEECH if SPEECH.is_file() else sorted((demo_root / "tst" / "wav").glob("*.wav"))[0]
         copies = speech_copies(source, tmp)
         if checkpoints is None:

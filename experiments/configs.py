@@ -1,4 +1,5 @@
-"""The real configs composed for benchmarks and tests: the paper's net and the demo data config."""
+"""The real configs composed for benchmarks and tests: the paper's net, the demo data config and
+the demo experiment's dataset builder."""
 
 from __future__ import annotations
 
@@ -26,3 +27,12 @@ def demo_data_config(root: Path, cache: Path, *overrides: str) -> DictConfig:
          "paths.output_dir=unused", *overrides],
     )  # fmt: skip
     return cfg.data
+
+
+def build_demo_dataset(root: Path, minutes: float) -> Path:
+    """The demo experiment's dataset with `minutes` of training audio at `root` (built unless it is
+    there), as its builder (conf/data/demo.yaml) makes it; `data.builder.minutes={minutes}` then finds it."""
+    cfg = compose_config(
+        "train", ["+experiment=demo", f"data.builder.minutes={minutes}", "paths.output_dir=unused"]
+    )
+    return hydra.utils.instantiate(cfg.data.builder)(root)

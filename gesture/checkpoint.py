@@ -17,7 +17,7 @@ from pathlib import Path
 import hydra
 import torch
 
-from gesture.config import without_moved_keys
+from gesture.config import updated_run_config
 from gesture.errors import InputError
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, parse_bvh, to_pose_features
@@ -60,7 +60,7 @@ def write_payload(
 
 def saved_config(checkpoint: dict) -> dict:
     """The resolved run config a loaded checkpoint was written with ({} when it holds none)."""
-    return without_moved_keys(checkpoint.get(ENTRY, {}).get("config") or {})
+    return updated_run_config(checkpoint.get(ENTRY, {}).get("config") or {})
 
 
 def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
@@ -100,26 +100,31 @@ def check_weights_fit(state: dict, module: torch.nn.Module, path: Path | str, pu
     """InputError naming `path` when the weights `state` do not fit `module`'s state dict (a shape
     or a key differs). `purpose` ("resume", "test") says what the run configured `module` for; None:
     `module` was built from the checkpoint's own config."""
-    if purpose is None:
-        lead, net_name, its, advice = "", "config's net", "", ": weights and config disagree"
-    else:
-        lead, net_name, its = f"cannot {purpose}: ", "configured net", "its "
-        advice = f"; {purpose} with the data and model settings it was trained with"
-    expected = module.state_dict()
+    problem = _weights_misfit(state, module.state_dict())
+    if problem is None:
+        return
     net = module.net
+    widths = f"pose width {net.decoder.pose_dim}, audio width {net.encoder.audio_dim}"
+    if purpose is None:
+        raise InputError(
+            f"{path}: the weights do not fit the net of the checkpoint's own config ({widths}): {problem}"
+        )
+    raise InputError(
+        f"{path}: cannot {purpose}: the weights do not fit the configured net ({widths}): {problem}; "
+        f"{purpose} with the data and model settings it was trained with"
+    )
+
+
+def _weights_misfit(state: dict, expected: dict) -> str | None:
+    """How the weights `state` differ from the state dict `expected`: the first weight of another
+    shape, or the keys missing and unexpected; None when they fit."""
     for key in sorted(expected.keys() & state.keys()):
         if tuple(state[key].shape) != tuple(expected[key].shape):
-            raise InputError(
-                f"{path}: {lead}weight {key} has shape {tuple(state[key].shape)}, but the {net_name} (pose "
-                f"width {net.decoder.pose_dim}, audio width {net.encoder.audio_dim}) needs "
-                f"{tuple(expected[key].shape)}{advice}"
-            )
+            return f"weight {key} has shape {tuple(state[key].shape)}, the net needs {tuple(expected[key].shape)}"
     missing, unexpected = sorted(expected.keys() - state.keys()), sorted(state.keys() - expected.keys())
     if missing or unexpected:
-        raise InputError(
-            f"{path}: {lead}{its}weights do not fit the {net_name}: missing {missing[:5]}, "
-            f"unexpected {unexpected[:5]}"
-        )
+        return f"missing weights {missing[:5]}, unexpected weights {unexpected[:5]}"
+    return None
 
 
 def check_checkpoint_fits(model: torch.nn.Module, ckpt_path: str, purpose: str) -> dict:
@@ -139,7 +144,7 @@ def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
     """The trained module (a `GestureModule`) of a read checkpoint: `config["model"]` builds it
     (the docs/CONTRACTS.md recipe), and its state dict is loaded strictly after a shape check that
     names any mismatch."""
-    config = without_moved_keys(entry(checkpoint[ENTRY], "config", dict, path))
+    config = updated_run_config(entry(checkpoint[ENTRY], "config", dict, path))
     try:
         module = hydra.utils.instantiate(entry(config, "model", dict, path))
     except Exception as error:  # instantiate wraps any constructor failure; the config came from the file
@@ -147,17 +152,13 @@ def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
             f"{path}: cannot build the model from its config: {' '.join(str(error).split())}"
         ) from None
     if not isinstance(getattr(module, "net", None), HybridSeq2Seq):
-        raise InputError(f"{path}: config model builds a {type(module).__name__}, not a GestureModule")
+        raise InputError(
+            f"{path}: the config's model builds a {type(module).__name__}, which holds no HybridSeq2Seq net (.net)"
+        )
     state = entry(checkpoint, "state_dict", dict, path)
     check_weights_fit(state, module, path, None)
     module.load_state_dict(state)
     return module
-
-
-def load_module(path: Path | str, device: str | torch.device = "cpu") -> torch.nn.Module:
-    """The trained module (a `GestureModule`, weights loaded) of the checkpoint file at `path`."""
-    path = Path(path)
-    return build_module(read_checkpoint(path, device), path)
 
 
 @dataclass

@@ -4,11 +4,13 @@ Every command takes Hydra `key=value` settings (`python -m gesture.render motion
 `debug=true` for a traceback. The Hydra apps (train, generate, evaluate, evaluation.fgd) get them
 from `@hydra.main`; the commands that make no run folder of their own (render, demo, synthetic)
 compose their config with `run_command`, which also reads the `--option VALUE` form they took
-before (`python -m gesture.data.demo data/demo --minutes 4 --seed 0`).
+before (`python -m gesture.data.demo data/demo --minutes 4 --seed 0`) and refuses a setting whose
+key is not in the command's config.
 """
 
 from __future__ import annotations
 
+import difflib
 import logging
 import re
 import sys
@@ -87,23 +89,38 @@ def as_settings(argv: Sequence[str], form: OptionForm) -> list[str]:
                 if not arguments:
                     raise InputError(f"{name} needs a value")
                 value = arguments.pop(0)
-            settings.append(f"{form.options[name]}={_override_value(value)}")
+            settings.append(f"{form.options[name]}={override_value(value)}")
         elif "=" in argument or argument.startswith("~"):
             settings.append(argument)
         elif positional:
-            settings.append(f"{positional.pop(0)}={_override_value(argument)}")
+            settings.append(f"{positional.pop(0)}={override_value(argument)}")
         else:
             raise InputError(f"unexpected argument {argument!r}; settings are key=value")
     return settings
 
 
-def _override_value(value: str) -> str:
-    """`value` written so that a Hydra override reads it back as given: bare when plain (a path, a
-    number), else single-quoted."""
+def override_value(value: object) -> str:
+    """`value` (a path, a number, any text) written so that a Hydra override reads it back as the
+    same string: bare when plain, else single-quoted."""
+    value = str(value)
     if _PLAIN_VALUE.fullmatch(value):
         return value
     escaped = _ESCAPING.sub(lambda m: m.group(1) * 2 + ("\\'" if m.group(2) else ""), value)
     return f"'{escaped}'"
+
+
+def compose_or_exit(config: str, settings: list[str], debug: bool) -> DictConfig:
+    """`conf/<config>.yaml` composed with `settings`; a Hydra error (an unknown key, a malformed
+    setting) is printed as one `error:` line and exits with status 1, as the Hydra apps exit. With
+    `debug` it propagates with its traceback."""
+    try:
+        return compose_config(config, settings)
+    except HydraException as error:
+        if debug:
+            raise
+        message = " ".join(str(error).split())
+        print(f"error: {message}  (debug=true shows the traceback)", file=sys.stderr)
+        sys.exit(1)
 
 
 def run_command(
@@ -117,32 +134,47 @@ def run_command(
     """`python -m ...` of a command configured by `conf/<config>.yaml`: compose it with the command
     line's settings (`argv`, default `sys.argv[1:]`, read through `form`) and run `job(cfg, rest)`,
     input errors reported as one line (exit 2). `rest` holds the settings whose key is not in the
-    config when `passes_on` (the command hands them to another config), else it is empty and such
-    a setting is Hydra's error (its message, exit 1). `-h`/`--help` prints `usage`."""
+    config when `passes_on` (the command hands them to another config); otherwise it is empty and
+    such a setting is an input error that lists the config's nearest keys. `-h`/`--help` prints
+    `usage`."""
     arguments = list(sys.argv[1:] if argv is None else argv)
     if {"-h", "--help"} & set(arguments):
         print(usage.strip())
         sys.exit(0)
     logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
-    settings = run_reporting_input_errors(
-        lambda: as_settings(arguments, form), debug=debug_requested(arguments)
+    debug = debug_requested(arguments)
+    own, rest = run_reporting_input_errors(
+        lambda: _split_settings(config, as_settings(arguments, form), passes_on), debug=debug
     )
-    own, rest = _split_settings(config, settings) if passes_on else (settings, [])
-    try:
-        cfg = compose_config(config, own)
-    except HydraException as error:
-        if debug_requested(own):
-            raise
-        print(error, file=sys.stderr)
-        sys.exit(1)
+    cfg = compose_or_exit(config, own, debug)
     return run_reporting_input_errors(lambda: job(_complete(cfg, config), rest), debug=bool(cfg.debug))
 
 
-def _split_settings(config: str, settings: list[str]) -> tuple[list[str], list[str]]:
-    """(settings of keys in `conf/<config>.yaml`, the others), each in command-line order."""
-    keys = set(compose_config(config, []).keys())
-    own = [s for s in settings if re.split(r"[.=]", s.lstrip("+~"), maxsplit=1)[0] in keys]
-    return own, [s for s in settings if s not in own]
+def _split_settings(config: str, settings: list[str], passes_on: bool) -> tuple[list[str], list[str]]:
+    """(settings of keys in `conf/<config>.yaml`, the others), each in command-line order; unless
+    `passes_on`, InputError for the first of the others, naming the config's nearest keys."""
+    keys = _config_keys(OmegaConf.to_container(compose_config(config, []), resolve=False))
+    own, rest = [], []
+    for setting in settings:
+        key = setting.lstrip("+~").partition("=")[0]
+        if key in keys:
+            own.append(setting)
+        elif passes_on:
+            rest.append(setting)
+        else:
+            nearest = ", ".join(difflib.get_close_matches(key, sorted(keys), n=3, cutoff=0.0))
+            raise InputError(f"{key}: not a setting of conf/{config}.yaml (nearest: {nearest})")
+    return own, rest
+
+
+def _config_keys(node: object, prefix: str = "") -> set[str]:
+    """Every dotted key of a config container `node` (sections and their keys)."""
+    if not isinstance(node, dict):
+        return set()
+    keys: set[str] = set()
+    for key, value in node.items():
+        keys |= {f"{prefix}{key}", *_config_keys(value, f"{prefix}{key}.")}
+    return keys
 
 
 def _complete(cfg: DictConfig, config: str) -> DictConfig:

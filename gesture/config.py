@@ -16,6 +16,8 @@ CONF_DIR = CHECKOUT_DIR / "conf"
 
 # Config keys that moved: old key -> the key that holds the setting now.
 MOVED_KEYS = {"model.free_run_sentences": "data.val_free_run_sentences"}
+# `_target_`s that moved: old name -> the name now (the old one still imports).
+MOVED_TARGETS = {"gesture.data.demo.ensure_demo_dataset": "gesture.synthetic.dataset.ensure_demo_dataset"}
 
 
 def frame_count(seconds: float, fps: float) -> int:
@@ -53,15 +55,36 @@ def check_moved_keys(overrides: list[str]) -> None:
             raise InputError(f"{key} is no longer a setting: set {MOVED_KEYS[key]} instead")
 
 
-def without_moved_keys(config: dict) -> dict:
+def check_config_moved_keys(cfg: DictConfig) -> None:
+    """InputError for the first key that moved but is set in the composed `cfg` (by a config file of
+    the user's, e.g. an experiment on `hydra.searchpath`), naming the key to set instead."""
+    for key, new_key in MOVED_KEYS.items():
+        section, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(cfg, section)
+        if isinstance(node, DictConfig) and leaf in node:
+            raise InputError(f"{key} (set in a config file) is no longer a setting: set {new_key} instead")
+
+
+def updated_run_config(config: dict) -> dict:
     """A resolved run config (as a checkpoint carries it) without the keys that moved since it was
-    written; such a config holds each setting at its new key too, so nothing is lost."""
+    written (such a config holds each setting at its new key too, so nothing is lost) and with the
+    `_target_`s that moved under their new names."""
     config = {**config}
     for key in MOVED_KEYS:
         section, _, leaf = key.rpartition(".")
         if isinstance(config.get(section), dict) and leaf in config[section]:
             config[section] = {k: v for k, v in config[section].items() if k != leaf}
-    return config
+    return _with_moved_targets(config)
+
+
+def _with_moved_targets(node: object) -> object:
+    """`node` (a config container) with every moved `_target_` under its new name."""
+    if isinstance(node, dict):
+        return {
+            key: MOVED_TARGETS.get(value, value) if key == "_target_" else _with_moved_targets(value)
+            for key, value in node.items()
+        }
+    return node
 
 
 def compose_config(name: str, overrides: list[str]) -> DictConfig:

@@ -17,9 +17,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig
 
-from gesture.cli import OptionForm, run_command
-from gesture.config import compose_config
+from gesture.cli import OptionForm, compose_or_exit, override_value, run_command
+from gesture.errors import InputError
+from gesture.files import ensure_dir
 
 log = logging.getLogger(__name__)
 
@@ -35,49 +37,60 @@ def write_mean_pose_baseline(checkpoint: Path, natural_dir: Path, output_dir: Pa
 
     generator = load_generator(checkpoint)
     mean = generator.pose_mean.cpu().numpy()
-    output_dir.mkdir(parents=True, exist_ok=True)
+    ensure_dir(output_dir, "mean-pose baseline folder")
     for natural in sorted(natural_dir.glob("*.bvh")):
         frames = read_bvh(natural).num_frames
         write_motion(generator.to_motion(np.tile(mean, (frames, 1))), output_dir / natural.name)
     return output_dir
 
 
-def run_demo(output: Path, overrides: list[str]) -> dict:
-    """Train, generate, render and evaluate under `output`; returns the evaluation results."""
+def check_trains(train_cfg: DictConfig) -> None:
+    """InputError when the training settings train no epoch (no checkpoint to generate with)."""
+    if train_cfg.trainer.get("max_epochs") == 0:
+        raise InputError(
+            "trainer.max_epochs=0: the demo generates with a trained checkpoint, so it needs at least 1"
+        )
+
+
+def run_demo(output: Path, overrides: list[str], debug: bool = False) -> dict:
+    """Train (with the training settings `overrides`), generate, render and evaluate under `output`;
+    returns the evaluation results. A setting Hydra refuses is one line (exit 1); `debug`: its traceback."""
     from gesture.evaluate import run as evaluate
     from gesture.generate import generate
     from gesture.train import train
 
+    def composed(config: str, settings: dict[str, object], *given: str) -> DictConfig:
+        quoted = [f"{key}={override_value(value)}" for key, value in settings.items()]
+        return compose_or_exit(config, [*quoted, *given], debug)
+
     train_dir = output / "train"
-    train_cfg = compose_config("train", ["+experiment=demo", f"paths.output_dir={train_dir}", *overrides])
+    train_cfg = composed("train", {"paths.output_dir": train_dir}, "+experiment=demo", *overrides)
+    check_trains(train_cfg)
     train(train_cfg)
     (checkpoint,) = sorted((train_dir / "checkpoints").glob("epoch_*.ckpt"))[-1:]
     test_split = Path(train_cfg.data.root) / train_cfg.data.splits.test
     generated = output / "generated"
     generate(
-        compose_config(
+        composed(
             "generate",
-            [
-                f"checkpoint={checkpoint}",
-                f"input={test_split / 'wav'}",
-                f"output={generated}",
-                "render=true",
-                f"natural={test_split / 'bvh'}",
-                f"paths.output_dir={output}",
-            ],
+            {
+                "checkpoint": checkpoint,
+                "input": test_split / "wav",
+                "output": generated,
+                "render": "true",
+                "natural": test_split / "bvh",
+                "paths.output_dir": output,
+            },
         )
     )
     baseline = write_mean_pose_baseline(checkpoint, test_split / "bvh", output / "mean_pose")
     report = output / "report"
+    runs = f"{{demo_model: {override_value(generated)}, mean_pose: {override_value(baseline)}}}"
     results = evaluate(
-        compose_config(
+        composed(
             "evaluate",
-            [
-                f"natural={test_split / 'bvh'}",
-                f"generated={{demo_model: {generated}, mean_pose: {baseline}}}",
-                f"output={report}",
-                f"paths.output_dir={output}",
-            ],
+            {"natural": test_split / "bvh", "output": report, "paths.output_dir": output},
+            f"generated={runs}",
         )
     )
     print(f"checkpoint: {checkpoint}")
@@ -91,7 +104,7 @@ def run_demo(output: Path, overrides: list[str]) -> dict:
 def main(argv: Sequence[str] | None = None) -> None:
     run_command(
         "demo",
-        lambda cfg, training: run_demo(Path(str(cfg.output)), training),
+        lambda cfg, training: run_demo(Path(str(cfg.output)), training, bool(cfg.debug)),
         argv,
         OPTION_FORM,
         usage=__doc__,

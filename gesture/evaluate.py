@@ -22,7 +22,6 @@ from omegaconf import DictConfig, ListConfig
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
 from gesture.evaluation.compare import evaluate_folders
-from gesture.evaluation.fgd import load_fgd
 from gesture.evaluation.report import markdown_report, write_report
 
 log = logging.getLogger(__name__)
@@ -49,7 +48,11 @@ def run(cfg: DictConfig) -> dict:
     """Evaluate as `cfg` (conf/evaluate.yaml) says, write the report, print the table; returns the results."""
     output = Path(cfg.output)
     fgd_enabled = cfg.fgd is not None
-    given_model = load_fgd(Path(cfg.fgd_model)) if fgd_enabled and cfg.fgd_model is not None else None
+    given_model = None
+    if fgd_enabled and cfg.fgd_model is not None:
+        from gesture.evaluation.fgd import load_fgd  # torch: only for feature-space FGD
+
+        given_model = load_fgd(Path(cfg.fgd_model))
     results = evaluate_folders(
         Path(cfg.natural),
         generated_folders(cfg.generated),

@@ -117,7 +117,7 @@ def render_outputs(cfg: DictConfig, written: list[Path], inputs: list[Path]) -> 
         natural = read_bvh(natural_path) if natural_path is not None and natural_path.is_file() else None
         motion = read_bvh(bvh)
         render_video(motion, audio[bvh.stem], bvh.with_suffix(".mp4"), natural)
-        render_contact_sheet(motion, bvh.with_suffix(".png"))
+        render_contact_sheet(motion, bvh.with_suffix(".png"), cfg.contact_sheet.frames)
         log.info("rendered %s", bvh.with_suffix(".mp4"))
 
 

@@ -114,10 +114,8 @@ def load_generator(
     CUDA devices only)). Sets the process's float32 precision to the checkpoint's policy
     (`gesture.model.precision`, `model.float32_precision`), so inference computes as training did.
 
-    InputError naming the file when it is missing, truncated or not a checkpoint, lacks the
-    "gesture" entry, has another format version, or its weights, statistics, joint list and
-    config disagree (e.g. another pose width); InputError for a device that is not there or not a
-    device, and for decoding settings this device cannot run.
+    InputError for a checkpoint `gesture.checkpoint.load_trained_net` refuses, for a device that
+    is not there or not a device, and for decoding settings this device cannot run.
     """
     _check_device_settings(device, decoder_weights, cuda_graph_frames)
     trained = load_trained_net(Path(checkpoint_path), device)

@@ -15,10 +15,10 @@ with silence) to the motion's duration. Outputs are written under a temporary na
 folder and renamed into place.
 
     python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
-                             [video=OUT.mp4] [sheet=OUT.png] [frames=6] [debug=true]
+                             [video=OUT.mp4] [sheet=OUT.png] [frames=N] [debug=true]
 
 (conf/render.yaml; the earlier form `python -m gesture.render MOTION.bvh --audio SPEECH.wav ...`
-works too.)
+works too, but a bare MOTION.bvh whose name holds `=` is read as a setting: write motion=... then.)
 """
 
 from __future__ import annotations
@@ -227,7 +227,7 @@ def _ffmpeg_command(
 
 
 def render_contact_sheet(
-    motion: Motion, output_png: Path | str, frames: int = 6, style: RenderStyle = RenderStyle()
+    motion: Motion, output_png: Path | str, frames: int, style: RenderStyle = RenderStyle()
 ) -> Path:
     """Write a PNG of `frames` evenly spaced frames of `motion` side by side (same framing, time
     above each). Returns the output path."""

@@ -22,8 +22,8 @@ from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.checkpoint import check_checkpoint_fits
-from gesture.cli import run_reporting_input_errors
-from gesture.config import check_moved_keys
+from gesture.cli import debug_requested, run_reporting_input_errors
+from gesture.config import check_config_moved_keys, check_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
 from gesture.hydra_extras import exit_if_plugin_missing
@@ -116,6 +116,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     """Fit and/or test the model described by `cfg` (`multirun`: this is a sweep job); returns the
     logged metrics, with `optimized_metric` the best score of the kept checkpoint (what a sweep
     ranks jobs by), not the last epoch's value."""
+    check_config_moved_keys(cfg)
     check_stages(cfg)
     L.seed_everything(cfg.seed, workers=True)
     datamodule = hydra.utils.instantiate(cfg.data, seed=cfg.seed)
@@ -187,6 +188,6 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
-    run_reporting_input_errors(lambda: check_moved_keys(sys.argv[1:]), debug="debug=true" in sys.argv)
+    run_reporting_input_errors(lambda: check_moved_keys(sys.argv[1:]), debug=debug_requested(sys.argv[1:]))
     exit_if_plugin_missing(sys.argv[1:])
     main()

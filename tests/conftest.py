@@ -25,12 +25,10 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def demo_dataset(tmp_path_factory) -> Path:
     """A small embedded demo dataset (about 2 minutes of training speech), built once per session."""
-    from gesture.synthetic.dataset import ensure_demo_dataset
+    from experiments.configs import build_demo_dataset
     from tests.demo_training import DEMO_MINUTES
 
-    root = tmp_path_factory.mktemp("demo") / "demo"
-    ensure_demo_dataset(root, minutes=DEMO_MINUTES, seed=0)
-    return root
+    return build_demo_dataset(tmp_path_factory.mktemp("demo") / "demo", DEMO_MINUTES)
 
 
 @pytest.fixture(scope="session")

@@ -7,6 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from gesture.checkpoint import build_module, read_checkpoint
+from gesture.training.module import GestureModule
+
 REPO = Path(__file__).resolve().parents[1]
 # Shorter than the shipped demo (more data and epochs) so the suite stays within its time budget.
 TEST_EPOCHS = 15
@@ -52,3 +55,12 @@ def best_checkpoint(log_dir: Path) -> Path:
     """The best (by val/free_run_l1) checkpoint of the one run under `log_dir`."""
     (checkpoint,) = log_dir.glob("train/*/runs/*/checkpoints/epoch_*.ckpt")
     return checkpoint
+
+
+def load_module(path: Path) -> GestureModule:
+    """The trained module of the checkpoint at `path` on the CPU, restored as Lightning restores it:
+    weights loaded, and what `on_load_checkpoint` takes (pose joints, template, run config) taken."""
+    checkpoint = read_checkpoint(path)
+    module = build_module(checkpoint, path)
+    module.on_load_checkpoint(checkpoint)
+    return module

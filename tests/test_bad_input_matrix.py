@@ -32,6 +32,7 @@ from scipy.signal import resample_poly
 from gesture.audio import feature_frame_count
 from gesture.cli import run_reporting_input_errors
 from gesture.config import compose_config
+from gesture.data.demo import main as builder_main
 from gesture.evaluate import run as evaluate
 from gesture.generate import generate
 from gesture.motion import GENEA_56, joint_positions, read_bvh
@@ -380,7 +381,11 @@ def test_resume_from_truncated_checkpoint(tiny_checkpoint, demo_dataset, cache, 
 
 def test_resume_from_checkpoint_of_another_pose_width(narrow_checkpoint, demo_dataset, cache, tmp_path):
     done = run(*train_command(demo_dataset, tmp_path / "logs", cache, f"ckpt_path={narrow_checkpoint}"))
-    assert_error(done, narrow_checkpoint, r"cannot resume: weight \S+ has shape \(600,.*pose width 672")
+    assert_error(
+        done,
+        narrow_checkpoint,
+        r"cannot resume: the weights do not fit the configured net \(pose width 672.*weight \S+ has shape \(600,",
+    )
 
 
 # ----- generation -------------------------------------------------------------------------------------
@@ -422,7 +427,7 @@ def test_checkpoint_with_weights_of_another_pose_width(tiny_checkpoint, narrow_c
     bad = tmp_path / "mixed.ckpt"
     torch.save(content, bad)
     done = run(*generate_command(bad, speech, tmp_path / "out"))
-    assert_error(done, bad, r"has shape \(600,.*weights and config disagree")
+    assert_error(done, bad, r"do not fit the net of the checkpoint's own config .*has shape \(600,")
 
 
 def test_checkpoint_of_another_pose_width_generates_the_whole_skeleton(narrow_checkpoint, speech, tmp_path):
@@ -530,23 +535,44 @@ def test_evaluate_natural_motion_at_120_fps(dataset, tmp_path):
 # ----- the demo data builder --------------------------------------------------------------------------
 
 
+def run_builder(*argv: str) -> subprocess.CompletedProcess:
+    """`python -m gesture.data.demo argv` (the builder's earlier name and form) in this process."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    returncode = 0
+    try:
+        with redirect_stdout(stdout), redirect_stderr(stderr):
+            builder_main(list(argv))
+    except SystemExit as stopped:
+        returncode = stopped.code
+    return subprocess.CompletedProcess(
+        ["gesture.data.demo", *argv], returncode, stdout.getvalue(), stderr.getvalue()
+    )
+
+
 def test_demo_builder_refuses_a_folder_that_is_not_a_demo_dataset(tmp_path):
     (tmp_path / "notes.txt").write_text("my own files")
-    done = run_process("gesture.data.demo", str(tmp_path), "--minutes", "1")
-    assert_error(done, tmp_path, "not a demo dataset")
+    done = run_builder(str(tmp_path), "--minutes", "1")
+    assert_error(
+        done,
+        tmp_path,
+        r"not a demo dataset.*choose another folder \(data\.root, or output= of python -m gesture\.synthetic\)",
+    )
     assert (tmp_path / "notes.txt").read_text() == "my own files"
 
 
 def test_demo_builder_refuses_recordings_too_short(tmp_path):
-    done = run_process("gesture.data.demo", str(tmp_path / "demo"), "--minutes", "0.1")
+    done = run_builder(str(tmp_path / "demo"), "--minutes", "0.1")
     assert_error(done, "demo dataset", r"recordings of 6\.0 s, but each needs at least 15\.0 s")
     assert not (tmp_path / "demo").exists()
 
 
-def test_demo_builder_refuses_a_file_as_folder(tmp_path):
-    target = tmp_path / "demo"
-    target.write_text("a file")
-    assert_error(run_process("gesture.data.demo", str(target), "--minutes", "1"), target, "not a folder")
+@pytest.mark.parametrize("inside", [False, True], ids=["the folder", "a folder above"])
+def test_demo_builder_refuses_a_file_as_folder(tmp_path, inside):
+    blocker = tmp_path / "demo"
+    blocker.write_text("a file")
+    target = blocker / "sub" if inside else blocker
+    problem = "a file is in the way" if inside else "not a folder"
+    assert_error(run_builder(str(target), "--minutes", "1"), blocker, f"{problem}.*choose another folder")
 
 
 # ----- silence, with the session's trained demo model (last: its training rebuilds the demo data) -----

@@ -53,10 +53,15 @@ def test_a_missing_setting_or_unknown_key_is_one_message(capsys: pytest.CaptureF
         run_command("render", never, ["audio=speech.wav"], render.OPTION_FORM)
     assert exit_info.value.code == 2
     assert "error: pass motion=... (a required setting of conf/render.yaml)" in capsys.readouterr().err
+    for unknown in ("speed=2", "+speed=2", "+video.speed=2"):
+        with pytest.raises(SystemExit) as exit_info:
+            run_command("render", never, ["motion=a.bvh", unknown], render.OPTION_FORM)
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert exit_info.value.code == 2 and "not a setting of conf/render.yaml (nearest: " in line
     with pytest.raises(SystemExit) as exit_info:
-        run_command("render", never, ["motion=a.bvh", "speed=2"], render.OPTION_FORM)
-    error = capsys.readouterr().err
-    assert exit_info.value.code == 1 and "speed" in error and "Traceback" not in error
+        run_command("render", never, ["motion=a.bvh", "+frames=2"], render.OPTION_FORM)  # a Hydra error
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert exit_info.value.code == 1 and line.startswith("error: ") and "frames" in line
     with pytest.raises(InputError, match="motion="):
         run_command("render", never, ["debug=true"], render.OPTION_FORM)
 
@@ -70,6 +75,22 @@ def test_demo_settings_of_other_keys_go_to_the_training(capsys: pytest.CaptureFi
     with pytest.raises(SystemExit) as exit_info:
         demo.main(["--help"])
     assert exit_info.value.code == 0 and "make demo" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("settings", "code", "problem"),
+    [(["trainer.max_epoch=5"], 1, "trainer.max_epoch"),  # a typo of the training: Hydra's error, one line
+     (["trainer.max_epochs=0"], 2, "trainer.max_epochs=0"),
+     (["output='{tmp}/a, b=1'", "trainer.max_epochs=0"], 2, "trainer.max_epochs=0")],  # the folder arrives quoted
+)  # fmt: skip
+def test_demo_settings_that_cannot_run_are_one_line(
+    settings: list[str], code: int, problem: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        demo.main([f"output={tmp_path}", *(s.format(tmp=tmp_path) for s in settings)])
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert exit_info.value.code == code and line.startswith("error: ") and problem in line
+    assert not (tmp_path / "train").exists()
 
 
 def test_fgd_training_has_a_run_folder_of_its_own(tmp_path: Path) -> None:

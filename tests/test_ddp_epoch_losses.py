@@ -12,8 +12,7 @@ import csv
 
 import pytest
 
-from gesture.checkpoint import load_module
-from tests.demo_training import TINY_NET, run, train_command
+from tests.demo_training import TINY_NET, load_module, run, train_command
 from tests.test_training_module import compose_and_set_up_data, per_frame_l1
 
 

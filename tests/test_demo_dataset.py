@@ -13,6 +13,7 @@ import soundfile
 from scipy.ndimage import gaussian_filter1d
 
 from gesture.audio.features import extract_audio_features
+from gesture.config import compose_config
 from gesture.data.demo import main as earlier_main
 from gesture.data.genea import scan_split
 from gesture.data.segmentation import segment_sentences
@@ -247,14 +248,14 @@ def test_an_existing_foreign_folder_is_never_overwritten(tmp_path: Path) -> None
 @pytest.mark.parametrize(
     ("settings", "problem"),
     [
-        ({"minutes": 0.1, "seed": 0}, "at least 15"),
-        ({"minutes": 1.0, "seed": -1}, "seed"),
-        ({"minutes": 1.0, "seed": 0, "eval_recordings": 0}, "eval_recordings"),
+        ({"minutes": 0.1}, "at least 15"),
+        ({"seed": -1}, "seed"),
+        ({"eval_recordings": 0}, "eval_recordings"),
     ],
 )
 def test_bad_settings_are_rejected(tmp_path: Path, settings: dict, problem: str) -> None:
     with pytest.raises(ValueError, match=problem):
-        ensure_demo_dataset(tmp_path / "demo", **settings)
+        ensure_demo_dataset(tmp_path / "demo", **{**SETTINGS, **settings})
     assert list(tmp_path.iterdir()) == []
 
 
@@ -277,3 +278,11 @@ def test_the_earlier_command_line_still_works(demo_root: Path, capsys: pytest.Ca
     with pytest.raises(SystemExit) as exit_info:
         earlier_main([str(demo_root.parent / "other"), "--minutes", "0.1"])
     assert exit_info.value.code == 2 and "at least" in capsys.readouterr().err
+
+
+def test_the_command_and_the_demo_experiment_share_their_settings() -> None:
+    command = compose_config("synthetic", ["output=unused"])
+    builder = compose_config("train", ["+experiment=demo", "paths.output_dir=unused"]).data.builder
+    assert {key: builder[key] for key in ("seed", "recording_minutes", "eval_recordings")} == {
+        key: command[key] for key in ("seed", "recording_minutes", "eval_recordings")
+    }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import subprocess
@@ -142,7 +143,15 @@ def test_npy_folders_end_to_end(tmp_path, capsys):
     assert again["conditions"]["jittery"]["fgd"] == pytest.approx(results["conditions"]["jittery"]["fgd"])
 
 
-def test_fgd_can_be_skipped_and_several_conditions_named(tmp_path):
+def run_without_torch(monkeypatch: pytest.MonkeyPatch):
+    """`gesture.evaluate.run` imported afresh (every `gesture` module) while `import torch` fails."""
+    for name in [name for name in sys.modules if name.split(".")[0] == "gesture"]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "torch", None)
+    return importlib.import_module("gesture.evaluate").run
+
+
+def test_fgd_can_be_skipped_and_several_conditions_named(tmp_path, monkeypatch):
     rng = np.random.default_rng(1)
     natural = {"a": smooth_positions(rng, 120, 4), "b": smooth_positions(rng, 120, 4)}
     natural_dir = write_npy_folder(tmp_path / "nat", natural)
@@ -158,7 +167,7 @@ def test_fgd_can_be_skipped_and_several_conditions_named(tmp_path):
             "fgd=null",
         ]
     )
-    results = run(cfg)
+    results = run_without_torch(monkeypatch)(cfg)  # no feature-space FGD: no torch
     assert list(results["conditions"]) == ["natural", "one", "two"]
     assert results["conditions"]["one"]["fgd"] is None and results["fgd_chunk_lengths"] == []
     # A mirrored copy keeps the speed distribution and is a linear map of the original.

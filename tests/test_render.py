@@ -13,6 +13,7 @@ import pytest
 from scipy.ndimage import binary_dilation
 
 from gesture.audio import feature_frame_count, read_audio
+from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.motion import Motion, joint_positions, write_bvh
 from gesture.render import main, render_contact_sheet, render_video, skeleton_bones
@@ -110,7 +111,7 @@ def test_unreadable_audio_fails_cleanly(tmp_path):
 
 
 def test_outputs_go_into_new_folders_but_not_under_a_file(tmp_path):
-    sheet = render_contact_sheet(rest_pose(), tmp_path / "new" / "sheet.png")
+    sheet = render_contact_sheet(rest_pose(), tmp_path / "new" / "sheet.png", frames=2)
     assert sheet.is_file() and sheet.stat().st_mode & 0o777 == 0o644
     blocker = tmp_path / "a_file"
     blocker.write_text("")
@@ -151,3 +152,8 @@ def test_real_genea_motion_faces_the_front_view(shared_data):
     positions = joint_positions(demo)[0]
     names = demo.skeleton.names
     assert positions[names.index("b_l_shoulder")][0] > positions[names.index("b_r_shoulder")][0]
+
+
+def test_render_and_generate_draw_contact_sheets_of_one_length() -> None:
+    generate = compose_config("generate", ["checkpoint=c", "input=i", "paths.output_dir=unused"])
+    assert generate.contact_sheet.frames == compose_config("render", ["motion=m"]).frames

@@ -3,12 +3,20 @@ net, the joint lists the configs name, and the keys that moved."""
 
 from __future__ import annotations
 
+import logging
+import sys
+
 import hydra
 import pytest
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from omegaconf import OmegaConf
 
-from gesture.config import check_moved_keys, compose_config, without_moved_keys
+from gesture import train as train_command
+from gesture.config import CONF_DIR, check_moved_keys, compose_config, updated_run_config
 from gesture.errors import InputError
+from gesture.synthetic.dataset import ensure_demo_dataset
+from gesture.training.resume import warn_on_changed_settings
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +54,15 @@ def test_encoder_window_follows_the_longest_sentence():
     assert cfg.model.encoder_window == 250
 
 
+def test_a_window_too_short_for_the_overlap_names_the_sentence_length():
+    cfg = compose_config(
+        "train", ["+experiment=demo", "data.segmentation.max_duration_s=8", "paths.output_dir=unused"]
+    )
+    with pytest.raises(InstantiationException) as raised:
+        hydra.utils.instantiate(cfg.model)
+    assert "data.segmentation.max_duration_s" in str(raised.value.__cause__)
+
+
 def test_evaluation_tiers_name_their_joint_lists():
     full, upper = (
         compose_config("evaluate", ["natural=N", "output=O", f"evaluation={tier}"]).evaluation.joints
@@ -63,13 +80,49 @@ def test_a_moved_key_names_its_new_key(override):
         check_moved_keys([override])
 
 
+def test_a_moved_key_in_a_config_file_names_its_new_key(tmp_path, monkeypatch, capsys):
+    """An experiment file of the user's (on hydra.searchpath) that sets a moved key: one line, exit 2,
+    through the command's own entry (`python -m gesture.train`, run in this process)."""
+    (tmp_path / "experiment").mkdir()
+    (tmp_path / "experiment" / "mine.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - demo\nmodel:\n  free_run_sentences: 3\n"
+    )
+    argv = ["--config-path", str(CONF_DIR), "+experiment=mine", f"hydra.searchpath=[file://{tmp_path}]",
+            f"hydra.run.dir={tmp_path / 'run'}", f"paths.log_dir={tmp_path / 'logs'}"]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", ["gesture.train", *argv])
+    handlers = logging.root.handlers[:]
+    try:
+        with pytest.raises(SystemExit) as exit_info:
+            train_command.main()
+    finally:
+        logging.root.handlers[:] = handlers  # the run's own log file handler
+        HydraConfig.instance().cfg = None
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert exit_info.value.code == 2
+    assert line.startswith("error: model.free_run_sentences") and "data.val_free_run_sentences" in line
+    assert not (tmp_path / "logs").exists()  # stopped before anything was built
+
+
 def test_a_run_config_written_before_the_key_moved_builds_the_model(genea22):
     old = OmegaConf.to_container(genea22, resolve=True)
     old["model"]["free_run_sentences"] = old["data"]["val_free_run_sentences"]
-    config = without_moved_keys(old)
+    config = updated_run_config(old)
     assert "free_run_sentences" not in config["model"] and config["data"] == old["data"]
     assert "free_run_sentences" in old["model"]  # the checkpoint's own dict is left as it is
     assert hydra.utils.instantiate(config["model"]).net is not None
+
+
+def test_a_run_config_naming_the_builder_at_its_earlier_home_builds_and_resumes(caplog):
+    current = OmegaConf.to_container(
+        compose_config("train", ["+experiment=demo", "paths.output_dir=unused"]), resolve=True
+    )
+    old = {**current, "data": {**current["data"], "builder": {**current["data"]["builder"]}}}
+    old["data"]["builder"]["_target_"] = "gesture.data.demo.ensure_demo_dataset"
+    assert hydra.utils.get_method(old["data"]["builder"]["_target_"]) is ensure_demo_dataset
+    assert updated_run_config(old) == current
+    with caplog.at_level(logging.WARNING):
+        warn_on_changed_settings({"gesture": {"config": old}}, current, "old.ckpt")
+    assert "differ" not in caplog.text
 
 
 def test_full_size_net_has_about_24m_parameters(genea22):

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from gesture.checkpoint import load_module
 from gesture.training.curriculum import SELF_FED_METRIC
-from tests.demo_training import TINY_NET, best_checkpoint, run, train_command, train_demo
+from tests.demo_training import TINY_NET, best_checkpoint, load_module, run, train_command, train_demo
 
 pytestmark = pytest.mark.slow
 

@@ -10,12 +10,11 @@ import pytest
 import torch
 
 from experiments.configs import demo_data_config
-from gesture.checkpoint import load_module
 from gesture.config import compose_config
 from gesture.data.batching import collate_sentences
 from gesture.train import train
 from gesture.training.module import GestureModule, masked_l1
-from tests.demo_training import TINY_NET
+from tests.demo_training import TINY_NET, load_module
 
 POSE_DIM = 672
 
@@ -126,6 +125,7 @@ def test_epoch_losses_are_the_l1_over_all_frames_each_sentence_alone(
     metrics = fit(tmp_path, demo_dataset, feature_cache, "model.optimizer.lr=0.0", "model.encoder.dropout=0.0",
                   "data.batch_size=3", "model.encoder_window=48", "model.encoder_overlap=12")  # fmt: skip
     module = load_module(tmp_path / "checkpoints" / "last.ckpt").eval()
+    assert module.pose_joints and module.template_bvh and module.run_config["model"]  # as Lightning restores
     datamodule = compose_and_set_up_data(demo_dataset, feature_cache)
     assert metrics["val/loss"] == pytest.approx(per_frame_l1(module, datamodule.datasets["val"]), rel=1e-6)
     assert metrics["train/loss_epoch"] == pytest.approx(

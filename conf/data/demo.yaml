@@ -1,6 +1,7 @@
 # The embedded demo dataset: generated on first use in the GENEA layout (trn/ val/ tst/).
 defaults:
   - genea22
+  - /synthetic/dataset@builder  # seed, recording_minutes, eval_recordings
   - _self_
 
 root: ${paths.data_dir}/demo
@@ -9,7 +10,6 @@ builder:
   _target_: gesture.synthetic.dataset.ensure_demo_dataset
   _partial_: true
   minutes: 4.0
-  seed: 0
 missing_hint: null
 batch_size: 8
 bucket_factor: 4

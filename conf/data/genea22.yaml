@@ -24,7 +24,7 @@ audio:
   fmax_hz: 8000
 segmentation:
   max_gap_s: 0.5        # a longer pause starts a new sentence
-  max_duration_s: 30.0  # sentences under 30 s (900 frames; model.encoder_window)
+  max_duration_s: 30.0  # sentences under 30 s (900 frames at 30 fps)
   long_sentences: drop   # or split (at the largest gap)
 # Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56 (joint_sets.py).
 pose_joints: null

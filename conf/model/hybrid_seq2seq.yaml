@@ -27,8 +27,8 @@ decoder:
   num_layers: 3
   conditioning: concat
 
-# Inputs longer than the training maximum (data.segmentation.max_duration_s, in frames at data.fps:
-# 900) are encoded in overlapping windows of that many frames.
+# The window follows the longest training sentence (data.segmentation.max_duration_s x data.fps);
+# longer inputs are encoded in windows of that many frames, overlapping by encoder_overlap.
 encoder_window: ${gesture.frames:${data.segmentation.max_duration_s},${data.fps}}
 encoder_overlap: 150
 

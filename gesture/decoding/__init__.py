@@ -3,7 +3,7 @@
 `lstm_state` (the two layouts of the LSTM state), `float_step` and `int8_step` (the frame
 steppers), `frame_loop` (the one per-frame loop and free-running decoding), `cuda_graphs` (that
 loop recorded as CUDA graphs), `look_ahead` (the runner of training's self-fed steps) and `build`
-(the decoding function inference uses). It reads a decoder through `float_step.StepDecoder` and
+(the decoding function `gesture.generator` calls). It reads a decoder through `float_step.StepDecoder` and
 imports nothing of `gesture.model`.
 """
 

@@ -1,4 +1,4 @@
-"""How inference runs the autoregressive loop: which stepper, and on CUDA whether in captured graphs.
+"""How generation runs the autoregressive loop: which stepper, and on CUDA whether in captured graphs.
 
 `build_decoding(net, weights, cuda_graph_frames)` returns a function `(encoding, start_pose) ->
 poses` that the generator calls for every batch:

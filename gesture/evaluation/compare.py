@@ -10,20 +10,12 @@ from __future__ import annotations
 import logging
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gesture.errors import InputError
 from gesture.evaluation.export import NATURAL, ExportLayout, export_position_files
-from gesture.evaluation.fgd import (
-    FGDModel,
-    FGDSettings,
-    check_model_matches,
-    fgd_scores,
-    joint_labels,
-    save_fgd,
-    train_fgd,
-)
 from gesture.evaluation.frechet import ChunkSettings, Normalisation, fgd_normalisation, raw_fgd_scores
 from gesture.evaluation.metrics import (
     MetricSettings,
@@ -31,7 +23,18 @@ from gesture.evaluation.metrics import (
     condition_metrics,
     normalise_histogram,
 )
-from gesture.evaluation.positions import OFFICIAL, PositionSet, check_same_joints, load_positions_folder
+from gesture.evaluation.positions import (
+    OFFICIAL,
+    PositionSet,
+    check_same_joints,
+    joint_labels,
+    load_positions_folder,
+)
+
+if (
+    TYPE_CHECKING
+):  # feature-space FGD (torch) is imported where it is used, so evaluating without it needs no torch
+    from gesture.evaluation.fgd import FGDModel, FGDSettings
 
 log = logging.getLogger(__name__)
 
@@ -79,12 +82,14 @@ def resolve_fgd_model(
 
     A given model must have been trained on natural's position convention and `joints`.
     """
+    if fgd_model is None and fgd_training is None:
+        log.info("no FGD model and no FGD training settings: FGD skipped")
+        return None, "skipped"
+    from gesture.evaluation.fgd import check_model_matches, save_fgd, train_fgd
+
     if fgd_model is not None:
         check_model_matches(fgd_model, natural.convention, joints, str(natural.folder))
         return fgd_model, "given"
-    if fgd_training is None:
-        log.info("no FGD model and no FGD training settings: FGD skipped")
-        return None, "skipped"
     log.info("no FGD model given: training one on %s", natural.folder)
     model = train_fgd(natural, fgd_training, normalisation, joints)
     if fgd_save_path is None:
@@ -135,6 +140,8 @@ def score_condition(
     result["folder"] = str(position_set.folder)
     result["fgd"] = None
     if model is not None:
+        from gesture.evaluation.fgd import fgd_scores
+
         scores = fgd_scores(model, files, natural_files, str(position_set.folder))
         result["fgd"] = {str(length): value for length, value in scores.items()}
     result["raw_fgd"] = None

@@ -49,7 +49,7 @@ from gesture.evaluation.frechet import (
     make_chunks,
     require_chunks,
 )
-from gesture.evaluation.positions import PositionSet, load_positions_folder
+from gesture.evaluation.positions import PositionSet, joint_labels, load_positions_folder
 from gesture.files import atomic_write_bytes
 
 log = logging.getLogger(__name__)
@@ -310,13 +310,6 @@ def load_fgd(path: Path) -> FGDModel:
         joints=list(payload["joints"]),
         source=str(path),
     )
-
-
-def joint_labels(natural: PositionSet, joints: list[str]) -> list[str]:
-    """The evaluation joint names when they describe the files' columns, else `joint_0`, ... ."""
-    if natural.num_joints == len(joints):
-        return list(joints)
-    return [f"joint_{k}" for k in range(natural.num_joints)]
 
 
 def train_from_config(cfg: DictConfig) -> Path:

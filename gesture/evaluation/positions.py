@@ -204,3 +204,10 @@ def check_same_joints(reference: PositionSet, other: PositionSet) -> None:
             f"{example}: {other.num_joints} joints, but the files of {reference.folder} have "
             f"{reference.num_joints}; evaluate motion on the same joints"
         )
+
+
+def joint_labels(natural: PositionSet, joints: list[str]) -> list[str]:
+    """The evaluation joint names when they describe the files' columns, else `joint_0`, ... ."""
+    if natural.num_joints == len(joints):
+        return list(joints)
+    return [f"joint_{k}" for k in range(natural.num_joints)]

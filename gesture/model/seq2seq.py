@@ -89,8 +89,8 @@ def crossfade_weights(start: int, stop: int, length: int, overlap: int) -> torch
 class HybridSeq2Seq(nn.Module):
     """Audio features `(B, T, audio_dim)` -> poses `(B, T, pose_dim)`.
 
-    `encoder_window` is the longest input the encoder sees at once (the training maximum, e.g.
-    900 frames = 30 s); longer inputs are encoded in windows overlapping by `encoder_overlap`
+    `encoder_window` is the longest input the encoder sees at once (the longest training
+    sentence, in frames); longer inputs are encoded in windows overlapping by `encoder_overlap`
     frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
     in standardised feature space. With `cuda_graph_look_ahead`, on CUDA the curriculum's runs of
     self-fed steps replay CUDA graphs, at most `cuda_graph_cache` of them (None: no bound); the
@@ -115,7 +115,10 @@ class HybridSeq2Seq(nn.Module):
         if not 0 < encoder_overlap <= encoder_window // 2:
             raise ValueError(
                 "need 0 < model.encoder_overlap <= model.encoder_window / 2 (each frame in at most two "
-                f"windows), got model.encoder_overlap={encoder_overlap}, model.encoder_window={encoder_window}"
+                f"windows), got model.encoder_overlap={encoder_overlap}, model.encoder_window={encoder_window}; "
+                "the window is the longest training sentence (data.segmentation.max_duration_s x data.fps, "
+                "unless model.encoder_window is set): raise data.segmentation.max_duration_s or lower "
+                "model.encoder_overlap"
             )
         self.encoder = encoder
         self.decoder = decoder

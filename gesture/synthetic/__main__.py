@@ -1,9 +1,10 @@
-"""`python -m gesture.synthetic output=DIR [minutes=6] [seed=0] [recording_minutes=1] [eval_recordings=2]`:
+"""`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]`:
 build the demo dataset (synthetic speech, transcripts and motion in the GENEA layout) in DIR, unless
-it is there already for these settings (conf/synthetic.yaml); `debug=true` shows tracebacks.
+it is there already for these settings (defaults: conf/synthetic.yaml); `debug=true` shows tracebacks.
 
 The earlier form `python -m gesture.data.demo DIR --minutes M --seed S [--recording-minutes R]
-[--eval-recordings N] [--debug]` works too.
+[--eval-recordings N] [--debug]` works too, but a bare DIR that holds `=` is read as a setting:
+write output=DIR then.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ import soundfile
 
 from gesture.audio.features import feature_frame_count
 from gesture.errors import InputError
-from gesture.files import atomic_write_bytes
+from gesture.files import atomic_write_bytes, ensure_dir
 from gesture.motion import Skeleton, write_bvh
 from gesture.synthetic.motion import gesture_motion, speech_drivers
 from gesture.synthetic.skeleton import demo_skeleton
@@ -50,6 +50,8 @@ SAMPLE_RATE = 44100
 FPS = 30
 FRAME_TIME = 0.0333333
 """Seconds per frame as the GENEA BVH files write it."""
+ANOTHER_FOLDER = "choose another folder (data.root, or output= of python -m gesture.synthetic)"
+"""What the builder's folder errors advise: the folder is a training setting or the command's."""
 MIN_RECORDING_S = 15.0
 """Shortest recording: the longest phrase `plan_speech` can draw, with lead-in and tail, is 13.5 s."""
 
@@ -120,10 +122,11 @@ def ensure_demo_dataset(
     *,
     minutes: float,
     seed: int,
-    recording_minutes: float = 1.0,
-    eval_recordings: int = 2,
+    recording_minutes: float,
+    eval_recordings: int,
 ) -> Path:
-    """Make sure `root` holds the complete demo dataset for these settings; returns `root`.
+    """Make sure `root` holds the complete demo dataset for these settings (`DemoSettings`; their
+    values: conf/synthetic/dataset.yaml); returns `root`.
 
     Does nothing when `root/demo.json` names these settings and the current `DEMO_VERSION` and every
     listed file exists. Otherwise generates the dataset into a temporary folder beside `root` and
@@ -140,14 +143,14 @@ def ensure_demo_dataset(
         return root
     if root.is_dir() and any(root.iterdir()) and not (root / MANIFEST).is_file():
         raise InputError(
-            f"{root}: folder exists and is not a demo dataset (no {MANIFEST}); "
-            "empty it or point data.root at another folder"
+            f"{root}: folder exists and is not a demo dataset (no {MANIFEST}); empty it or {ANOTHER_FOLDER}"
         )
     if root.exists() and not root.is_dir():
-        raise InputError(
-            f"{root}: exists and is not a folder; point data.root at a folder for the demo dataset"
-        )
-    root.parent.mkdir(parents=True, exist_ok=True)
+        raise InputError(f"{root}: exists and is not a folder; {ANOTHER_FOLDER}")
+    try:
+        ensure_dir(root.parent, "folder of the demo dataset")
+    except InputError as error:
+        raise InputError(f"{error}; {ANOTHER_FOLDER}") from None
     log.info("generating the demo dataset at %s (%s)", root, _describe(settings))
     partial = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".partial", dir=root.parent))
     try:
