@@ -6,7 +6,7 @@ defaults:
   - _self_
   - paths: default
   - hydra: default
-  - render/contact_sheet@contact_sheet
+  - common/contact_sheet@contact_sheet
 
 task_name: generate
 experiment_name: default

@@ -2,7 +2,7 @@
 # sheet of a BVH file.
 #   python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
 defaults:
-  - render/contact_sheet@_here_  # frames: on the contact sheet
+  - common/contact_sheet@_here_  # frames: on the contact sheet
   - _self_
 
 # BVH file to render.

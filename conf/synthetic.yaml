@@ -4,7 +4,7 @@
 # Equal settings give byte-identical files; a folder that already holds them is left as it is.
 # `+experiment=demo` builds its own on first use (conf/data/demo.yaml, `builder:`).
 defaults:
-  - synthetic/dataset@_here_  # seed, recording_minutes, eval_recordings
+  - common/demo_dataset@_here_  # seed, recording_minutes, eval_recordings
   - _self_
 
 # Folder to hold the dataset.

@@ -1,7 +1,7 @@
 # The embedded demo dataset: generated on first use in the GENEA layout (trn/ val/ tst/).
 defaults:
   - genea22
-  - /synthetic/dataset@builder  # seed, recording_minutes, eval_recordings
+  - /common/demo_dataset@builder  # seed, recording_minutes, eval_recordings
   - _self_
 
 root: ${paths.data_dir}/demo

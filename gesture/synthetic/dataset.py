@@ -126,7 +126,7 @@ def ensure_demo_dataset(
     eval_recordings: int,
 ) -> Path:
     """Make sure `root` holds the complete demo dataset for these settings (`DemoSettings`; their
-    values: conf/synthetic/dataset.yaml); returns `root`.
+    values: conf/common/demo_dataset.yaml); returns `root`.
 
     Does nothing when `root/demo.json` names these settings and the current `DEMO_VERSION` and every
     listed file exists. Otherwise generates the dataset into a temporary folder beside `root` and
