@@ -4,7 +4,9 @@ An entry is one `.npz` file named `<recording>-<key>.npz`, where the key hashes 
 recording's WAV, BVH and TSV and every setting that changes the result (feature settings, pose
 joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
 run leaves either a whole entry or none (and a hidden temporary file, deleted by the next run once
-it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code.
+it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code, and reads
+no features: its audio and poses are memory-mapped (`map_member`), so a process holds only the
+pages it touches, and the processes of one machine (DDP ranks, DataLoader workers) share them.
 
 File contents are hashed once per (path, size, mtime, ctime, inode): the digests are remembered in
 `digests.json` in the cache folder, so a warm start reads only small files. Size and mtime alone
@@ -21,8 +23,14 @@ import hashlib
 import io
 import json
 import logging
+import math
+import mmap
+import os
+import struct
 import time
-from collections.abc import Callable
+import zipfile
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +38,7 @@ import numpy as np
 
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
+from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
@@ -39,6 +48,10 @@ _DIGEST_INDEX = "digests.json"
 RACY_S = 2.0
 """Seconds since a file's last change (ctime or mtime) below which its digest is not remembered:
 coarser than any file system's timestamps (FAT's mtime: 2 s)."""
+_ZIP_LOCAL_HEADER = 30
+"""Bytes of a zip local file header before its file name and extra field (PKWARE APPNOTE 4.3.7)."""
+_NPY_HEADER_MAX = 1 << 16
+"""Bytes that hold any `.npy` header of a cache array (a version 1.0 header is at most 65 KiB)."""
 STALE_TEMPORARY_S = 3600.0
 """A temporary entry file untouched this long (seconds) was left by a killed run: it is deleted.
 Writing an entry takes well under a second, so no live write is that old."""
@@ -52,6 +65,7 @@ class CachedRecording:
     poses: (frames, pose_dim) float32 pose features, or None for audio-only (test) recordings;
         when present it has the same number of frames as `audio`.
     words: the transcript, seconds.
+    mapping: the memory map of the entry file that `audio` and `poses` view, when read from the cache.
     """
 
     name: str
@@ -59,6 +73,7 @@ class CachedRecording:
     audio: np.ndarray
     poses: np.ndarray | None
     words: tuple[Word, ...]
+    mapping: mmap.mmap | None = None
 
 
 class FileDigests:
@@ -101,6 +116,11 @@ class FileDigests:
             self._dirty = False
 
 
+def available_cores() -> int:
+    """The CPU cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def settings_digest(settings: dict) -> str:
     """A short digest of a JSON-able settings dict (keys sorted), including CACHE_VERSION."""
     text = json.dumps({"version": CACHE_VERSION, **settings}, sort_keys=True, default=str)
@@ -136,7 +156,8 @@ def save_entry(path: Path, entry: CachedRecording) -> None:
 
 
 def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
-    """Read one entry; None when it is missing, unreadable or of another CACHE_VERSION."""
+    """Read one entry, its audio and poses memory-mapped (`map_member`); None when it is missing,
+    unreadable or of another CACHE_VERSION."""
     if not path.exists():
         return None
     try:
@@ -146,49 +167,140 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
             times = data["word_times"]
             texts = data["word_texts"]
             words = tuple(Word(float(s), float(e), str(t)) for (s, e), t in zip(times, texts, strict=True))
-            poses = data["poses"] if "poses" in data.files else None
-            return CachedRecording(name=name, key=key, audio=data["audio"], poses=poses, words=words)
-    except (OSError, ValueError, KeyError) as error:
+            members = {info.filename: info for info in data.zip.infolist()}
+        with open(path, "rb") as file:
+            mapping = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+        audio = map_member(mapping, members["audio.npy"])
+        poses = map_member(mapping, members["poses.npy"]) if "poses.npy" in members else None
+        return CachedRecording(name=name, key=key, audio=audio, poses=poses, words=words, mapping=mapping)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
         log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
         return None
+
+
+def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
+    """The `.npy` member `info` of the uncompressed `.npz` (as `np.savez` writes it) that `mapping`
+    maps, as a read-only array over the mapped bytes where the member lies in the file: reading a
+    slice reads only those pages, and every process that maps the entry shares one copy through the
+    page cache. ValueError for a compressed or malformed member."""
+    if info.compress_type != zipfile.ZIP_STORED:
+        raise ValueError(f"member {info.filename} is compressed")
+    start = info.header_offset
+    local = mapping[start : start + _ZIP_LOCAL_HEADER]
+    if local[:4] != b"PK\x03\x04":
+        raise ValueError(f"member {info.filename} has no local zip header")
+    name_length, extra_length = struct.unpack("<HH", local[26:30])
+    data_start = start + _ZIP_LOCAL_HEADER + name_length + extra_length
+    member = io.BytesIO(mapping[data_start : data_start + _NPY_HEADER_MAX])  # the header's pages only
+    version = np.lib.format.read_magic(member)
+    if version == (1, 0):
+        shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(member)
+    elif version == (2, 0):
+        shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(member)
+    else:
+        raise ValueError(f"member {info.filename} has .npy version {version}")
+    offset = data_start + member.tell()
+    values = np.frombuffer(mapping, dtype=dtype, count=math.prod(shape), offset=offset)
+    return values.reshape(shape, order="F" if fortran_order else "C")
+
+
+def release_pages(entry: CachedRecording) -> None:
+    """Drop the entry's mapped pages from this process (they stay in the page cache, and are read
+    again when touched): a pass over every entry then holds one entry's pages at a time."""
+    if entry.mapping is not None:
+        entry.mapping.madvise(mmap.MADV_DONTNEED)
 
 
 def cached_recordings(
     recordings: list[Recording],
     cache_dir: Path,
     settings: dict,
-    compute: Callable[[Recording, str], CachedRecording],
+    compute: Callable[[Recording, str], CachedRecording] | None,
+    workers: int = 1,
     progress: bool = True,
 ) -> list[CachedRecording]:
-    """Every recording's entry, computing (and caching) only those that are missing.
+    """Every recording's entry (memory-mapped), in the order of `recordings`, computing and caching
+    only those that are missing.
 
-    `compute(recording, key)` builds an entry from the input files; it is called only on a miss.
+    `compute(recording, key)` builds an entry from the input files; it is called only on a miss, in
+    `workers` processes at once when there is more than one miss (`compute` is then pickled: a
+    module-level function or an instance of a module-level class). Each entry is written atomically
+    as soon as it is computed, so a killed run keeps the entries it finished and leaves no partial
+    one. `compute=None` reads only: a missing entry is an InputError (a process that waits for
+    another to fill the cache).
     """
-    from tqdm.auto import tqdm
-
     ensure_dir(cache_dir, "feature cache folder (data.cache_dir)")
-    stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
-    if stale:
-        log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
+    if compute is not None:
+        stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
+        if stale:
+            log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
     digests = FileDigests(cache_dir)
     settings_key = settings_digest(settings)
-    found: dict[str, CachedRecording] = {}
-    missing: list[tuple[Recording, str, Path]] = []
-    for recording in recordings:
+    found: list[CachedRecording | None] = []
+    missing: list[tuple[int, Recording, str, Path]] = []
+    for index, recording in enumerate(recordings):
         key = entry_key(recording, digests, settings_key)
         path = entry_path(cache_dir, recording, key)
-        entry = load_entry(path, recording.name, key)
-        if entry is None:
-            missing.append((recording, key, path))
-        else:
-            found[recording.name] = entry
+        found.append(load_entry(path, recording.name, key))
+        if found[-1] is None:
+            missing.append((index, recording, key, path))
+    if compute is None:
+        if missing:
+            raise InputError(
+                f"{missing[0][3]}: feature cache entry missing after the first process of this machine "
+                f"filled the cache ({len(missing)} missing); data.cache_dir must be one folder all of them see"
+            )
+        return found
     digests.save()
     if missing:
-        log.info("feature cache %s: %d cached, %d to compute", cache_dir, len(found), len(missing))
-    for recording, key, path in tqdm(
-        missing, desc="caching features", unit="rec", disable=not progress or not missing
-    ):
-        entry = compute(recording, key)
-        save_entry(path, entry)
-        found[recording.name] = entry
-    return [found[r.name] for r in recordings]
+        log.info(
+            "feature cache %s: %d cached, %d to compute", cache_dir, len(found) - len(missing), len(missing)
+        )
+    for index, recording, key, path in _build_entries(missing, compute, workers, progress):
+        found[index] = load_entry(path, recording.name, key)
+        if found[index] is None:
+            raise InputError(f"{path}: the feature cache entry just written cannot be read back")
+    return found
+
+
+def _build_entry(
+    compute: Callable[[Recording, str], CachedRecording],
+    index: int,
+    recording: Recording,
+    key: str,
+    path: Path,
+) -> None:
+    """Compute the entry of `recordings[index]` and write it atomically (in a worker process, or in
+    this one)."""
+    save_entry(path, compute(recording, key))
+
+
+def _build_entries(
+    missing: list[tuple[int, Recording, str, Path]],
+    compute: Callable[[Recording, str], CachedRecording],
+    workers: int,
+    progress: bool,
+) -> Iterator[tuple[int, Recording, str, Path]]:
+    """Build the `missing` entries, in `workers` processes when more than one is missing; yields each
+    one's (index, recording, key, path) once it is on disk, in the order they finish. The first error stops
+    the others (those running finish their own entry, whole)."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(missing), desc="caching features", unit="rec", disable=not progress or not missing)
+    with bar:
+        if workers <= 1 or len(missing) <= 1:
+            for item in missing:
+                _build_entry(compute, *item)
+                bar.update()
+                yield item
+            return
+        with ProcessPoolExecutor(max_workers=min(workers, len(missing))) as pool:
+            futures = {pool.submit(_build_entry, compute, *item): item for item in missing}
+            try:
+                for future in as_completed(futures):
+                    future.result()
+                    bar.update()
+                    yield futures[future]
+            finally:
+                for future in futures:
+                    future.cancel()
