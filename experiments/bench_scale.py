@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -99,11 +100,13 @@ def memory_kb(pid: int) -> tuple[int, int]:
 
 @dataclass
 class Measurement:
-    """One phase at one size: seconds (setup, epoch) and peaks in GB."""
+    """One phase at one size: seconds (setup, epoch), peaks in GB and the machine's 1-minute load
+    average (lowest, highest) while it ran."""
 
     setup_s: float
     peak_rss_gb: float
     peak_private_gb: float
+    load: tuple[float, float]
     epoch_s: float = 0.0
 
 
@@ -114,7 +117,9 @@ def run_phase(phase: str, root: Path, cache: Path) -> Measurement:
         command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
     )
     peak_rss = peak_private = 0
+    loads = []
     while process.poll() is None:
+        loads.append(os.getloadavg()[0])
         samples = [memory_kb(pid) for pid in process_tree(process.pid)]
         peak_rss = max(peak_rss, max(rss for rss, _ in samples))
         peak_private = max(peak_private, sum(private for _, private in samples))
@@ -124,7 +129,8 @@ def run_phase(phase: str, root: Path, cache: Path) -> Measurement:
         raise RuntimeError(f"bench_scale {phase} on {root} failed (exit {process.returncode})")
     result = json.loads(output.strip().splitlines()[-1])
     gb = 1024**2
-    return Measurement(result["setup_s"], peak_rss / gb, peak_private / gb, result.get("epoch_s", 0.0))
+    load = (min(loads), max(loads)) if loads else (0.0, 0.0)
+    return Measurement(result["setup_s"], peak_rss / gb, peak_private / gb, load, result.get("epoch_s", 0.0))
 
 
 def folder_gb(folder: Path) -> float:
@@ -147,6 +153,7 @@ def projected(hours: list[float], values: list[float]) -> tuple[float, float]:
 def main() -> BenchReport:
     rows: dict[str, list[float]] = {}
     hours: list[float] = []
+    loads: dict[str, list[float]] = {phase: [] for phase in PHASES}
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as scratch:
         for minutes in SIZES_MIN:
             root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
@@ -157,6 +164,7 @@ def main() -> BenchReport:
             hours.append(training_hours(root))
             measured = {phase: run_phase(phase, root, cache) for phase in PHASES}
             for phase, m in measured.items():
+                loads[phase] += m.load
                 rows.setdefault(f"{phase} setup (s)", []).append(m.setup_s)
                 rows.setdefault(f"{phase}: peak RSS of one process (GB)", []).append(m.peak_rss_gb)
                 rows.setdefault(f"{phase}: peak private memory, all processes (GB)", []).append(
@@ -174,10 +182,16 @@ def main() -> BenchReport:
         lines.append(
             f"| {name} | " + " | ".join(f"{v:.3g}" for v in values) + f" | {slope:.3g} | {at_genea:.3g} |"
         )
-    return BenchReport("\n".join(lines), targets(fits))
+    cold_load = (min(loads["cold"]), max(loads["cold"]))
+    lines.append(
+        f"\nLoad average (1 minute) on the {os.cpu_count()} cores, which other jobs share: "
+        + ", ".join(f"{phase} {min(v):.1f}-{max(v):.1f}" for phase, v in loads.items())
+        + "."
+    )
+    return BenchReport("\n".join(lines), targets(fits, cold_load))
 
 
-def targets(fits: dict[str, tuple[float, float]]) -> list[Target]:
+def targets(fits: dict[str, tuple[float, float]], cold_load: tuple[float, float]) -> list[Target]:
     """The issue's goals against the projections to 18 hours."""
     at = {name: value for name, (_, value) in fits.items()}
     slope = {name: value for name, (value, _) in fits.items()}
@@ -198,8 +212,9 @@ def targets(fits: dict[str, tuple[float, float]]) -> list[Target]:
         Target("18 h projected: warm setup (s)", at["warm setup (s)"], GOAL_WARM_S, "{:.1f}",
                limit=f"{slope['warm setup (s)']:.2f} s per hour of audio: scanning, keying and segmenting every recording"),
         Target("18 h projected: cold caching (s)", at["cold setup (s)"], GOAL_COLD_S, "{:.0f}",
-               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers: audio features and BVH "
-                     "parsing + forward kinematics per recording"),
+               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers (load average "
+                     f"{cold_load[0]:.1f}-{cold_load[1]:.1f}): BVH number parsing, MFCCs and resampling, pose "
+                     "features per recording"),
     ]  # fmt: skip
 
 

@@ -343,9 +343,12 @@ def _tokens_per_line(raw: np.ndarray) -> np.ndarray:
     starts[1:] &= space[:-1]
     newlines = np.flatnonzero(raw == _NEWLINE)
     bounds = np.concatenate([[0], newlines])
-    # Only the first line can be empty (text starting with a newline): reduceat then gives it
-    # starts[0], which is 0 there.
-    return np.add.reduceat(starts.view(np.uint8), bounds, dtype=np.int32)  # int32: 6x faster than int64
+    # A line of n bytes holds at most (n + 1) // 2 tokens: uint16 counts (the fastest sum) fit below
+    # 2**17 bytes a line. Only the first line can be empty (text starting with a newline); reduceat
+    # then gives it starts[0], which is 0 there.
+    longest = max(int(np.diff(bounds).max(initial=0)), raw.size - int(bounds[-1]))
+    counts = np.uint16 if longest < 2**17 - 1 else np.int32
+    return np.add.reduceat(starts.view(np.uint8), bounds, dtype=counts)
 
 
 def _raise_first_bad_value(block: str, line_before: int, source: str) -> None:
