@@ -4,14 +4,17 @@ Demo datasets (`python -m gesture.synthetic output=OUT minutes=M seed=0`) of `SI
 training audio (modest sizes: the benchmark machine has 2 cores, often shared), with the GENEA 2022
 data settings (`+experiment=genea22`). Each measurement runs in a fresh process and times only the
 data calls: cold = `prepare_data()` + `setup("fit")` on an empty cache (features computed by
-`data.cache_workers` processes, one per core), warm = the same on the filled cache, epoch = a warm
-setup, then one epoch of the train loader with `data.num_workers=2`. Memory is read from /proc every
-`SAMPLE_S` seconds over the process and its children (caching and loader workers): peak RSS of the
-largest process (which counts the cache pages it maps), and the peak private memory of all of them
-(anonymous PSS summed: pages a fork shares count once). Each quantity gets a least-squares line in
-the hours of training audio, projected to 18 hours beside the goals. Under DDP the ranks of a node
-map one cache, so N ranks hold N x the private memory and the cache once: the DDP row is
-`(4 private + cache) / (1 private + cache)`, with the epoch's private memory and the cache size.
+`data.cache_workers` processes, one per core; the fastest of `COLD_RUNS`), warm = the same on the
+filled cache, epoch = a warm setup, then one epoch of the train loader with `data.num_workers=2`.
+Memory is read from /proc every `SAMPLE_S` seconds over the process and its children (caching and
+loader workers): peak RSS of the largest process (which counts the cache pages it maps), and the
+peak private memory of all of them (anonymous PSS summed: pages a fork shares count once). Each
+quantity gets a least-squares line in the hours of training audio, projected to 18 hours beside the
+goals. Under DDP the ranks of a node map one cache, so N ranks hold N x the private memory and the
+cache once: the DDP row is `(4 private + cache) / (1 private + cache)`, with the epoch's private
+memory and the cache size. The cold row of CPU seconds (the process and its caching workers) does
+not depend on what else runs on the cores. The machine's load average during each phase is printed
+under the table (its cores are shared).
 Run as `python -m experiments.bench_scale`.
 """
 
@@ -20,6 +23,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -42,6 +47,9 @@ GOAL_DDP_RATIO = 1.5
 GOAL_WARM_S = 10.0
 GOAL_COLD_S = 360.0
 PHASES = ("cold", "warm", "epoch")
+COLD_RUNS = 3
+"""Cold setups per size (each on an empty cache): the fastest counts, the others' time went to other
+jobs on the shared cores; memory peaks are the highest of them."""
 
 
 def data_config(root: Path, cache: Path, loader_workers: int):
@@ -61,15 +69,22 @@ def measure(phase: str, root: Path, cache: Path) -> dict:
     import hydra
 
     datamodule = hydra.utils.instantiate(data_config(root, cache, 2 if phase == "epoch" else 0))
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), cpu_seconds()
     datamodule.prepare_data()
     datamodule.setup("fit")
-    result = {"setup_s": time.perf_counter() - start}
+    result = {"setup_s": time.perf_counter() - start, "setup_cpu_s": cpu_seconds() - cpu_start}
     if phase == "epoch":
         start = time.perf_counter()
         batches = sum(1 for _ in datamodule.train_dataloader())
         result |= {"epoch_s": time.perf_counter() - start, "batches": batches}
     return result
+
+
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its children that have ended (the caching
+    workers, once setup has joined them)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def process_tree(pid: int) -> list[int]:
@@ -108,10 +123,14 @@ class Measurement:
     peak_private_gb: float
     load: tuple[float, float]
     epoch_s: float = 0.0
+    setup_cpu_s: float = 0.0
 
 
-def run_phase(phase: str, root: Path, cache: Path) -> Measurement:
-    """Run `phase` in a fresh process, sampling its process tree's memory until it exits."""
+def run_phase(phase: str, root: Path, cache: Path, fresh: bool = False) -> Measurement:
+    """Run `phase` in a fresh process, sampling its process tree's memory until it exits; `fresh`:
+    on an empty cache (the folder is deleted first)."""
+    if fresh:
+        shutil.rmtree(cache, ignore_errors=True)
     command = [sys.executable, "-m", "experiments.bench_scale", "--measure", phase, str(root), str(cache)]
     process = subprocess.Popen(
         command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
@@ -130,7 +149,27 @@ def run_phase(phase: str, root: Path, cache: Path) -> Measurement:
     result = json.loads(output.strip().splitlines()[-1])
     gb = 1024**2
     load = (min(loads), max(loads)) if loads else (0.0, 0.0)
-    return Measurement(result["setup_s"], peak_rss / gb, peak_private / gb, load, result.get("epoch_s", 0.0))
+    return Measurement(
+        result["setup_s"],
+        peak_rss / gb,
+        peak_private / gb,
+        load,
+        result.get("epoch_s", 0.0),
+        result["setup_cpu_s"],
+    )
+
+
+def fastest(runs: list[Measurement]) -> Measurement:
+    """The fastest run's times, the highest memory peaks and the load range of all `runs`."""
+    best = min(runs, key=lambda m: m.setup_s)
+    return Measurement(
+        best.setup_s,
+        max(m.peak_rss_gb for m in runs),
+        max(m.peak_private_gb for m in runs),
+        (min(m.load[0] for m in runs), max(m.load[1] for m in runs)),
+        best.epoch_s,
+        min(m.setup_cpu_s for m in runs),
+    )
 
 
 def folder_gb(folder: Path) -> float:
@@ -162,7 +201,10 @@ def main() -> BenchReport:
                  f"seed={DEMO_SEED}"], cwd=REPO, check=True, capture_output=True,
             )  # fmt: skip
             hours.append(training_hours(root))
-            measured = {phase: run_phase(phase, root, cache) for phase in PHASES}
+            colds = [run_phase("cold", root, cache, fresh=True) for _ in range(COLD_RUNS)]
+            measured = {"cold": fastest(colds)} | {
+                phase: run_phase(phase, root, cache) for phase in PHASES[1:]
+            }
             for phase, m in measured.items():
                 loads[phase] += m.load
                 rows.setdefault(f"{phase} setup (s)", []).append(m.setup_s)
@@ -173,6 +215,7 @@ def main() -> BenchReport:
             rows.setdefault("epoch of the train loader, num_workers=2 (s)", []).append(
                 measured["epoch"].epoch_s
             )
+            rows.setdefault("cold setup, CPU of all processes (s)", []).append(measured["cold"].setup_cpu_s)
             rows.setdefault("cache size (GB)", []).append(folder_gb(cache))
     fits = {name: projected(hours, values) for name, values in rows.items()}
     header = "| quantity | " + " | ".join(f"{h * 60:.1f} min" for h in hours) + " | per hour | at 18 h |"
@@ -198,6 +241,7 @@ def targets(fits: dict[str, tuple[float, float]], cold_load: tuple[float, float]
     private, cache = at["epoch: peak private memory, all processes (GB)"], at["cache size (GB)"]
     ddp = (DDP_RANKS * private + cache) / (private + cache)
     cold_rate = slope["cold setup (s)"]
+    cold_cpu, cores = slope["cold setup, CPU of all processes (s)"], os.cpu_count() or 1
     rss_note = (
         "RSS counts the mapped cache pages a process touched; they are page cache, shared and reclaimable"
     )
@@ -212,9 +256,10 @@ def targets(fits: dict[str, tuple[float, float]], cold_load: tuple[float, float]
         Target("18 h projected: warm setup (s)", at["warm setup (s)"], GOAL_WARM_S, "{:.1f}",
                limit=f"{slope['warm setup (s)']:.2f} s per hour of audio: scanning, keying and segmenting every recording"),
         Target("18 h projected: cold caching (s)", at["cold setup (s)"], GOAL_COLD_S, "{:.0f}",
-               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers (load average "
-                     f"{cold_load[0]:.1f}-{cold_load[1]:.1f}): BVH number parsing, MFCCs and resampling, pose "
-                     "features per recording"),
+               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers at load average "
+                     f"{cold_load[0]:.1f}-{cold_load[1]:.1f} ({cold_cpu:.0f} CPU s per hour: {cold_cpu / cores:.0f} s "
+                     f"on {cores} idle cores): BVH number parsing, MFCCs and "
+                     "resampling, pose features per recording"),
     ]  # fmt: skip
 
 
