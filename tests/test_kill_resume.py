@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 
-import gesture.data.datamodule as datamodule_module
+import gesture.data.features as features_module
 import gesture.files
 from gesture.config import compose_config
 from gesture.errors import InputError
@@ -146,15 +146,15 @@ SLOW_CACHING = """
 import os, sys, time
 from pathlib import Path
 import hydra
-import gesture.data.datamodule as datamodule_module
+import gesture.data.features as features_module
 from gesture.config import compose_config
 
 root, cache = sys.argv[1], Path(sys.argv[2])
-features = datamodule_module.extract_audio_features
+features = features_module.extract_audio_features
 def slow_features(*args, **kwargs):
     time.sleep(0.2)
     return features(*args, **kwargs)
-datamodule_module.extract_audio_features = slow_features
+features_module.extract_audio_features = slow_features
 rename = os.replace
 def stalled_rename(source, target):
     if str(target).endswith(".npz") and any(cache.glob("*.npz")):
@@ -162,13 +162,19 @@ def stalled_rename(source, target):
     rename(source, target)
 os.replace = stalled_rename
 overrides = ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null",
-             "paths.output_dir=unused"]
+             "data.cache_workers=1", "paths.output_dir=unused"]
 hydra.utils.instantiate(compose_config("train", overrides).data).prepare_data()
 """
 
 
 def make_datamodule(root: Path, cache: Path):
-    overrides = ["+experiment=demo", f"data.root={root}", f"data.cache_dir={cache}", "data.builder=null"]
+    overrides = [
+        "+experiment=demo",
+        f"data.root={root}",
+        f"data.cache_dir={cache}",
+        "data.builder=null",
+        "data.cache_workers=1",
+    ]  # one process: the calls below are counted in this one
     return hydra.utils.instantiate(compose_config("train", [*overrides, "paths.output_dir=unused"]).data)
 
 
@@ -197,9 +203,9 @@ def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     in_progress.write_bytes(b"partial")
 
     calls = []
-    features = datamodule_module.extract_audio_features
+    features = features_module.extract_audio_features
     monkeypatch.setattr(
-        datamodule_module,
+        features_module,
         "extract_audio_features",
         lambda path, **kw: calls.append(path) or features(path, **kw),
     )
@@ -208,7 +214,8 @@ def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     recordings = [r for split in datamodule.splits for r in datamodule._split_recordings(split)]
     assert len(calls) == len(recordings) - 1, "only the recordings without a whole entry are computed"
     assert len(set(calls)) == len(calls)
-    assert len(list(cache.glob("*.npz"))) == len(recordings)
+    entries = [p for p in cache.glob("*.npz") if not p.name.startswith("normalisation-")]
+    assert len(entries) == len(recordings)
     assert not left.exists(), "the stale temporary file of the killed run is deleted"
     assert in_progress.exists(), "a fresh temporary file may be another run's write: kept"
 
