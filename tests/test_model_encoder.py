@@ -89,3 +89,40 @@ def test_encoder_output_shape_and_dropout_in_train_mode() -> None:
     assert not torch.equal(encoder(audio), encoder(audio))
     encoder.eval()
     torch.testing.assert_close(encoder(audio), encoder(audio))
+
+
+def paper_encoder(encoder: TransformerEncoder, audio: torch.Tensor, padding: torch.Tensor) -> torch.Tensor:
+    """The full-attention encoder's operations in the order the paper net has always run them."""
+    batch, frames, _ = audio.shape
+    positions = sinusoidal_positional_encoding(frames, encoder.model_dim)
+    x = encoder.dropout(encoder.embedding(audio) + positions)
+    mask = attention_key_mask(padding)
+    for block in encoder.blocks:
+        a = block.attention
+        attended = torch.nn.functional.scaled_dot_product_attention(
+            a.query(x).view(batch, frames, a.num_heads, a.key_dim).transpose(1, 2),
+            a.key(x).view(batch, frames, a.num_heads, a.key_dim).transpose(1, 2),
+            a.value(x).view(batch, frames, a.num_heads, a.value_dim).transpose(1, 2),
+            attn_mask=mask,
+        )
+        attended = a.output(attended.transpose(1, 2).reshape(batch, frames, a.num_heads * a.value_dim))
+        x = block.attention_norm(x + block.dropout(attended))
+        x = block.feedforward_norm(x + block.dropout(block.feedforward(x)))
+    return x
+
+
+def test_full_attention_outputs_and_gradients_are_bitwise_the_paper_nets() -> None:
+    """Full attention (the default) must train exactly as before banded attention existed: the
+    same operations in the same order give the same gradients to the last bit."""
+    encoder = small_encoder()
+    audio = torch.randn(3, 40, 6, requires_grad=True)
+    padding = torch.zeros(3, 40, dtype=torch.bool)
+    padding[1, 25:] = True
+    results = []
+    for forward in (encoder, lambda a, p: paper_encoder(encoder, a, p)):
+        encoder.zero_grad()
+        audio.grad = None
+        out = forward(audio, padding)
+        (out.sin() * torch.linspace(-1, 1, 40)[None, :, None]).sum().backward()
+        results.append([out, audio.grad, *(p.grad for p in encoder.parameters())])
+    assert all(torch.equal(a, b) for a, b in zip(*results, strict=True))

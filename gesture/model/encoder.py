@@ -4,8 +4,9 @@ Frames in, one latent vector z_t per frame out. Multi-head attention is written 
 taken from `nn.MultiheadAttention` because the paper's head width (d_k = d_v = 64 with 8 heads, so an
 inner width of 512) is independent of the model width (128), which the stock layer cannot express.
 With `attention_window` each query attends to a band of frames around its own
-(`gesture.model.banded`); the blocks can also compute the outputs of a slice of the queries only
-(`queries`), which is how a stream computes new frames (gesture.streaming).
+(`gesture.model.banded`). A stream (gesture.streaming) computes new frames from the same
+parts: `keys_values`, `attend` and `around_attention`. With full attention (the default) `forward`
+runs the paper net's operations in their original order, so training is bitwise unchanged.
 """
 
 from __future__ import annotations
@@ -51,13 +52,16 @@ class MultiHeadSelfAttention(nn.Module):
         batch, frames, _ = x.shape
         return x.view(batch, frames, self.num_heads, width).transpose(1, 2)
 
-    def forward(
-        self, x: torch.Tensor, key_mask: torch.Tensor | None, queries: slice = slice(None)
-    ) -> torch.Tensor:
-        """`x (B, T, model_dim)`, `key_mask (B, 1, 1 or Q, T)` bool True = attend (or None) ->
-        `(B, Q, model_dim)`: the outputs of the `queries` frames of `x` (all T by default), each
-        attending to all T frames as the mask allows."""
-        return self.output(self.attend(self.query(x[:, queries]), *self.keys_values(x), key_mask))
+    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
+        """`x (B, T, model_dim)`, `key_mask (B, 1, 1 or T, T)` bool True = attend (or None) -> `(B, T, model_dim)`."""
+        return self.output(
+            self._attend_heads(
+                self._heads(self.query(x), self.key_dim),
+                self._heads(self.key(x), self.key_dim),
+                self._heads(self.value(x), self.value_dim),
+                key_mask,
+            )
+        )
 
     def keys_values(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """`x (.., T, model_dim)` -> its frames' keys `(.., T, num_heads * key_dim)` and values
@@ -70,13 +74,20 @@ class MultiHeadSelfAttention(nn.Module):
         """Projected `queries (B, Q, num_heads * key_dim)` (`self.query`) attending to `keys`, `values
         (B, T, ..)` (`keys_values`) as `key_mask (B, 1, 1 or Q, T)` allows -> the heads' outputs side
         by side, `(B, Q, num_heads * value_dim)`, before the output projection (`self.output`)."""
-        batch, frames, _ = queries.shape
-        attended = F.scaled_dot_product_attention(
+        return self._attend_heads(
             self._heads(queries, self.key_dim),
             self._heads(keys, self.key_dim),
             self._heads(values, self.value_dim),
-            attn_mask=key_mask,
-            dropout_p=self.dropout if self.training else 0.0,
+            key_mask,
+        )
+
+    def _attend_heads(
+        self, queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, key_mask: torch.Tensor | None
+    ) -> torch.Tensor:
+        """Per-head `(B, heads, Q, width)` queries, keys and values -> `(B, Q, num_heads * value_dim)`."""
+        batch, _, frames, _ = queries.shape
+        attended = F.scaled_dot_product_attention(
+            queries, keys, values, attn_mask=key_mask, dropout_p=self.dropout if self.training else 0.0
         )
         return attended.transpose(1, 2).reshape(batch, frames, self.num_heads * self.value_dim)
 
@@ -102,12 +113,9 @@ class EncoderBlock(nn.Module):
         self.feedforward_norm = nn.LayerNorm(model_dim)
         self.dropout = nn.Dropout(dropout)
 
-    def forward(
-        self, x: torch.Tensor, key_mask: torch.Tensor | None, queries: slice = slice(None)
-    ) -> torch.Tensor:
-        """`(B, T, model_dim)`, a mask as `MultiHeadSelfAttention` takes -> the `queries` frames'
-        outputs `(B, Q, model_dim)`."""
-        return self.around_attention(x[:, queries], self.attention(x, key_mask, queries))
+    def forward(self, x: torch.Tensor, key_mask: torch.Tensor | None) -> torch.Tensor:
+        """`(B, T, model_dim)`, a mask as `MultiHeadSelfAttention` takes -> `(B, T, model_dim)`."""
+        return self.around_attention(x, self.attention(x, key_mask))
 
     def around_attention(self, x: torch.Tensor, attended: torch.Tensor) -> torch.Tensor:
         """The block's input at its queries `(.., Q, model_dim)` and their attention outputs -> the
