@@ -16,9 +16,21 @@ port: 8765
 decoder_weights: float32
 # Torch threads of the worker that steps all streams together (one tick at a time).
 threads: 1
-# A message over this many bytes is refused (1 s of 48 kHz stereo 16-bit PCM is 192000 bytes).
+# A message over this many bytes gets an error message and a close (1009); 1 s of 48 kHz stereo
+# 16-bit PCM is 192000 bytes.
 max_message_bytes: 262144
-# A client that sends nothing for this long is told so and closed.
+# A message over this many bytes is not even read: the WebSocket library closes the connection
+# (1009, its reason names both sizes) without an error message. At least max_message_bytes.
+unread_message_bytes: 1048576
+# Seconds of audio one message may hold (more: an error message and a close, 1009). Each tick of the
+# server takes at most one message per stream, so no stream makes a tick longer than this much audio.
+max_message_s: 1.0
+# A client that sends nothing for this long is told so and closed: send silence while muted.
 idle_timeout_s: 10.0
+# Header sample rates (Hz) and channel counts a client may ask for.
+min_sample_rate: 8000
 max_sample_rate: 192000
+max_channels: 8
+# Samples beyond this magnitude (full scale 1.0) are refused as out of range.
+max_amplitude: 16.0
 debug: false

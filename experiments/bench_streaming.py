@@ -25,14 +25,15 @@ import tempfile
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from experiments.checkpoints import random_checkpoint
+from experiments.speech import speech_like
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
-from gesture.motion import GENEA_56, Motion, format_bvh, to_pose_features
+from gesture.motion import Motion
 from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
 from gesture.synthetic.skeleton import demo_skeleton
 
@@ -42,31 +43,16 @@ LATENCY_GOAL_S, STREAMS_GOAL = 0.4, 4
 at least 4 concurrent real-time streams on 2 cores."""
 
 
-def random_checkpoint(path: Path, experiment: str) -> Path:
-    """A checkpoint of `+experiment=experiment`'s net with random weights, as `gesture.train`
-    writes it (GestureModule.on_save_checkpoint), on the demo skeleton at rest, unit statistics."""
+def paper_checkpoint(path: Path, experiment: str) -> Path:
+    """A checkpoint of `+experiment=experiment`'s net with random weights, on the demo skeleton at
+    rest (all channels 0), audio std 50."""
     cfg = compose_config("train", [f"+experiment={experiment}", "paths.output_dir=unused"])
     config = {key: OmegaConf.to_container(cfg[key], resolve=True) for key in ("model", "data")}
-    torch.manual_seed(0)
-    module = hydra.utils.instantiate(config["model"])
     skeleton = demo_skeleton()
-    values = np.zeros((1, skeleton.num_channels))
-    template = Motion(skeleton=skeleton, frame_time=1 / cfg.data.fps, values=values)
-    module.pose_mean.copy_(torch.from_numpy(to_pose_features(template, GENEA_56)[0]))
-    module.pose_std.fill_(0.05)
-    module.audio_std.fill_(50.0)
-    module.pose_joints, module.template_bvh, module.run_config = list(GENEA_56), format_bvh(template), config
-    checkpoint = {"state_dict": module.state_dict(), "epoch": 0}
-    module.on_save_checkpoint(checkpoint)
-    torch.save(checkpoint, path)
-    return path
-
-
-def speech_like(seconds: float, rate: int, seed: int = 0) -> np.ndarray:
-    """Noise in syllable-like bursts, float32 mono at `rate` Hz."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(int(seconds * rate)) / rate
-    return (rng.standard_normal(t.shape[0]) * np.sin(2 * np.pi * 3.0 * t) ** 2 * 0.3).astype(np.float32)
+    template = Motion(
+        skeleton=skeleton, frame_time=1 / cfg.data.fps, values=np.zeros((1, skeleton.num_channels))
+    )
+    return random_checkpoint(path, config, template, (0.0, 50.0))
 
 
 def chunk_latencies(generator: StreamingGenerator, audio: np.ndarray, chunk: int) -> np.ndarray:
@@ -122,7 +108,7 @@ def main(seconds: float = SECONDS) -> BenchReport:
     torch.set_num_threads(1)
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:
-        path = random_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
+        path = paper_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
         models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
     model = models["float32"]
     chunk = model.sample_rate // model.fps

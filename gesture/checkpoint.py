@@ -28,6 +28,9 @@ ENTRY = "gesture"
 """The checkpoint key of everything besides Lightning's own entries."""
 STATISTICS = ("pose_mean", "pose_std", "audio_mean", "audio_std")
 """The normalisation statistics a checkpoint holds: `(pose_dim,)` and `(audio_dim,)` float32."""
+OLD_TOP_DB = 80.0
+"""`data.audio.top_db` of a checkpoint whose config lacks it: written before conf/data stated the
+log-mel floor, its features were floored at librosa's default, 80 dB below the loudest frame."""
 
 # Errors torch.load raises for files that are not (whole) checkpoints.
 _UNREADABLE_CHECKPOINT = (
@@ -201,7 +204,7 @@ def load_trained_net(path: Path, device: str | torch.device = "cpu") -> TrainedN
         pose_joints=pose_joints,
         template=template,
         fps=int(entry(data, "fps", int, path)),
-        audio_settings=dict(entry(data, "audio", dict, path)),
+        audio_settings={"top_db": OLD_TOP_DB, **entry(data, "audio", dict, path)},
     )
 
 

@@ -37,6 +37,11 @@ from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, from_pose_features
 
 
+def shorter_than_a_frame(audio_path: Path | str, fps: int) -> InputError:
+    """The refusal of speech that holds no whole motion frame."""
+    return InputError(f"{audio_path}: audio is shorter than one motion frame (1/{fps} s)")
+
+
 @dataclass
 class Generator:
     """A trained net with everything needed to turn audio files into BVH motion.
@@ -67,7 +72,7 @@ class Generator:
         or shorter than one frame."""
         features = extract_audio_features(audio_path, fps=self.fps, **self.audio_settings)
         if features.shape[0] == 0:
-            raise InputError(f"{audio_path}: audio is shorter than one motion frame (1/{self.fps} s)")
+            raise shorter_than_a_frame(audio_path, self.fps)
         return features
 
     def generate_features(self, audio_features: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -9,7 +9,8 @@ together: the chunks that have arrived from any client while a tick computes for
 that the server keeps answering meanwhile. Bad input (a malformed
 header, an unknown format, an oversized message, no message for `idle_timeout_s`) gets an error
 message and a close; other streams go on. One log line per connection says what it streamed and
-its compute latency.
+its compute latency (the WebSocket library's own open and close lines are silenced); Ctrl-C
+stops the server. docs/streaming.md describes the protocol and its limits.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from gesture.errors import InputError
 from gesture.streaming import StreamingModel, StreamScheduler, load_streaming_model
 from gesture.streaming.protocol import (
     StreamHeader,
+    StreamLimits,
     error_message,
     frames_message,
     hierarchy_message,
@@ -40,6 +42,9 @@ from gesture.streaming.protocol import (
 )
 
 log = logging.getLogger(__name__)
+LIBRARY_LOG = logging.getLogger(f"{__name__}.websockets")
+"""The WebSocket library's logger: warnings and errors only (its INFO lines repeat our connection lines)."""
+LIBRARY_LOG.setLevel(logging.WARNING)
 
 # WebSocket close codes (RFC 6455): unsupported data, policy violation, message too big.
 UNSUPPORTED, POLICY, TOO_BIG = 1003, 1008, 1009
@@ -47,12 +52,21 @@ UNSUPPORTED, POLICY, TOO_BIG = 1003, 1008, 1009
 
 @dataclass(frozen=True)
 class ServeSettings:
-    """Limits of one server: message size in bytes, seconds a client may stay silent and the highest
-    sample rate a header may ask for."""
+    """Limits of one server (conf/serve.yaml): message sizes in bytes (over `max_message_bytes` an
+    error message, over `unread_message_bytes` the library's close), seconds a client may stay
+    silent, and what a stream may ask for and send."""
 
     max_message_bytes: int
+    unread_message_bytes: int
     idle_timeout_s: float
-    max_sample_rate: int
+    limits: StreamLimits
+
+    def __post_init__(self) -> None:
+        if self.unread_message_bytes < self.max_message_bytes:
+            raise InputError(
+                f"unread_message_bytes ({self.unread_message_bytes}) must be at least max_message_bytes "
+                f"({self.max_message_bytes})"
+            )
 
 
 @dataclass
@@ -143,14 +157,17 @@ class StreamingServer:
         self.model = model
         self.settings = settings
         self.ticks = Ticks(StreamScheduler(model))
-        self.hierarchy = hierarchy_message(model.template, model.fps, model.algorithmic_latency_s)
         self.active = 0
 
     async def start(self, host: str, port: int) -> Server:
         """Listen on `host:port` (port 0: any free port; `Server.sockets` says which)."""
-        # The library refuses messages over 4x the limit by itself; up to that, we answer with a reason.
         return await serve(
-            self.handle, host, port, max_size=4 * self.settings.max_message_bytes, ping_interval=None
+            self.handle,
+            host,
+            port,
+            max_size=self.settings.unread_message_bytes,
+            ping_interval=None,
+            logger=LIBRARY_LOG,
         )
 
     async def handle(self, connection: ServerConnection) -> None:
@@ -175,7 +192,7 @@ class StreamingServer:
 
     async def _stream(self, connection: ServerConnection, record: _Connection) -> str:
         try:
-            header = parse_header(await self._receive(connection), self.settings.max_sample_rate)
+            header = parse_header(await self._receive(connection), self.settings.limits)
         except InputError as error:
             raise _Refusal(str(error), POLICY) from None
         record.sample_rate = header.sample_rate
@@ -192,7 +209,8 @@ class StreamingServer:
         self, connection: ServerConnection, record: _Connection, header: StreamHeader, stream_id: int
     ) -> str:
         """The audio messages of an open stream in, its frames out, up to its end message."""
-        await connection.send(self.hierarchy)
+        latency_s = self.model.latency_s(header.sample_rate)
+        await connection.send(hierarchy_message(self.model.template, self.model.fps, latency_s))
         chunk = 0
         while True:
             message = await self._receive(connection)
@@ -203,8 +221,15 @@ class StreamingServer:
                 await connection.send(json.dumps({"type": "end", "frames": record.frames}))
                 await connection.close()
                 return "finished"
+            seconds = header.duration_s(message)
+            if seconds > self.settings.limits.max_message_s:
+                raise _Refusal(
+                    f"an audio message of {seconds:.3g} s is over the limit of "
+                    f"{self.settings.limits.max_message_s:g} s (max_message_s); send smaller chunks",
+                    TOO_BIG,
+                )
             try:
-                samples = header.samples(message)
+                samples = header.samples(message, self.settings.limits.max_amplitude)
             except InputError as error:
                 raise _Refusal(str(error), UNSUPPORTED) from None
             record.samples += samples.shape[0]
@@ -255,29 +280,46 @@ class StreamingServer:
 
 
 def settings_from(cfg: DictConfig) -> ServeSettings:
+    limits = StreamLimits(
+        min_sample_rate=int(cfg.min_sample_rate),
+        max_sample_rate=int(cfg.max_sample_rate),
+        max_channels=int(cfg.max_channels),
+        max_message_s=float(cfg.max_message_s),
+        max_amplitude=float(cfg.max_amplitude),
+    )
     return ServeSettings(
         max_message_bytes=int(cfg.max_message_bytes),
+        unread_message_bytes=int(cfg.unread_message_bytes),
         idle_timeout_s=float(cfg.idle_timeout_s),
-        max_sample_rate=int(cfg.max_sample_rate),
+        limits=limits,
     )
 
 
 async def serve_until_stopped(cfg: DictConfig) -> None:
     torch.set_num_threads(int(cfg.threads))
+    settings = settings_from(cfg)
     model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
-    server = StreamingServer(model, settings_from(cfg))
+    server = StreamingServer(model, settings)
     async with await server.start(cfg.host, cfg.port) as listening:
         port = listening.sockets[0].getsockname()[1]
         log.info(
-            "serving %s on ws://%s:%d (algorithmic latency %.3f s)",
-            cfg.checkpoint, cfg.host, port, model.algorithmic_latency_s,
+            "serving %s on ws://%s:%d (algorithmic latency %.3f s at %d Hz, more at other rates)",
+            cfg.checkpoint, cfg.host, port, model.algorithmic_latency_s, model.sample_rate,
         )  # fmt: skip
         await listening.serve_forever()
 
 
+def serve_until_interrupted(cfg: DictConfig) -> None:
+    """Serve until Ctrl-C, which stops the server with a log line instead of a traceback."""
+    try:
+        asyncio.run(serve_until_stopped(cfg))
+    except KeyboardInterrupt:
+        log.info("stopped (Ctrl-C)")
+
+
 @hydra.main(version_base="1.3", config_path="../conf", config_name="serve")
 def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: asyncio.run(serve_until_stopped(cfg)), debug=cfg.debug)
+    run_reporting_input_errors(lambda: serve_until_interrupted(cfg), debug=cfg.debug)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from gesture.audio import read_audio
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
 from gesture.files import ensure_dir
+from gesture.generator import shorter_than_a_frame
 from gesture.motion import Motion, parse_bvh, write_bvh
 from gesture.streaming import StreamingGenerator, load_streaming_model
 from gesture.streaming.protocol import StreamHeader
@@ -68,7 +69,7 @@ def in_process(cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator
     motion = Motion(
         skeleton=model.template.skeleton, frame_time=1.0 / model.fps, values=np.concatenate(frames)
     )
-    return StreamResult(motion, np.array(latencies), model.algorithmic_latency_s)
+    return StreamResult(motion, np.array(latencies), generator.algorithmic_latency_s)
 
 
 def through_server(
@@ -110,13 +111,20 @@ def _reply(message: str | bytes, url: str) -> dict:
 def stream(cfg: DictConfig) -> StreamResult:
     torch.set_num_threads(int(cfg.threads))
     samples, rate = read_audio(cfg.input)
-    size = max(1, round(rate * cfg.chunk_ms / 1000))
+    size = round(rate * cfg.chunk_ms / 1000)
+    if size < 1:
+        raise InputError(
+            f"chunk_ms must be at least one sample of {cfg.input} ({1000 / rate:.3g} ms at {rate} Hz), "
+            f"got {cfg.chunk_ms}"
+        )
     pieces = chunks(samples, size, rate if cfg.realtime else None)
     if cfg.url is None and cfg.checkpoint is None:
         raise InputError(
             "give checkpoint=PATH (stream in process) or url=ws://HOST:PORT (through gesture.serve)"
         )
     result = (through_server if cfg.url else in_process)(cfg, samples, rate, pieces)
+    if result.motion.num_frames == 0:
+        raise shorter_than_a_frame(cfg.input, round(1 / result.motion.frame_time))
     ensure_dir(Path(cfg.output).parent)
     try:
         write_bvh(result.motion, Path(cfg.output))

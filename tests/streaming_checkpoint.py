@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.speech import speech_like as speech
 from gesture.audio import audio_features_from_samples
 from tests.test_inference import run_config, save_checkpoint
 
@@ -13,7 +14,7 @@ RATE = 24000
 # A tiny banded net whose encoder windows (40 frames, a new one every 30) the test audio crosses.
 STREAMING = (
     "model.encoder.attention_window=[6,2]",
-    "+data.audio.top_db=null",
+    "data.audio.top_db=null",
     "model.encoder_window=40",
     "model.encoder_overlap=10",
 )
@@ -21,13 +22,8 @@ SECONDS = 2.0
 
 
 def speech_like(seconds: float, seed: int = 0) -> np.ndarray:
-    """Noise in syllable-like bursts with a digital-silence gap, float32 at RATE."""
-    rng = np.random.default_rng(seed)
-    samples = int(seconds * RATE) + 123
-    t = np.arange(samples) / RATE
-    audio = rng.standard_normal(samples) * np.sin(2 * np.pi * 3.0 * t) ** 2 * 0.3
-    audio[int(0.8 * RATE) : int(1.1 * RATE)] = 0.0
-    return audio.astype(np.float32)
+    """`experiments.speech.speech_like` at RATE, a length that is not whole motion frames."""
+    return speech(seconds, RATE, seed, extra_samples=123)
 
 
 def features_of(samples: np.ndarray, audio_settings: dict) -> np.ndarray:

@@ -18,7 +18,7 @@ from gesture.audio import (
 )
 from gesture.config import compose_config
 
-SETTINGS = {"fps": 30, "sample_rate": 24000, "n_mfcc": 20, "n_fft": 2048}
+SETTINGS = {"fps": 30, "sample_rate": 24000, "n_mfcc": 20, "n_fft": 2048, "top_db": 80.0}
 REAL_SPEECH = [
     "trinity_demo_audio/audio3_20sec.wav",  # PCM 16-bit stereo 44.1 kHz
     "diffusestylegesture_tts/tts.wav",  # PCM 16-bit mono 24 kHz
@@ -53,7 +53,9 @@ def test_frame_count_is_exact_floor() -> None:
 def test_file_and_in_memory_paths_agree(shared_data: Path) -> None:
     path = shared_data / "diffusestylegesture_tts" / "tts.wav"
     from_file = extract_audio_features(path, **SETTINGS)
-    in_memory = audio_features_from_samples(load_audio(path, 24000), 24000, fps=30, n_mfcc=20, n_fft=2048)
+    in_memory = audio_features_from_samples(
+        load_audio(path, 24000), 24000, fps=30, n_mfcc=20, n_fft=2048, top_db=80.0
+    )
     np.testing.assert_array_equal(from_file, in_memory)
 
 
@@ -135,7 +137,7 @@ def test_silent_wav_gives_finite_constant_features(tmp_path: Path) -> None:
 
 def test_short_audio_gives_few_frames(tmp_path: Path) -> None:
     samples = np.random.default_rng(1).standard_normal(2400).astype(np.float32) * 0.1  # 0.1 s at 24 kHz
-    features = audio_features_from_samples(samples, 24000, fps=30, n_mfcc=20, n_fft=2048)
+    features = audio_features_from_samples(samples, 24000, fps=30, n_mfcc=20, n_fft=2048, top_db=80.0)
     assert features.shape == (3, 40) and np.isfinite(features).all()
 
 
@@ -145,13 +147,15 @@ def test_rate_that_is_not_a_multiple_of_fps_is_rejected(shared_data: Path) -> No
             shared_data / "diffusestylegesture_tts" / "tts.wav", **{**SETTINGS, "sample_rate": 16000}
         )
     with pytest.raises(ValueError, match="multiple"):
-        audio_features_from_samples(np.zeros(16000, dtype=np.float32), 16000, fps=30, n_mfcc=20, n_fft=2048)
+        audio_features_from_samples(
+            np.zeros(16000, dtype=np.float32), 16000, fps=30, n_mfcc=20, n_fft=2048, top_db=80.0
+        )
 
 
 @pytest.mark.parametrize("samples", [np.zeros(0), np.zeros((2, 2400)), np.full(2400, np.inf)])
 def test_bad_in_memory_samples_are_rejected(samples: np.ndarray) -> None:
     with pytest.raises(ValueError, match="samples|audio"):
-        audio_features_from_samples(samples, 24000, fps=30, n_mfcc=20, n_fft=2048)
+        audio_features_from_samples(samples, 24000, fps=30, n_mfcc=20, n_fft=2048, top_db=80.0)
 
 
 @pytest.mark.parametrize(

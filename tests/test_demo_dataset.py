@@ -185,7 +185,12 @@ def test_motion_is_learnable_from_the_audio_features(demo_root: Path) -> None:
         for split_dir, name in _recordings(demo_root):
             if split_dir.name == split:
                 features = extract_audio_features(
-                    split_dir / "wav" / f"{name}.wav", fps=30, sample_rate=24000, n_mfcc=20, n_fft=2048
+                    split_dir / "wav" / f"{name}.wav",
+                    fps=30,
+                    sample_rate=24000,
+                    n_mfcc=20,
+                    n_fft=2048,
+                    top_db=80.0,
                 )
                 inputs.append(np.concatenate([np.roll(features, s, axis=0) for s in range(-6, 7, 2)], axis=1))
                 targets.append(to_pose_features(read_bvh(split_dir / "bvh" / f"{name}.bvh")))

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import bvhio
-import hydra
 import imageio_ffmpeg
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ import soundfile
 import torch
 from omegaconf import OmegaConf
 
+from experiments.checkpoints import random_checkpoint
 from gesture.audio import extract_audio_features, feature_frame_count, read_audio
 from gesture.config import compose_config
 from gesture.decoding.int8_step import full_range_is_exact
@@ -24,7 +24,7 @@ from gesture.generate import generate
 from gesture.generation_files import GenerationFailures, generate_files
 from gesture.generator import load_generator
 from gesture.model.seq2seq import encoder_windows
-from gesture.motion import GENEA_56, Motion, format_bvh, joint_positions, read_bvh, to_pose_features
+from gesture.motion import Motion, joint_positions, read_bvh, to_pose_features
 from gesture.synthetic.skeleton import demo_skeleton
 from tests.demo_training import TINY_NET
 from tests.rest_motion import rest_pose
@@ -54,23 +54,8 @@ def run_config(*overrides: str) -> dict:
 
 
 def save_checkpoint(path: Path, config: dict, audio_stats: tuple[np.ndarray, np.ndarray], edit=None) -> Path:
-    """A checkpoint in the real format (GestureModule.on_save_checkpoint), `edit` applied to it first."""
-    torch.manual_seed(0)
-    module = hydra.utils.instantiate(config["model"])
-    template = rest_pose()
-    module.audio_mean.copy_(torch.from_numpy(audio_stats[0]))
-    module.audio_std.copy_(torch.from_numpy(audio_stats[1]))
-    module.pose_mean.copy_(torch.from_numpy(to_pose_features(template, GENEA_56)[0]))
-    module.pose_std.fill_(0.05)
-    module.pose_joints = list(GENEA_56)
-    module.template_bvh = format_bvh(template)
-    module.run_config = config
-    checkpoint = {"state_dict": module.state_dict(), "epoch": 0}
-    module.on_save_checkpoint(checkpoint)
-    if edit is not None:
-        edit(checkpoint)
-    torch.save(checkpoint, path)
-    return path
+    """A checkpoint in the real format of the demo skeleton at rest, `edit` applied to it first."""
+    return random_checkpoint(path, config, rest_pose(), audio_stats, edit)
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,9 @@ import pytest
 import soundfile
 import torch
 
-from gesture.audio import audio_features_from_samples, read_audio
+from gesture.audio import audio_features_from_samples, read_audio, resample_audio
+from gesture.checkpoint import OLD_TOP_DB
+from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.generator import load_generator
 from gesture.model.banded import banded_windows
@@ -115,3 +117,64 @@ def test_full_attention_checkpoint_is_refused_in_one_line(tmp_path, speech):
     with pytest.raises(InputError, match="attention_window: null.*cannot stream") as raised:
         StreamingGenerator(path)
     assert "\n" not in str(raised.value) and str(path) in str(raised.value)
+
+
+def test_a_stream_at_44_1_khz_equals_offline_generation_of_the_file(checkpoint, speech, tmp_path):
+    samples = resample_audio(speech[1][: int(1.2 * RATE)], RATE, 44100)
+    wav = tmp_path / "speech_44k.wav"
+    soundfile.write(wav, samples, 44100, subtype="FLOAT")
+    offline = load_generator(checkpoint).generate_motion(wav).values
+    streamed = stream(StreamingGenerator(load_streaming_model(checkpoint), 44100), samples, repeat(882))
+    assert streamed.shape == offline.shape
+    np.testing.assert_allclose(streamed, offline, atol=1e-5, rtol=0)
+
+
+def test_at_another_rate_frames_come_out_within_that_rates_latency(checkpoint):
+    model = load_streaming_model(checkpoint)
+    rate, chunk = 8000, 80
+    generator = StreamingGenerator(model, rate)
+    assert generator.algorithmic_latency_s == model.latency_s(rate) > model.algorithmic_latency_s
+    audio = resample_audio(speech_like(1.5), RATE, rate)
+    waits = []
+    for start in range(0, audio.shape[0], chunk):
+        generator.push(audio[start : start + chunk])
+        arrived_s = (start + chunk) / rate
+        determined = int(np.floor((arrived_s - generator.algorithmic_latency_s) * 30 + 1e-9)) + 1
+        assert generator.frames_out >= min(determined, int(arrived_s * 30))
+        waits.append(arrived_s - chunk / rate - generator.frames_out / 30)
+    assert max(waits) > model.algorithmic_latency_s  # the resampler's lag is part of the wait
+
+
+@pytest.mark.parametrize(
+    ("chunk", "problem"),
+    [(np.zeros(480, dtype=np.int16), "float samples at full scale"), (np.zeros((480, 2)), "mono")],
+    ids=["int16", "stereo"],
+)
+def test_a_chunk_that_is_not_mono_float_samples_is_refused(checkpoint, chunk, problem):
+    generator = StreamingGenerator(load_streaming_model(checkpoint))
+    with pytest.raises(InputError, match=problem):
+        generator.push(chunk)
+
+
+@pytest.mark.parametrize("call", ["push", "finish"])
+def test_a_push_or_finish_after_finish_is_refused(checkpoint, call):
+    generator = StreamingGenerator(load_streaming_model(checkpoint), 16000)
+    generator.push(np.zeros(1600, dtype=np.float32))
+    generator.finish()
+    with pytest.raises(InputError, match=f"{call} after finish"):
+        generator.push(np.zeros(160, dtype=np.float32)) if call == "push" else generator.finish()
+
+
+def test_a_checkpoint_floored_per_recording_is_refused_with_a_working_override(tmp_path, speech):
+    path = checkpoint_for(tmp_path, speech[1], STREAMING[0], *STREAMING[2:])
+    with pytest.raises(InputError, match="train with data.audio.top_db=null") as raised:
+        StreamingGenerator(path)
+    override = str(raised.value).rsplit(" ", 1)[-1]
+    assert compose_config("train", [override, "paths.output_dir=unused"]).data.audio.top_db is None
+    # A checkpoint written before conf stated the floor was floored at OLD_TOP_DB.
+    written = torch.load(path, weights_only=False)
+    del written["gesture"]["config"]["data"]["audio"]["top_db"]
+    torch.save(written, path)
+    assert load_generator(path).audio_settings["top_db"] == OLD_TOP_DB
+    with pytest.raises(InputError, match="data.audio.top_db"):
+        StreamingGenerator(path)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from gesture.errors import InputError
 from gesture.model.banded import check_attention_window, receptive_field
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
@@ -56,7 +57,8 @@ def test_training_forward_uses_the_window():
     assert torch.allclose(out[0][:, :6], out[1][:, :6], atol=1e-6)
 
 
-@pytest.mark.parametrize("window", [[1], [1, -1], [1.5, 2], "ab", [True, 1]])
-def test_a_bad_window_is_refused_naming_the_setting(window):
-    with pytest.raises(ValueError, match="model.encoder.attention_window"):
+@pytest.mark.parametrize("window", [3, [1], [1, -1], [1.5, 2], "ab", [True, 1]])
+def test_a_bad_window_is_refused_in_one_line_naming_the_setting_and_its_form(window):
+    with pytest.raises(InputError, match=r"model.encoder.attention_window .*\[past, future\]") as raised:
         check_attention_window(window)
+    assert "\n" not in str(raised.value)

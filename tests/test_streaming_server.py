@@ -16,14 +16,22 @@ import pytest
 import soundfile
 from omegaconf import OmegaConf
 from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
 
-from gesture.serve import ServeSettings, StreamingServer
+import gesture.serve
+from gesture.errors import InputError
+from gesture.serve import ServeSettings, StreamingServer, serve_until_interrupted
 from gesture.stream import stream
 from gesture.streaming import StreamingGenerator, load_streaming_model
-from gesture.streaming.protocol import StreamHeader
+from gesture.streaming.protocol import StreamHeader, StreamLimits
 from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
 
-SETTINGS = ServeSettings(max_message_bytes=16384, idle_timeout_s=0.5, max_sample_rate=48000)
+LIMITS = StreamLimits(
+    min_sample_rate=8000, max_sample_rate=48000, max_channels=2, max_message_s=0.25, max_amplitude=16.0
+)
+SETTINGS = ServeSettings(
+    max_message_bytes=16384, unread_message_bytes=32768, idle_timeout_s=0.5, limits=LIMITS
+)
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
 
@@ -77,7 +85,7 @@ async def refused(url: str, *messages: str | bytes) -> tuple[dict, int]:
     async with connect(url, max_size=None) as connection:
         for message in messages:
             await connection.send(message)
-        if messages[0] == HEADER:
+        if messages[0] in (HEADER, F32_HEADER):
             assert json.loads(await connection.recv())["type"] == "hierarchy"
         reply = json.loads(await connection.recv())
         await connection.wait_closed()
@@ -94,7 +102,7 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
         results = await asyncio.gather(*(client(url, audio) for audio in audios))
         return results, await settled(server), server.ticks.scheduler.streams
 
-    caplog.set_level(logging.INFO, logger="gesture.serve")
+    caplog.set_level(logging.INFO)
     results, active, streams = run_with_server(model, scenario)
     assert active == 0 and streams == {}  # every stream freed
     assert max(ticks) > 1  # the clients' chunks were stepped together
@@ -107,6 +115,8 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
         np.testing.assert_allclose([f["values"] for f in frames], expected, atol=1e-4)
     lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
     assert len(lines) == 4 and all("p95" in line and "30 frames" in line for line in lines)
+    # one line per connection: none of the WebSocket library's own open and close lines
+    assert not [r for r in caplog.records if "connection" in r.getMessage() and r.name != "gesture.serve"]
 
 
 def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
@@ -129,6 +139,7 @@ def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
 
 
 HEADER = StreamHeader(RATE, 1, "s16le").to_json()
+F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
 
 
 @pytest.mark.parametrize(
@@ -138,6 +149,10 @@ HEADER = StreamHeader(RATE, 1, "s16le").to_json()
         ([b"\x00\x01"], "JSON text header", 1008),
         (['{"sample_rate": 24000, "channels": 1, "format": "mp3"}'], "format must be one of", 1008),
         (['{"sample_rate": -5, "format": "s16le"}'], "sample_rate", 1008),
+        (['{"sample_rate": 100, "format": "s16le"}'], "in 8000..48000 (min_sample_rate", 1008),
+        (['{"sample_rate": 24000, "channels": 3, "format": "s16le"}'], "1 to 2 (max_channels)", 1008),
+        ([HEADER, bytes(2 * 7200)], "0.3 s is over the limit of 0.25 s (max_message_s)", 1009),
+        ([F32_HEADER, np.full(240, 1e19, "<f4").tobytes()], "beyond +-16 (max_amplitude", 1003),
         ([HEADER, b"\x00\x01\x02"], "not whole s16le samples", 1003),
         ([HEADER, bytes(20000)], "over the limit of 16384", 1009),
         ([HEADER, "hello"], '{"type": "end"}', 1008),
@@ -148,6 +163,10 @@ HEADER = StreamHeader(RATE, 1, "s16le").to_json()
         "binary-header",
         "wrong-format",
         "bad-rate",
+        "low-rate",
+        "channels",
+        "long-message",
+        "out-of-range",
         "torn-sample",
         "oversized",
         "bad-text",
@@ -181,3 +200,52 @@ def test_stream_command_writes_the_motion_through_the_server_and_in_process(mode
     assert Path(tmp_path / "served.bvh").read_text() == Path(tmp_path / "local.bvh").read_text()
     assert local.motion.num_frames == served.motion.num_frames == 18
     assert served.latencies.shape == (-(-audio.shape[0] // CHUNK),)
+
+
+def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model):
+    async def scenario(server, url):
+        async with connect(url, max_size=None) as connection:
+            await connection.send(HEADER)
+            await connection.recv()
+            await connection.send(bytes(SETTINGS.unread_message_bytes + 2))
+            with pytest.raises(ConnectionClosed):
+                await connection.recv()
+            return connection.close_code, connection.close_reason, await settled(server)
+
+    code, reason, active = run_with_server(model, scenario)
+    assert code == 1009 and str(SETTINGS.unread_message_bytes) in reason and active == 0
+
+
+def test_the_hierarchy_gives_the_latency_at_the_clients_rate(model):
+    async def scenario(server, url):
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(8000, 1, "s16le").to_json())
+            return json.loads(await connection.recv())
+
+    hierarchy = run_with_server(model, scenario)
+    assert hierarchy["algorithmic_latency_s"] == model.latency_s(8000) > model.algorithmic_latency_s
+
+
+def test_ctrl_c_stops_the_server_with_a_log_line(monkeypatch, caplog):
+    async def interrupted(cfg):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(gesture.serve, "serve_until_stopped", interrupted)
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    serve_until_interrupted(OmegaConf.create({}))
+    assert any("stopped" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize(
+    ("seconds", "chunk_ms", "problem"), [(0.01, 20, "shorter than one motion frame"), (0.5, 0, "chunk_ms")]
+)
+def test_stream_command_refuses_audio_without_a_frame_and_empty_chunks(
+    model, tmp_path, seconds, chunk_ms, problem
+):
+    wav = tmp_path / "speech.wav"
+    soundfile.write(wav, speech_like(seconds)[: int(seconds * RATE)], RATE, subtype="FLOAT")
+    cfg = {"checkpoint": model.source, "input": str(wav), "chunk_ms": chunk_ms, "realtime": False, "url": None,
+           "decoder_weights": "float32", "threads": 1, "timeout_s": 10.0, "output": str(tmp_path / "out.bvh")}  # fmt: skip
+    with pytest.raises(InputError, match=problem):
+        stream(OmegaConf.create(cfg))
+    assert not (tmp_path / "out.bvh").exists()

@@ -7,6 +7,7 @@ import hydra
 import pytest
 from omegaconf import OmegaConf
 
+from gesture.cli import run_reporting_input_errors
 from gesture.config import check_moved_keys, compose_config, without_moved_keys
 from gesture.errors import InputError
 
@@ -88,3 +89,20 @@ def test_loss_is_l1():
     prediction, target = torch.zeros(1, 3, 2), torch.tensor([[[1.0, -1.0], [2.0, 2.0], [9.0, 9.0]]])
     padding = torch.tensor([[False, False, True]])
     assert masked_l1(prediction, target, padding).item() == pytest.approx(1.5)
+
+
+def test_a_scalar_attention_window_is_one_line_naming_the_setting(capsys):
+    cfg = compose_config("train", ["model.encoder.attention_window=3", "paths.output_dir=unused"])
+    with pytest.raises(SystemExit) as exited:
+        run_reporting_input_errors(lambda: hydra.utils.instantiate(cfg.model), debug=False)
+    error = capsys.readouterr().err
+    assert exited.value.code == 2 and error.count("\n") == 1
+    assert "model.encoder.attention_window" in error and "[past, future]" in error
+
+
+def test_the_log_mel_floor_is_a_data_setting_that_can_be_turned_off():
+    assert compose_config("train", ["paths.output_dir=unused"]).data.audio.top_db is not None
+    assert (
+        compose_config("train", ["data.audio.top_db=null", "paths.output_dir=unused"]).data.audio.top_db
+        is None
+    )

@@ -22,6 +22,9 @@ audio:
   # loads: features (and motion) then do not depend on whether a file comes at 16, 22.05 or 44.1 kHz,
   # whose empty upper bands would otherwise shift the MFCCs. null: the full band (sample_rate / 2).
   fmax_hz: 8000
+  # The log-mel floor, dB below the recording's loudest frame (librosa's default). A whole-recording
+  # statistic, which a stream cannot know: null floors each frame on its own, as streaming nets need.
+  top_db: 80.0
 segmentation:
   max_gap_s: 0.5        # a longer pause starts a new sentence
   max_duration_s: 30.0  # sentences under 30 s (900 frames; model.encoder_window)

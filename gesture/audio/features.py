@@ -13,8 +13,8 @@ frame for frame.
 
 Columns: ``n_mfcc`` MFCCs then their ``n_mfcc`` deltas (``DELTA_WIDTH`` frames, edges padded by
 repetition so that short inputs work). Silence is valid: librosa floors the mel power before the
-logarithm, so every value stays finite. ``top_db`` (librosa's default, 80 dB) floors the log-mel
-power at the recording's loudest frame minus ``top_db``: a whole-file statistic; ``None`` leaves
+logarithm, so every value stays finite. ``top_db`` (``data.audio.top_db``) floors the log-mel
+power at the recording's loudest frame minus ``top_db`` dB: a whole-file statistic; ``None`` leaves
 each frame on its own, which a stream needs (gesture.streaming).
 """
 
@@ -47,7 +47,7 @@ def extract_audio_features(
     n_mfcc: int,
     n_fft: int,
     fmax_hz: float | None = None,
-    top_db: float | None = 80.0,
+    top_db: float | None,
 ) -> np.ndarray:
     """MFCC + delta features of an audio file, frame k centred on time k / fps.
 
@@ -78,7 +78,7 @@ def audio_features_from_samples(
     n_mfcc: int,
     n_fft: int,
     fmax_hz: float | None = None,
-    top_db: float | None = 80.0,
+    top_db: float | None,
 ) -> np.ndarray:
     """MFCC + delta features of in-memory ``(samples,)`` mono audio at ``sample_rate`` Hz.
 

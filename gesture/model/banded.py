@@ -20,18 +20,20 @@ from collections.abc import Sequence
 
 import torch
 
+from gesture.errors import InputError
+
 AttentionWindow = tuple[int, int]
 """`(past, future)`: frames before and after its own that a query attends to."""
 
 
 def check_attention_window(window: Sequence[int] | None) -> AttentionWindow | None:
-    """`model.encoder.attention_window` as `(past, future)`, None for full attention; ValueError
-    unless it is null or two whole numbers >= 0."""
+    """`model.encoder.attention_window` as `(past, future)`, None for full attention; InputError
+    unless it is null or a list of two whole numbers >= 0."""
     if window is None:
         return None
-    values = list(window)
+    values = list(window) if isinstance(window, Sequence) and not isinstance(window, str) else [window]
     if len(values) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values):
-        raise ValueError(
+        raise InputError(
             f"model.encoder.attention_window must be null (full attention) or [past, future] frames, two "
             f"whole numbers >= 0, got {window!r}"
         )

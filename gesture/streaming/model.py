@@ -12,6 +12,7 @@ from gesture.generator import Generator, load_generator
 from gesture.model.banded import receptive_field
 from gesture.motion import Motion
 from gesture.streaming.features import StreamingFeatures
+from gesture.streaming.resampling import resampler_lag_s
 
 
 @dataclass
@@ -38,11 +39,17 @@ class StreamingModel:
 
     @property
     def algorithmic_latency_s(self) -> float:
-        """Seconds between the time a frame depicts and the arrival of the last audio it needs."""
+        """Seconds between the time a frame depicts and the arrival of the last audio it needs, for
+        audio at the features' rate: the features' and the encoder's look-ahead."""
         net = self.generator.net
         ahead = receptive_field(net.encoder.attention_window, len(net.encoder.blocks))[1]
         features = StreamingFeatures(fps=self.fps, **self.generator.audio_settings)
         return ahead / self.fps + features.look_ahead_samples / self.sample_rate
+
+    def latency_s(self, sample_rate: int) -> float:
+        """`algorithmic_latency_s` for a stream at `sample_rate` Hz: plus, at another rate than the
+        features', the most its resampler holds back (`resampler_lag_s`)."""
+        return self.algorithmic_latency_s + resampler_lag_s(sample_rate, self.sample_rate)
 
 
 def read_streaming_model(
@@ -56,7 +63,7 @@ def read_streaming_model(
             f"{checkpoint}: the encoder attends to the whole input (model.encoder.attention_window: null), "
             "so it cannot stream; train one with a window, e.g. +experiment=demo_streaming"
         )
-    if generator.audio_settings.get("top_db", 80.0) is not None:
+    if generator.audio_settings["top_db"] is not None:
         raise InputError(
             f"{checkpoint}: its features floor the log-mel power at the whole recording's loudest frame "
             "(data.audio.top_db), which a stream cannot know; train with data.audio.top_db=null"

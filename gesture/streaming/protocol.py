@@ -1,23 +1,14 @@
 """The streaming WebSocket protocol, shared by the server (gesture.serve) and the client (gesture.stream).
 
-1. The client sends a text message, a JSON header:
-   `{"sample_rate": 16000, "channels": 1, "format": "s16le"}` (format: "s16le" 16-bit signed or
-   "f32le" 32-bit float little-endian PCM, channels interleaved and averaged to mono).
-2. The server answers `{"type": "hierarchy", "bvh": ..., "fps": ..., "frame_time": ...,
-   "channels": [...], "algorithmic_latency_s": ...}`: the skeleton's BVH text up to and including
-   `Frame Time`, with no frames, and the channel names (`JOINT.Xrotation`, ...) in BVH order.
-3. The client sends binary messages of PCM; the server answers each with `{"type": "frames",
-   "chunk": k, "frames": [{"index": i, "time": s, "values": [...]}, ...]}`: the k-th audio message
-   (from 0) and the frames it determined (maybe none), values in BVH channel order.
-4. The client sends the text message `{"type": "end"}`; the server sends the last frames (as one
-   more "frames" message with the chunk number of the end message) and `{"type": "end", "frames": n}`,
-   then closes the connection.
-Any bad input gets `{"type": "error", "message": ...}` and a close; the server keeps serving others.
+A JSON header (sample rate, channels, sample format), then binary PCM in; the BVH hierarchy, then
+JSON pose frames out; `{"type": "end"}` closes a stream; bad input gets `{"type": "error"}` and a
+close. docs/streaming.md ("Protocol") describes every message, unit and limit.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,6 +18,18 @@ from gesture.motion import Motion, format_bvh
 SAMPLE_FORMATS: dict[str, np.dtype] = {"s16le": np.dtype("<i2"), "f32le": np.dtype("<f4")}
 """PCM sample formats a stream may use, and their little-endian numpy types."""
 FULL_SCALE = {"s16le": 32768.0, "f32le": 1.0}
+
+
+@dataclass(frozen=True)
+class StreamLimits:
+    """What a client may ask for and send (conf/serve.yaml): header sample rates in Hz and channel
+    counts, seconds of audio in one message, and the largest sample magnitude (full scale 1.0)."""
+
+    min_sample_rate: int
+    max_sample_rate: int
+    max_channels: int
+    max_message_s: float
+    max_amplitude: float
 
 
 class StreamHeader:
@@ -45,22 +48,32 @@ class StreamHeader:
         """Bytes of one sample of every channel."""
         return self.channels * SAMPLE_FORMATS[self.format].itemsize
 
-    def samples(self, message: bytes) -> np.ndarray:
-        """A binary PCM message -> `(n,)` float32 mono samples (full scale 1.0); InputError unless
-        it holds whole samples of every channel, all finite."""
+    def duration_s(self, message: bytes) -> float:
+        """Seconds of audio a binary PCM message holds."""
+        return len(message) / self.frame_bytes / self.sample_rate
+
+    def samples(self, message: bytes, max_amplitude: float) -> np.ndarray:
+        """A binary PCM message -> `(n,)` float32 mono samples (full scale 1.0, channels averaged);
+        InputError unless it holds whole samples of every channel, all finite and within
+        +-`max_amplitude`."""
         if len(message) % self.frame_bytes:
             raise InputError(
                 f"an audio message of {len(message)} bytes is not whole {self.format} samples of "
                 f"{self.channels} channel(s) ({self.frame_bytes} bytes each)"
             )
         pcm = np.frombuffer(message, dtype=SAMPLE_FORMATS[self.format]).reshape(-1, self.channels)
-        samples = pcm.astype(np.float32).mean(axis=1, dtype=np.float32) / np.float32(FULL_SCALE[self.format])
-        if not np.isfinite(samples).all():
+        scaled = pcm.astype(np.float32) / np.float32(FULL_SCALE[self.format])
+        if not np.isfinite(scaled).all():
             raise InputError("audio holds NaN or infinity")
-        return samples
+        if np.abs(scaled).max(initial=0.0) > max_amplitude:
+            raise InputError(
+                f"audio holds samples beyond +-{max_amplitude:g} (max_amplitude; full scale is 1.0): "
+                "send samples scaled to full scale 1.0"
+            )
+        return scaled.mean(axis=1, dtype=np.float32)
 
 
-def parse_header(message: str | bytes, max_sample_rate: int) -> StreamHeader:
+def parse_header(message: str | bytes, limits: StreamLimits) -> StreamHeader:
     """The first message of a stream -> its header; InputError naming what is wrong."""
     if not isinstance(message, str):
         raise InputError(
@@ -74,15 +87,22 @@ def parse_header(message: str | bytes, max_sample_rate: int) -> StreamHeader:
     if not isinstance(header, dict):
         raise InputError(f"the header must be a JSON object, got {type(header).__name__}")
     rate, channels, sample_format = header.get("sample_rate"), header.get("channels", 1), header.get("format")
-    if not isinstance(rate, int) or isinstance(rate, bool) or not 0 < rate <= max_sample_rate:
+    if not _whole_in(rate, limits.min_sample_rate, limits.max_sample_rate):
         raise InputError(
-            f"header sample_rate must be a whole number of Hz in 1..{max_sample_rate}, got {rate!r}"
+            f"header sample_rate must be a whole number of Hz in {limits.min_sample_rate}..{limits.max_sample_rate} "
+            f"(min_sample_rate, max_sample_rate), got {rate!r}"
         )
-    if not isinstance(channels, int) or isinstance(channels, bool) or not 1 <= channels <= 8:
-        raise InputError(f"header channels must be 1 to 8, got {channels!r}")
+    if not _whole_in(channels, 1, limits.max_channels):
+        raise InputError(
+            f"header channels must be 1 to {limits.max_channels} (max_channels), got {channels!r}"
+        )
     if sample_format not in SAMPLE_FORMATS:
         raise InputError(f"header format must be one of {sorted(SAMPLE_FORMATS)}, got {sample_format!r}")
     return StreamHeader(rate, channels, sample_format)
+
+
+def _whole_in(value: object, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
 
 
 def hierarchy_message(template: Motion, fps: int, latency_s: float) -> str:

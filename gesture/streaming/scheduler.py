@@ -38,6 +38,7 @@ from gesture.streaming.encoder import EncoderTrack, StreamingEncoder
 from gesture.streaming.features import StreamingFeatures, push_streams
 from gesture.streaming.model import StreamingModel
 from gesture.streaming.motion import MotionTrack, StreamingMotion
+from gesture.streaming.resampling import stream_resampler
 
 
 @dataclass
@@ -53,6 +54,26 @@ class StreamState:
     motion: MotionTrack = field(default_factory=MotionTrack)
     samples_in: int = 0
     frames_out: int = 0
+
+
+def mono_samples(chunk: np.ndarray) -> np.ndarray:
+    """A pushed chunk as `(n,)` float32; InputError unless it is mono float samples at full scale
+    1.0 (as `gesture.audio.read_audio` gives them), all finite. Integer PCM and several channels
+    are refused rather than guessed at."""
+    array = np.asarray(chunk)
+    if not np.issubdtype(array.dtype, np.floating):
+        raise InputError(
+            f"audio chunks must be float samples at full scale 1.0, got {array.dtype} "
+            "(divide 16-bit PCM by 32768, as gesture.audio.read_audio reads it)"
+        )
+    if array.ndim != 1:
+        raise InputError(
+            f"audio chunks must be mono samples of shape (n,), got shape {array.shape} "
+            "(average the channels, as gesture.audio.read_audio does)"
+        )
+    if not np.isfinite(array).all():
+        raise InputError("audio samples hold NaN or infinity")
+    return array.astype(np.float32, copy=False)
 
 
 class StreamScheduler:
@@ -73,11 +94,7 @@ class StreamScheduler:
         rate = self.model.sample_rate if sample_rate is None else int(sample_rate)
         if rate <= 0:
             raise InputError(f"sample rate must be a positive number of Hz, got {sample_rate}")
-        resampler = (
-            None
-            if rate == self.model.sample_rate
-            else soxr.ResampleStream(rate, self.model.sample_rate, 1, dtype="float32", quality="HQ")
-        )
+        resampler = None if rate == self.model.sample_rate else stream_resampler(rate, self.model.sample_rate)
         like = generator.audio_mean
         stream = StreamState(
             sample_rate=rate,
@@ -103,9 +120,7 @@ class StreamScheduler:
             if stream_id not in self.streams:
                 raise KeyError(f"stream {stream_id} is not open")
             if chunk is not None:
-                samples[stream_id] = np.asarray(chunk, dtype=np.float32).reshape(-1)
-                if not np.isfinite(samples[stream_id]).all():
-                    raise InputError("audio samples hold NaN or infinity")
+                samples[stream_id] = mono_samples(chunk)
         ids = list(chunks)
         streams = [self.streams[i] for i in ids]
         pushed = [i for i in ids if chunks[i] is not None]
