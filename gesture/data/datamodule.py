@@ -182,13 +182,6 @@ class GestureDataModule(L.LightningDataModule):
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 
-    def _prepare_once(self) -> None:
-        """`prepare_data`, unless it already ran in this process (Lightning calls it before `setup`)."""
-        if self._samples is None:
-            self.prepare_data()
-
-    # ----- cache -> sentences -> datasets --------------------------------------------------------
-
     def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
         """Sentence samples of the given recordings, in recording order."""
         samples = []
