@@ -1,10 +1,14 @@
-"""Cold caching in worker processes: the same entries as one process, errors named, and a run
-killed in the middle leaves only whole entries, which the next run keeps."""
+"""Cold caching in worker processes: the same entries as one process, errors named, a run killed in
+the middle leaves only whole entries, which the next run keeps, and its workers exit with it. A warm
+cache is read within the open-file limit, and from a read-only folder."""
 
 from __future__ import annotations
 
+import errno
+import mmap
 import multiprocessing
 import os
+import resource
 import signal
 import time
 from pathlib import Path
@@ -12,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import gesture.data.cache as cache_module
 from gesture.data.cache import CachedRecording, cached_recordings, load_entry
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
@@ -108,3 +113,99 @@ def test_a_kill_in_the_middle_leaves_only_whole_entries(tmp_path):
     again = cached_recordings(inputs, cache, SETTINGS, synthetic, workers=2, progress=False)
     assert_same_entries(again, [synthetic(r, e.key) for r, e in zip(inputs, again, strict=True)])
     assert {path: path.stat().st_mtime_ns for path in written} == before, "finished entries are kept"
+
+
+def pid_then_sleep(recording: Recording, key: str) -> CachedRecording:
+    """Leaves this worker's process id in a file beside the inputs, then computes for a long time."""
+    (recording.wav.parent / f"worker-{os.getpid()}").touch()
+    time.sleep(60)
+    return synthetic(recording, key)
+
+
+def fill_cache_slowly(inputs: list[Recording], cache: Path) -> None:
+    cached_recordings(inputs, cache, SETTINGS, pid_then_sleep, workers=2, progress=False)
+
+
+def running(pid: int) -> bool:
+    """Whether process `pid` exists and is not a zombie waiting to be reaped."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z")
+
+
+def test_workers_exit_when_the_caching_process_is_killed(tmp_path):
+    inputs = recordings(tmp_path / "in")
+    run = multiprocessing.get_context("fork").Process(
+        target=fill_cache_slowly, args=(inputs, tmp_path / "cache")
+    )
+    run.start()
+    deadline = time.monotonic() + 60
+    while len(workers := list((tmp_path / "in").glob("worker-*"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    pids = [int(path.name.split("-")[1]) for path in workers]
+    assert len(pids) == 2 and all(running(pid) for pid in pids)
+    os.kill(run.pid, signal.SIGKILL)
+    run.join()
+    deadline = time.monotonic() + 5
+    while any(running(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    alive = [pid for pid in pids if running(pid)]
+    for pid in alive:  # leave nothing behind when the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, "workers outlive the killed caching process"
+
+
+@pytest.fixture
+def warm_cache(tmp_path) -> tuple[list[Recording], Path]:
+    inputs, cache = recordings(tmp_path / "in"), tmp_path / "cache"
+    cached_recordings(inputs, cache, SETTINGS, synthetic, workers=1, progress=False)
+    return inputs, cache
+
+
+def test_a_low_open_file_limit_is_raised_for_the_mapped_entries(warm_cache):
+    inputs, cache = warm_cache
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    open_now = len(os.listdir("/dev/fd"))
+    resource.setrlimit(resource.RLIMIT_NOFILE, (open_now + RECORDINGS // 2, hard))
+    try:
+        entries = cached_recordings(inputs, cache, SETTINGS, None, progress=False)
+        raised = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    finally:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+    assert raised >= open_now + RECORDINGS
+    assert_same_entries(cached_recordings(inputs, cache, SETTINGS, None, progress=False), entries)
+
+
+def test_too_few_open_files_is_a_one_line_error_not_a_rebuild(warm_cache, monkeypatch):
+    inputs, cache = warm_cache
+    monkeypatch.setattr(cache_module.resource, "getrlimit", lambda which: (24, 24))
+    with pytest.raises(InputError, match=r"open files are needed.*\(ulimit -n \d+\)"):
+        cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
+    monkeypatch.undo()
+
+    def out_of_files(*args, **kwargs):
+        raise OSError(errno.EMFILE, "Too many open files")
+
+    before = {path: path.stat().st_mtime_ns for path in cache.glob("rec*.npz")}
+    monkeypatch.setattr(cache_module.mmap, "mmap", out_of_files)
+    with pytest.raises(InputError, match=r"rec0-\w+\.npz: .*too many open files.*ulimit -n"):
+        cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
+    assert {path: path.stat().st_mtime_ns for path in cache.glob("rec*.npz")} == before, "no entry rebuilt"
+
+
+def test_a_read_only_warm_cache_is_read(warm_cache, monkeypatch):
+    inputs, cache = warm_cache
+    want = cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda path, mode: real_access(path, mode) and Path(path) != cache)
+    before = sorted((path.name, path.stat().st_mtime_ns) for path in cache.iterdir())
+    cache.chmod(0o555)  # refused writes also where this test runs as root (os.access above)
+    try:
+        got = cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
+    finally:
+        cache.chmod(0o755)
+    assert_same_entries(got, want)
+    assert sorted((path.name, path.stat().st_mtime_ns) for path in cache.iterdir()) == before

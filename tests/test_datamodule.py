@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import pickle
 import re
 import shutil
 from pathlib import Path
@@ -266,7 +267,9 @@ def mapped_view(array: np.ndarray) -> bool:
     base = array
     while isinstance(base, np.ndarray):
         base = base.base
-    return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
+    if isinstance(base, memoryview):
+        base = base.obj
+    return isinstance(base, mmap.mmap)
 
 
 def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
@@ -286,4 +289,21 @@ def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     for got, want in zip(mapped.train_dataloader(), expected, strict=True):
         assert got["names"] == want["names"]
         for name in ("audio", "poses", "start_pose", "padding_mask"):
+            assert torch.equal(got[name], want[name]), name
+
+
+def test_a_train_dataset_pickles_by_reference_to_the_mapped_cache(ready):
+    """What a 'spawn' or 'forkserver' DataLoader worker receives: a few bytes per sentence, not the
+    frames, and the same items once unpickled (the worker maps the entries again)."""
+    dm, _ = ready
+    dataset = dm.datasets["train"]
+    pickled = pickle.dumps(dataset)
+    frames = sum(s.audio.nbytes + s.poses.nbytes for s in dataset.samples)
+    assert len(pickled) < frames / 20, (len(pickled), frames)
+    again = pickle.loads(pickled)
+    assert all(mapped_view(s.audio) and mapped_view(s.poses) for s in again.samples)
+    for index in range(len(dataset)):
+        got, want = again[index], dataset[index]
+        assert got["name"] == want["name"]
+        for name in ("audio", "poses", "start_pose"):
             assert torch.equal(got[name], want[name]), name

@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, Sampler
 
+from gesture.data.cache import shareable, unshared
+
 
 @dataclass(frozen=True)
 class Normalisation:
@@ -42,6 +44,15 @@ class SentenceSample:
     @property
     def length(self) -> int:
         return self.end - self.start
+
+    def __getstate__(self) -> dict:
+        """Arrays that view a mapped cache entry pickle as where they lie in it (DataLoader workers
+        started by 'spawn' or 'forkserver' map the entry again rather than receive a copy)."""
+        return {name: shareable(value) for name, value in vars(self).items()}
+
+    def __setstate__(self, state: dict) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, unshared(value))
 
 
 class SentenceDataset(Dataset):

@@ -15,10 +15,17 @@ mtime); the ctime cannot be set, and any write or `utime` moves it, so such a co
 A file changed less than `RACY_S` before it is hashed could change again within the file system's
 timestamp granularity unnoticed: its digest is not remembered, so it is hashed at every start
 until it is that old.
+
+Each mapped entry holds one open file (CPython's mmap keeps a duplicate of its descriptor): the
+soft limit on open files is raised toward the hard one when the entries need it. Arrays viewing
+an entry pickle by reference (`MappedSlice`: the entry's path and where the array lies in it), so
+a process started by 'spawn' or 'forkserver' (DataLoader workers) maps the entry again instead of
+receiving a copy.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
@@ -26,8 +33,11 @@ import logging
 import math
 import mmap
 import os
+import resource
 import struct
+import threading
 import time
+import weakref
 import zipfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -52,6 +62,12 @@ _ZIP_LOCAL_HEADER = 30
 """Bytes of a zip local file header before its file name and extra field (PKWARE APPNOTE 4.3.7)."""
 _NPY_HEADER_MAX = 1 << 16
 """Bytes that hold any `.npy` header of a cache array (a version 1.0 header is at most 65 KiB)."""
+_OPEN_FILES_SPARE = 256
+"""Open files a process needs besides its mapped cache entries (interpreter, libraries, loader
+workers' pipes), kept free when the open-file limit is checked."""
+_PARENT_POLL_S = 0.5
+"""Seconds between a caching worker's checks that the process that started it is alive."""
+CACHE_FOLDER = "feature cache folder (data.cache_dir)"
 STALE_TEMPORARY_S = 3600.0
 """A temporary entry file untouched this long (seconds) was left by a killed run: it is deleted.
 Writing an entry takes well under a second, so no live write is that old."""
@@ -168,14 +184,110 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
             texts = data["word_texts"]
             words = tuple(Word(float(s), float(e), str(t)) for (s, e), t in zip(times, texts, strict=True))
             members = {info.filename: info for info in data.zip.infolist()}
-        with open(path, "rb") as file:
-            mapping = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+        mapping = map_entry(path)
         audio = map_member(mapping, members["audio.npy"])
         poses = map_member(mapping, members["poses.npy"]) if "poses.npy" in members else None
         return CachedRecording(name=name, key=key, audio=audio, poses=poses, words=words, mapping=mapping)
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
+    except OSError as error:
+        if error.errno in (errno.EMFILE, errno.ENFILE):  # the entry is fine: the process is out of files
+            raise InputError(
+                f"{path}: cannot open the feature cache entry: too many open files ({error.strerror}); "
+                "each cached recording keeps one open: raise the limit (ulimit -n)"
+            ) from None
         log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
         return None
+    except (ValueError, KeyError, zipfile.BadZipFile) as error:
+        log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
+        return None
+
+
+_MAPPED: dict[int, tuple[weakref.ref, Path, int]] = {}
+"""id(mapping) -> (the mapping, the entry file it maps, its first byte's address), for every entry
+this process mapped: what `MappedSlice` pickles arrays by."""
+
+
+def map_entry(path: Path) -> mmap.mmap:
+    """A read-only memory map of the whole entry file, remembered (while it lives) for `MappedSlice`."""
+    with open(path, "rb") as file:
+        mapping = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+    address = np.frombuffer(mapping, np.uint8, count=1).ctypes.data
+    _MAPPED[id(mapping)] = (weakref.ref(mapping), path, address)
+    weakref.finalize(mapping, _MAPPED.pop, id(mapping), None)
+    return mapping
+
+
+@dataclass(frozen=True)
+class MappedSlice:
+    """Where an array viewing a mapped cache entry lies: the entry file, the byte offset of its first
+    element, its shape, strides (bytes) and dtype. `array()` maps the file in this process (once per
+    file) and returns the same view; pickling one costs bytes, not the array's contents."""
+
+    path: Path
+    offset: int
+    shape: tuple[int, ...]
+    strides: tuple[int, ...]
+    dtype: str
+
+    @staticmethod
+    def of(array: np.ndarray) -> MappedSlice | None:
+        """The slice `array` views, or None when its memory is not a mapped entry's."""
+        base = array
+        while isinstance(base, np.ndarray):
+            base = base.base
+        if isinstance(base, memoryview):
+            base = base.obj
+        known = _MAPPED.get(id(base))
+        if known is None or known[0]() is not base:
+            return None
+        _, path, address = known
+        return MappedSlice(path, array.ctypes.data - address, array.shape, array.strides, array.dtype.str)
+
+    def array(self) -> np.ndarray:
+        mapping = _remapped(self.path)
+        return np.ndarray(self.shape, self.dtype, buffer=mapping, offset=self.offset, strides=self.strides)
+
+
+_REMAPPED: dict[Path, mmap.mmap] = {}
+"""The entries this process mapped to unpickle `MappedSlice`s, by file."""
+
+
+def _remapped(path: Path) -> mmap.mmap:
+    if path not in _REMAPPED:
+        _REMAPPED[path] = map_entry(path)
+    return _REMAPPED[path]
+
+
+def shareable(value: np.ndarray | None) -> np.ndarray | MappedSlice | None:
+    """`value` as its `MappedSlice` when it views a mapped entry (to pickle by reference), else itself."""
+    if isinstance(value, np.ndarray):
+        return MappedSlice.of(value) or value
+    return value
+
+
+def unshared(value: np.ndarray | MappedSlice | None) -> np.ndarray | None:
+    """The inverse of `shareable`: the array a `MappedSlice` names (mapped here), else `value`."""
+    return value.array() if isinstance(value, MappedSlice) else value
+
+
+def allow_open_files(entries: int) -> None:
+    """Make sure this process may keep `entries` mapped entries open besides `_OPEN_FILES_SPARE` other
+    files: raise the soft limit toward the hard one when needed (logged), else an InputError that
+    says how many are needed."""
+    needed = entries + _OPEN_FILES_SPARE
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= needed:
+        return
+    if hard == resource.RLIM_INFINITY or hard >= needed:
+        try:
+            resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
+            log.info("raised the open-file limit from %d to %d for %d cached recordings", soft, needed, entries)
+            return
+        except (ValueError, OSError):  # e.g. macOS caps the soft limit below an unlimited hard one
+            pass
+    raise InputError(
+        f"the feature cache keeps {entries} recordings open: {needed} open files are needed, but this "
+        f"process may open {soft} (hard limit {hard}); raise the limit (ulimit -n {needed})"
+    )
 
 
 def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
@@ -229,11 +341,7 @@ def cached_recordings(
     one. `compute=None` reads only: a missing entry is an InputError (a process that waits for
     another to fill the cache).
     """
-    ensure_dir(cache_dir, "feature cache folder (data.cache_dir)")
-    if compute is not None:
-        stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
-        if stale:
-            log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
+    allow_open_files(len(recordings))
     digests = FileDigests(cache_dir)
     settings_key = settings_digest(settings)
     found: list[CachedRecording | None] = []
@@ -251,11 +359,16 @@ def cached_recordings(
                 f"filled the cache ({len(missing)} missing); data.cache_dir must be one folder all of them see"
             )
         return found
-    digests.save()
-    if missing:
+    if missing:  # a warm cache is only read: it may be a read-only folder
+        ensure_dir(cache_dir, CACHE_FOLDER)
+        stale = remove_stale_temporaries(cache_dir, STALE_TEMPORARY_S)
+        if stale:
+            log.info("feature cache %s: deleted %d temporary file(s) left by a killed run", cache_dir, stale)
         log.info(
             "feature cache %s: %d cached, %d to compute", cache_dir, len(found) - len(missing), len(missing)
         )
+    if os.access(cache_dir, os.W_OK | os.X_OK):
+        digests.save()
     for index, recording, key, path in _build_entries(missing, compute, workers, progress):
         found[index] = load_entry(path, recording.name, key)
         if found[index] is None:
@@ -294,7 +407,10 @@ def _build_entries(
                 bar.update()
                 yield item
             return
-        with ProcessPoolExecutor(max_workers=min(workers, len(missing))) as pool:
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(missing)), initializer=_exit_with_parent, initargs=(os.getpid(),)
+        )
+        with pool:
             futures = {pool.submit(_build_entry, compute, *item): item for item in missing}
             try:
                 for future in as_completed(futures):
@@ -304,3 +420,15 @@ def _build_entries(
             finally:
                 for future in futures:
                     future.cancel()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In a caching worker: exit at once when the process `parent` that started it is gone (killed
+    with SIGKILL, it cannot stop its workers), instead of computing on as an orphan."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
