@@ -5,7 +5,6 @@ cache is read within the open-file limit, and from a read-only folder."""
 from __future__ import annotations
 
 import errno
-import mmap
 import multiprocessing
 import os
 import resource

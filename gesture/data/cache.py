@@ -280,7 +280,9 @@ def allow_open_files(entries: int) -> None:
     if hard == resource.RLIM_INFINITY or hard >= needed:
         try:
             resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
-            log.info("raised the open-file limit from %d to %d for %d cached recordings", soft, needed, entries)
+            log.info(
+                "raised the open-file limit from %d to %d for %d cached recordings", soft, needed, entries
+            )
             return
         except (ValueError, OSError):  # e.g. macOS caps the soft limit below an unlimited hard one
             pass
