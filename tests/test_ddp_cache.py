@@ -1,18 +1,23 @@
-"""The feature cache under DDP, with 2 gloo processes: the first process of the machine fills it
-while the other waits, then both read the same files; nothing is computed twice, and a failure in
-the first stops the other with a one-line error instead of leaving it waiting."""
+"""The feature cache under DDP, with 2 gloo processes through Lightning's Trainer (which calls
+`prepare_data` in the first process of the machine, inside its own barrier, then `setup` in every
+process): the first fills the cache while the other waits, then both read the same files; nothing is
+computed twice, and a failure in the first stops the other with a one-line error instead of leaving
+it waiting or dropping its connection."""
 
 from __future__ import annotations
 
 import json
 import multiprocessing
+import os
+import socket
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
+import lightning as L
 import numpy as np
 import soundfile as sf
-import torch.distributed as dist
+import torch
+from lightning.pytorch.strategies import DDPStrategy
 
 import gesture.data.datamodule as datamodule_module
 import gesture.data.features as features_module
@@ -50,33 +55,61 @@ def quick_entry(self: RecordingFeatures, recording: Recording, key: str) -> Cach
     return CachedRecording(recording.name, key, audio, poses, tuple(read_transcript(recording.tsv)))
 
 
-def rank_process(rank: int, root: Path, cache: Path, out: Path) -> None:
-    """One DDP process: `setup("fit")` as Lightning calls it on every rank; writes what it read."""
-    dist.init_process_group("gloo", init_method=f"file://{out / 'rendezvous'}", rank=rank, world_size=WORLD)
+class TinyModule(L.LightningModule):
+    """One weight fitted to the audio's mean: enough for Lightning to run a step."""
+
+    def __init__(self):
+        super().__init__()
+        self.weight = torch.nn.Parameter(torch.zeros(()))
+
+    def training_step(self, batch: dict, index: int) -> torch.Tensor:
+        return (self.weight - batch["audio"].mean()) ** 2
+
+    def validation_step(self, batch: dict, index: int) -> None:
+        return None
+
+    def configure_optimizers(self):
+        return torch.optim.SGD(self.parameters(), lr=0.1)
+
+
+def rank_process(rank: int, port: int, root: Path, cache: Path, out: Path) -> None:
+    """One DDP process as a launcher starts it: one step of `Trainer.fit`; writes what it read."""
+    os.environ |= {"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "WORLD_SIZE": str(WORLD),
+                   "NODE_RANK": "0", "LOCAL_RANK": str(rank), "RANK": str(rank)}  # fmt: skip
     features_module.RecordingFeatures.__call__ = counted(quick_entry, out / f"features-rank{rank}.log")
     datamodule_module.ColumnMoments = counted(
         datamodule_module.ColumnMoments, out / f"statistics-rank{rank}.log"
     )
     result: dict = {}
+    dm = make_datamodule(root, cache, "data.cache_workers=2")
+    trainer = L.Trainer(
+        accelerator="cpu", devices=WORLD, strategy=DDPStrategy(process_group_backend="gloo"), max_epochs=1,
+        limit_train_batches=1, limit_val_batches=1, num_sanity_val_steps=0, use_distributed_sampler=False,
+        logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+    )  # fmt: skip
+    if rank == 0:
+        time.sleep(0.5)  # the other process reaches setup first and must wait for the cache
     try:
-        dm = make_datamodule(root, cache, "data.cache_workers=2")
-        dm.trainer = SimpleNamespace(local_rank=rank, global_rank=rank, world_size=WORLD)
-        if rank == 0:
-            time.sleep(0.5)  # the other process reaches setup first and must wait for the cache
-        dm.setup("fit")
+        trainer.fit(TinyModule(), datamodule=dm)
         result["pose_std"] = dm.normalisation.pose_std.tolist()
         result["sentences"] = {s: [item["name"] for item in d] for s, d in dm.datasets.items()}
         result["mapped"] = all(mapped_view(x.poses) for x in dm.datasets["train"].samples)
-    except ValueError as error:
-        result["error"] = str(error)
+    except Exception as error:  # what the command line prints: one line for an InputError
+        result["error"] = f"{type(error).__name__}: {error}"
     (out / f"rank{rank}.json").write_text(json.dumps(result))
-    dist.destroy_process_group()
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
 
 
 def run_ranks(root: Path, cache: Path, out: Path) -> list[dict]:
     out.mkdir()
     context = multiprocessing.get_context("fork")
-    processes = [context.Process(target=rank_process, args=(r, root, cache, out)) for r in range(WORLD)]
+    port = free_port()
+    processes = [context.Process(target=rank_process, args=(r, port, root, cache, out)) for r in range(WORLD)]
     for process in processes:
         process.start()
     for process in processes:
@@ -103,5 +136,8 @@ def test_the_first_process_fills_the_cache_and_the_other_reads_it(demo_dataset, 
 
 def test_a_failure_in_the_first_process_stops_the_other(tmp_path):
     first, other = run_ranks(tmp_path / "no_dataset", tmp_path / "cache", tmp_path / "out")
-    assert "no_dataset" in first["error"]
-    assert "process that fills the feature cache (data.cache_dir) failed" in other["error"]
+    assert first["error"].startswith("DataNotFoundError: ") and "no_dataset" in first["error"]
+    assert other["error"] == (
+        "InputError: another process stopped while filling the feature cache (data.cache_dir): "
+        "see its error above"
+    )

@@ -36,7 +36,7 @@ from gesture.data.cache import (
 )
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording, scan_split
-from gesture.data.ranks import build_then_wait
+from gesture.data.ranks import build_then_wait, several_processes
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
 from gesture.data.statistics import ColumnMoments
 from gesture.errors import DataNotFoundError, InputError
@@ -120,6 +120,7 @@ class GestureDataModule(L.LightningDataModule):
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
         self._samples: dict[str, list[SentenceSample]] | None = None
+        self._prepare_error: Exception | None = None
 
     # ----- files -> cache ---------------------------------------------------------------------
 
@@ -171,14 +172,26 @@ class GestureDataModule(L.LightningDataModule):
     def prepare_data(self) -> None:
         """Make sure the dataset exists, every split's features are cached and the training split's
         statistics are saved. Lightning calls it in the first process of each machine only; `setup`
-        calls it there when it has not run, and the other processes only read what it wrote."""
+        calls it there when it has not run, and the other processes only read what it wrote. Under
+        DDP its error is raised in `setup`, where every process learns of it (`build_then_wait`)."""
+        try:
+            self._prepare()
+        except Exception as error:
+            if not several_processes():
+                raise
+            self._prepare_error = error
+
+    def _prepare(self) -> None:
         self.check_root()
         self._samples = self._read_samples(build=True)
 
     def _prepare_once(self) -> None:
-        """`prepare_data`, unless it already ran in this process (Lightning calls it before `setup`)."""
+        """What `prepare_data` did in this process (Lightning calls it before `setup`), its error
+        raised, or `prepare_data` now."""
+        if self._prepare_error is not None:
+            raise self._prepare_error
         if self._samples is None:
-            self.prepare_data()
+            self._prepare()
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 

@@ -3,7 +3,9 @@
 Under DDP the first process of each machine (local rank 0) builds the cache and the statistics
 while the others wait; then every process reads the same files (memory-mapped, so they share one
 copy). A failure in the building process stops every process, each with a one-line error, instead
-of leaving the others waiting.
+of leaving the others waiting. Lightning calls `prepare_data` inside a barrier of its own, where a
+failure would only drop the others' connection: there the error is kept (`several_processes`) and
+raised by `build_then_wait` in `setup`, which every process reaches.
 """
 
 from __future__ import annotations
@@ -17,6 +19,11 @@ from gesture.errors import InputError
 
 def _processes() -> int:
     return dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
+
+
+def several_processes() -> bool:
+    """Whether this process is one of several of a distributed run."""
+    return _processes() > 1
 
 
 def build_then_wait(build: Callable[[], None], builds: bool) -> None:
@@ -38,5 +45,5 @@ def build_then_wait(build: Callable[[], None], builds: bool) -> None:
         raise error
     if any(failed):
         raise InputError(
-            "the process that fills the feature cache (data.cache_dir) failed; its error is in its output"
+            "another process stopped while filling the feature cache (data.cache_dir): see its error above"
         )
