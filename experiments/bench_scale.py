@@ -9,16 +9,24 @@ setup, then one epoch of the train loader with `data.num_workers=2`. Memory is r
 `SAMPLE_S` seconds over the process and its children (caching and loader workers): peak RSS of the
 largest process (which counts the cache pages it maps), and the peak private memory of all of them
 (anonymous PSS summed: pages a fork shares count once). Each quantity gets a least-squares line in
-the hours of training audio, projected to 18 hours beside the goals. Under DDP the ranks of a node
-map one cache, so N ranks hold N x the private memory and the cache once: the DDP row is
-`(4 private + cache) / (1 private + cache)`, with the epoch's private memory and the cache size.
-Run as `python -m experiments.bench_scale`.
+the hours of training audio, projected to 18 hours beside the goals. Those datasets are of 1-minute
+recordings; a caching worker holds one recording at a time, so cold memory grows with recording
+length instead: one more cold run, on recordings of `LONG_RECORDING_MIN` minutes (GENEA 2022's
+longest), gives the peak per worker, and times the workers (one per core) give the machine's.
+The DDP rows are computed, not measured with N ranks: the ranks of a node map one cache, so by
+this model N ranks hold N x one rank's private memory (measured: the epoch's, which covers the data
+pipeline only, no model, optimizer or activations) and the cache (measured: its size) once;
+counting the cache the ratio is `(4 private + cache) / (private + cache)`, beyond it `4 private /
+private`, 4 whatever the sizes.
+Run as `python -m experiments.bench_scale` (or `python -m experiments.run_benchmarks scale`).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -32,6 +40,7 @@ from experiments.targets import BenchReport, Target
 
 REPO = Path(__file__).resolve().parents[1]
 SIZES_MIN = (5.0, 10.0, 20.0)
+LONG_RECORDING_MIN = 9.0
 DEMO_SEED = 0
 GENEA_HOURS = 18.0
 SAMPLE_S = 0.05
@@ -144,16 +153,25 @@ def projected(hours: list[float], values: list[float]) -> tuple[float, float]:
     return float(slope), float(intercept + slope * GENEA_HOURS)
 
 
+def build_demo(root: Path, *settings: str) -> None:
+    subprocess.run(
+        [sys.executable, "-m", "gesture.synthetic", f"output={root}", f"seed={DEMO_SEED}", *settings],
+        cwd=REPO, check=True, capture_output=True,
+    )  # fmt: skip
+
+
 def main() -> BenchReport:
     rows: dict[str, list[float]] = {}
     hours: list[float] = []
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as scratch:
+        long_root = Path(scratch) / "demo_long"
+        build_demo(long_root, f"minutes={LONG_RECORDING_MIN}", f"recording_minutes={LONG_RECORDING_MIN}",
+                   "eval_recordings=1")  # fmt: skip
+        long = run_phase("cold", long_root, Path(scratch) / "cache_long")
         for minutes in SIZES_MIN:
             root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
-            subprocess.run(
-                [sys.executable, "-m", "gesture.synthetic", f"output={root}", f"minutes={minutes}",
-                 f"seed={DEMO_SEED}"], cwd=REPO, check=True, capture_output=True,
-            )  # fmt: skip
+            build_demo(root, f"minutes={minutes}")
             hours.append(training_hours(root))
             measured = {phase: run_phase(phase, root, cache) for phase in PHASES}
             for phase, m in measured.items():
@@ -174,15 +192,44 @@ def main() -> BenchReport:
         lines.append(
             f"| {name} | " + " | ".join(f"{v:.3g}" for v in values) + f" | {slope:.3g} | {at_genea:.3g} |"
         )
-    return BenchReport("\n".join(lines), targets(fits))
+    short = (rows["cold setup (s)"][0], rows["cold: peak RSS of one process (GB)"][0],
+             rows["cold: peak private memory, all processes (GB)"][0])  # fmt: skip
+    lines += [
+        "",
+        f"Cold setup against recording length (3 recordings of {LONG_RECORDING_MIN:g} minutes: trn, val, tst; "
+        f"{available_workers()} caching workers):",
+        "",
+        "| recordings | cold setup (s) | cold: peak RSS of one process (GB) | cold: peak private memory, all processes (GB) |",
+        "|---|---|---|---|",
+        f"| 1 minute ({SIZES_MIN[0]:g} min of training audio) | {short[0]:.3g} | {short[1]:.3g} | {short[2]:.3g} |",
+        f"| {LONG_RECORDING_MIN:g} minutes | {long.setup_s:.3g} | {long.peak_rss_gb:.3g} | {long.peak_private_gb:.3g} |",
+        "",
+        f"(run {datetime.date.today().isoformat()} on {os.cpu_count()} cores, 1-minute load average "
+        f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after; OMP_NUM_THREADS="
+        f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; `python -m experiments.run_benchmarks scale`)",
+    ]  # fmt: skip
+    return BenchReport("\n".join(lines), targets(fits, long, short[1]))
 
 
-def targets(fits: dict[str, tuple[float, float]]) -> list[Target]:
-    """The issue's goals against the projections to 18 hours."""
+def available_workers() -> int:
+    """The caching workers of a cold setup: `data.cache_workers`, one per core by default."""
+    from gesture.data.cache import available_cores
+
+    return available_cores()
+
+
+def targets(fits: dict[str, tuple[float, float]], long: Measurement, short_rss_gb: float) -> list[Target]:
+    """The goals against the projections to 18 hours, and the cold run on long recordings (`long`;
+    `short_rss_gb`: the same peak on 1-minute recordings)."""
     at = {name: value for name, (_, value) in fits.items()}
     slope = {name: value for name, (value, _) in fits.items()}
     private, cache = at["epoch: peak private memory, all processes (GB)"], at["cache size (GB)"]
     ddp = (DDP_RANKS * private + cache) / (private + cache)
+    workers = available_workers()
+    ddp_model = (
+        f"computed, not measured with {DDP_RANKS} ranks: {private:.2f} GB private memory per rank (interpreter, "
+        "torch, loader workers: the data pipeline only, no model, optimizer or activations)"
+    )
     cold_rate = slope["cold setup (s)"]
     rss_note = (
         "RSS counts the mapped cache pages a process touched; they are page cache, shared and reclaimable"
@@ -192,9 +239,17 @@ def targets(fits: dict[str, tuple[float, float]]) -> list[Target]:
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
         Target("18 h projected: peak RSS of one process, warm setup (GB)", at["warm: peak RSS of one process (GB)"],
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
-        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's (epoch)", ddp, GOAL_DDP_RATIO, "{:.2f}",
-               limit=f"{private:.2f} GB private memory per rank (interpreter, torch, loader workers) against a "
-                     f"{cache:.2f} GB cache mapped once"),
+        Target(f"cold: peak RSS of one process, {LONG_RECORDING_MIN:g}-minute recordings (GB)", long.peak_rss_gb,
+               GOAL_RSS_GB, "{:.2f}",
+               limit=f"a caching worker holds one recording's audio, features and motion at once: {short_rss_gb:.2f} GB "
+                     f"at 1-minute recordings; x {workers} workers (one per core) = {workers * long.peak_rss_gb:.2f} GB "
+                     f"on this machine (measured, all processes: {long.peak_private_gb:.2f} GB private)"),
+        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's, counting the shared cache", ddp,
+               GOAL_DDP_RATIO, "{:.2f}", limit=f"{ddp_model}, against a {cache:.2f} GB cache mapped once"),
+        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's, beyond the shared cache", float(DDP_RANKS),
+               GOAL_DDP_RATIO, "{:.2f}",
+               limit=f"{ddp_model}: each rank holds its own, so {DDP_RANKS} ranks hold {DDP_RANKS}x; the cache is "
+                     "the only part they share"),
         Target("18 h projected: warm setup (s)", at["warm setup (s)"], GOAL_WARM_S, "{:.1f}",
                limit=f"{slope['warm setup (s)']:.2f} s per hour of audio: scanning, keying and segmenting every recording"),
         Target("18 h projected: cold caching (s)", at["cold setup (s)"], GOAL_COLD_S, "{:.0f}",
