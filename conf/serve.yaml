@@ -22,9 +22,22 @@ max_message_bytes: 262144
 # A message over this many bytes is not even read: the WebSocket library closes the connection
 # (1009, its reason names both sizes) without an error message. At least max_message_bytes.
 unread_message_bytes: 1048576
-# Seconds of audio one message may hold (more: an error message and a close, 1009). Each tick of the
-# server takes at most one message per stream, so no stream makes a tick longer than this much audio.
+# Seconds of audio one message may hold (more: an error message and a close, 1009). A stream's next
+# message is read only once ticks have taken all of this one, so a client that sends faster than
+# real time is throttled through its socket and has at most this much audio queued.
 max_message_s: 1.0
+# The streams are stepped together in ticks, one every tick_ms (at once when behind): a tick takes
+# every stream's queued audio, at most max_tick_audio_s seconds of each (the rest waits for its next
+# ticks), so out-of-phase clients share ticks and a fast client cannot make the others late.
+tick_ms: 33.333
+max_tick_audio_s: 0.1
+# Connections served at once; one more gets an error message and a close (1013). Memory per
+# connection is bounded by max_queue messages of unread_message_bytes that the library holds unread.
+max_connections: 64
+max_queue: 4
+# A connection's log line says it fell behind real time when its frames' lateness grew by more than
+# this many seconds from its first quarter of frames to its last.
+behind_s: 0.1
 # A client that sends nothing for this long is told so and closed: send silence while muted.
 idle_timeout_s: 10.0
 # Header sample rates (Hz) and channel counts a client may ask for.

@@ -4,13 +4,13 @@ Composes `conf/serve.yaml`, loads a streaming checkpoint once (`gesture.streamin
 number of clients at once with the protocol of `gesture.streaming.protocol`: a JSON header, then
 binary PCM chunks in; the BVH hierarchy, then JSON pose frames out. Each connection has its own
 stream in one `StreamScheduler`, freed when it closes (also mid-stream). The streams are stepped
-together: the chunks that have arrived from any client while a tick computes form the next tick
-(one batch through the encoder, the decoder and the BVH values), computed in a worker thread so
-that the server keeps answering meanwhile. Bad input (a malformed
-header, an unknown format, an oversized message, no message for `idle_timeout_s`) gets an error
-message and a close; other streams go on. One log line per connection says what it streamed and
-its compute latency (the WebSocket library's own open and close lines are silenced); Ctrl-C
-stops the server. docs/streaming.md describes the protocol and its limits.
+together in ticks on a cadence (`Ticks`: one batch through the encoder, the decoder and the BVH
+values, each stream's share of audio capped), computed in a worker thread so that the server
+keeps answering meanwhile. Bad input (a malformed header, an unknown format, an oversized message,
+no message for `idle_timeout_s`) gets an error message and a close, as does a connection beyond
+`max_connections`; other streams go on. One log line per connection says what it streamed and its
+frames' lateness as the client sees it (the WebSocket library's own open and close lines are
+silenced); Ctrl-C stops the server. docs/streaming.md describes the protocol and its limits.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -46,20 +48,28 @@ LIBRARY_LOG = logging.getLogger(f"{__name__}.websockets")
 """The WebSocket library's logger: warnings and errors only (its INFO lines repeat our connection lines)."""
 LIBRARY_LOG.setLevel(logging.WARNING)
 
-# WebSocket close codes (RFC 6455): unsupported data, policy violation, message too big.
-UNSUPPORTED, POLICY, TOO_BIG = 1003, 1008, 1009
+# WebSocket close codes (RFC 6455): unsupported data, policy violation, message too big, try again later.
+UNSUPPORTED, POLICY, TOO_BIG, TRY_LATER = 1003, 1008, 1009, 1013
 
 
 @dataclass(frozen=True)
 class ServeSettings:
     """Limits of one server (conf/serve.yaml): message sizes in bytes (over `max_message_bytes` an
     error message, over `unread_message_bytes` the library's close), seconds a client may stay
-    silent, and what a stream may ask for and send."""
+    silent, what a stream may ask for and send, the tick cadence and each stream's share of a tick
+    (seconds of audio), the connections served at once, the messages the library holds unread per
+    connection, and the growth of a connection's frame lateness (s) that its log line calls falling
+    behind real time."""
 
     max_message_bytes: int
     unread_message_bytes: int
     idle_timeout_s: float
     limits: StreamLimits
+    tick_s: float
+    max_tick_audio_s: float
+    max_connections: int
+    max_queue: int
+    behind_s: float
 
     def __post_init__(self) -> None:
         if self.unread_message_bytes < self.max_message_bytes:
@@ -77,18 +87,25 @@ class _Connection:
     samples: int = 0
     sample_rate: int = 0
     frames: int = 0
-    latencies: list[float] = field(default_factory=list)
+    lateness: list[float] = field(default_factory=list)
 
-    def summary(self, outcome: str) -> str:
+    def summary(self, outcome: str, behind_s: float) -> str:
+        """The log line: what was streamed, each frame's lateness (seconds from its audio message's
+        arrival to its sending) as p50 / p95 / max, whether lateness grew by over `behind_s` from
+        the first quarter of the frames to the last, and how the connection ended."""
         audio = (
             f"{self.samples / self.sample_rate:.2f} s of audio at {self.sample_rate} Hz"
             if self.sample_rate
             else "no audio"
         )
-        latency = "no chunks"
-        if self.latencies:
-            p50, p95, p99 = np.percentile(np.array(self.latencies) * 1e3, [50, 95, 99])
-            latency = f"chunk compute latency p50 {p50:.1f} ms, p95 {p95:.1f} ms, p99 {p99:.1f} ms"
+        latency = "no frames"
+        if self.lateness:
+            lateness = np.array(self.lateness)
+            p50, p95, top = np.percentile(lateness * 1e3, [50, 95, 100])
+            latency = f"frame lateness p50 {p50:.1f} ms, p95 {p95:.1f} ms, max {top:.1f} ms"
+            quarter = max(1, lateness.shape[0] // 4)
+            if lateness[-quarter:].mean() - lateness[:quarter].mean() > behind_s:
+                latency += " (fell behind real time)"
         return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
 
 
@@ -100,49 +117,118 @@ class _Refusal(Exception):
         self.code = code
 
 
-class Ticks:
-    """Runs a `StreamScheduler`'s ticks one at a time in a worker thread: `compute(id, chunk)` waits
-    for the tick that takes the chunk (the next one to start), which takes every chunk pending then.
-    Streams open and close on the event loop, between ticks."""
+@dataclass
+class _Message:
+    """One audio message of a stream waiting in `Ticks`: its samples (None: the stream's end), how
+    many of them ticks have taken, and the future its frames go to once all are taken."""
 
-    def __init__(self, scheduler: StreamScheduler) -> None:
+    samples: np.ndarray | None
+    future: asyncio.Future
+    taken: int = 0
+
+
+class Ticks:
+    """Runs a `StreamScheduler`'s ticks one at a time in a worker thread, on a cadence.
+
+    `compute(id, chunk)` queues a stream's audio message and waits until ticks have taken all of it.
+    A tick starts `tick_s` after the previous one started (at once if that time has passed) and
+    takes every stream's queued audio, at most `max_tick_audio_s` seconds of each: streams whose
+    chunks arrive out of phase are stepped together, and a stream that sends faster than real time
+    gets its audio stepped a tick's share at a time, the rest left queued, so that it cannot make
+    the others' ticks long. A message's frames are those that came out since the stream's previous
+    message completed. Streams open and close on the event loop, between ticks."""
+
+    def __init__(self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float) -> None:
         self.scheduler = scheduler
+        self.tick_s = tick_s
+        self.max_tick_audio_s = max_tick_audio_s
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="gesture-ticks")
-        self._pending: dict[int, tuple[np.ndarray | None, asyncio.Future]] = {}
+        self._queues: dict[int, deque[_Message]] = {}
+        self._frames: dict[int, list[np.ndarray]] = {}
         self._closing: list[int] = []
         self._running: asyncio.Task | None = None
+        self._last_start = -math.inf
 
     async def compute(self, stream_id: int, chunk: np.ndarray | None) -> np.ndarray:
-        """Stream `stream_id`'s new frames for `chunk` (None: its end, after which it is closed)."""
+        """Stream `stream_id`'s new frames `(n, channels)` once all of `chunk` is stepped (None: its
+        end, after which it is closed)."""
         future = asyncio.get_running_loop().create_future()
-        self._pending[stream_id] = (chunk, future)
+        self._queues.setdefault(stream_id, deque()).append(_Message(chunk, future))
         if self._running is None:
             self._running = asyncio.create_task(self._run())
         return await future
 
     def close(self, stream_id: int) -> None:
-        """Free a stream's state, now or after the tick that is computing."""
+        """Free a stream's state and queue, now or (its state) after the tick that is computing."""
+        self._queues.pop(stream_id, None)
+        self._frames.pop(stream_id, None)
         if self._running is None:
             self.scheduler.close(stream_id)
         else:
             self._closing.append(stream_id)
 
+    def _take(self) -> tuple[dict[int, np.ndarray | None], dict[int, int]]:
+        """The next tick: each stream's queued audio up to `max_tick_audio_s` (None: its end), and how
+        many of its messages the tick completes."""
+        chunks, completed = {}, {}
+        for stream_id, queue in self._queues.items():
+            if not queue or stream_id not in self.scheduler.streams:
+                continue
+            if queue[0].samples is None:
+                chunks[stream_id], completed[stream_id] = None, 1
+                continue
+            budget = max(1, round(self.max_tick_audio_s * self.scheduler.streams[stream_id].sample_rate))
+            pieces, done = [], 0
+            for message in queue:
+                if message.samples is None or budget == 0:
+                    break
+                take = min(message.samples.shape[0] - message.taken, budget)
+                pieces.append(message.samples[message.taken : message.taken + take])
+                message.taken += take
+                budget -= take
+                if message.taken < message.samples.shape[0]:
+                    break
+                done += 1
+            chunks[stream_id], completed[stream_id] = np.concatenate(pieces), done
+        return chunks, completed
+
+    def _deliver(self, frames: dict[int, np.ndarray], completed: dict[int, int]) -> None:
+        """Hand each stream's new frames to the messages the tick completed (all to the first)."""
+        for stream_id, values in frames.items():
+            queue = self._queues.get(stream_id)
+            if queue is None:  # closed while the tick computed
+                continue
+            kept = self._frames.setdefault(stream_id, [])
+            kept.append(values)
+            for _ in range(completed[stream_id]):
+                message = queue.popleft()
+                if not message.future.done():  # done: its handler was cancelled
+                    message.future.set_result(np.concatenate(kept))
+                kept[:] = [values[:0]]
+            if not queue and stream_id not in self.scheduler.streams:
+                self._queues.pop(stream_id)
+                self._frames.pop(stream_id, None)
+
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         try:
-            while self._pending:
-                tick, self._pending = self._pending, {}
-                chunks = {stream_id: chunk for stream_id, (chunk, _) in tick.items()}
+            while any(self._queues.values()):
+                wait = self._last_start + self.tick_s - time.perf_counter()
+                if wait > 0:
+                    await asyncio.sleep(wait)
+                self._last_start = time.perf_counter()
+                chunks, completed = self._take()
+                if not chunks:
+                    continue
                 try:
                     frames = await loop.run_in_executor(self.pool, self.scheduler.step, chunks)
                 except Exception as error:  # a bug: every stream of the tick reports it
-                    for _, future in tick.values():
-                        if not future.done():  # done: its handler was cancelled
-                            future.set_exception(error)
+                    for stream_id in chunks:
+                        for message in self._queues.pop(stream_id, ()):
+                            if not message.future.done():
+                                message.future.set_exception(error)
                 else:
-                    for stream_id, (_, future) in tick.items():
-                        if not future.done():
-                            future.set_result(frames[stream_id])
+                    self._deliver(frames, completed)
                 for stream_id in self._closing:
                     self.scheduler.close(stream_id)
                 self._closing.clear()
@@ -156,7 +242,7 @@ class StreamingServer:
     def __init__(self, model: StreamingModel, settings: ServeSettings) -> None:
         self.model = model
         self.settings = settings
-        self.ticks = Ticks(StreamScheduler(model))
+        self.ticks = Ticks(StreamScheduler(model), settings.tick_s, settings.max_tick_audio_s)
         self.active = 0
 
     async def start(self, host: str, port: int) -> Server:
@@ -166,6 +252,7 @@ class StreamingServer:
             host,
             port,
             max_size=self.settings.unread_message_bytes,
+            max_queue=self.settings.max_queue,
             ping_interval=None,
             logger=LIBRARY_LOG,
         )
@@ -174,6 +261,11 @@ class StreamingServer:
         """One client, from its header to its close."""
         host, port = connection.remote_address[:2]
         record = _Connection(f"{host}:{port}")
+        if self.active >= self.settings.max_connections:
+            message = f"the server is full ({self.settings.max_connections} connections, max_connections); try later"
+            await self._refuse(connection, message, TRY_LATER)
+            log.info("%s: refused: %s", record.peer, message)
+            return
         self.active += 1
         try:
             outcome = await self._stream(connection, record)
@@ -188,7 +280,7 @@ class StreamingServer:
             await self._refuse(connection, f"internal error: {error}", 1011)
         finally:
             self.active -= 1
-        log.info("%s", record.summary(outcome))
+        log.info("%s", record.summary(outcome, self.settings.behind_s))
 
     async def _stream(self, connection: ServerConnection, record: _Connection) -> str:
         try:
@@ -216,8 +308,9 @@ class StreamingServer:
             message = await self._receive(connection)
             if isinstance(message, str):
                 self._check_end(message)
+                arrived = time.perf_counter()
                 values = await self.ticks.compute(stream_id, None)
-                await self._send_frames(connection, record, chunk, values)
+                await self._send_frames(connection, record, chunk, values, arrived)
                 await connection.send(json.dumps({"type": "end", "frames": record.frames}))
                 await connection.close()
                 return "finished"
@@ -233,10 +326,9 @@ class StreamingServer:
             except InputError as error:
                 raise _Refusal(str(error), UNSUPPORTED) from None
             record.samples += samples.shape[0]
-            began = time.perf_counter()
+            arrived = time.perf_counter()
             values = await self.ticks.compute(stream_id, samples)
-            record.latencies.append(time.perf_counter() - began)
-            await self._send_frames(connection, record, chunk, values)
+            await self._send_frames(connection, record, chunk, values, arrived)
             chunk += 1
 
     async def _receive(self, connection: ServerConnection) -> str | bytes:
@@ -265,10 +357,13 @@ class StreamingServer:
             raise _Refusal('after the header, text messages must be {"type": "end"}', POLICY)
 
     async def _send_frames(
-        self, connection: ServerConnection, record: _Connection, chunk: int, values
+        self, connection: ServerConnection, record: _Connection, chunk: int, values, arrived: float
     ) -> None:
+        """Send message `chunk`'s frames; each frame's lateness is counted from `arrived`, when that
+        message was read (perf_counter seconds)."""
         await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
         record.frames += values.shape[0]
+        record.lateness += [time.perf_counter() - arrived] * values.shape[0]
 
     @staticmethod
     async def _refuse(connection: ServerConnection, message: str, code: int) -> None:
@@ -292,6 +387,11 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
         unread_message_bytes=int(cfg.unread_message_bytes),
         idle_timeout_s=float(cfg.idle_timeout_s),
         limits=limits,
+        tick_s=float(cfg.tick_ms) / 1000,
+        max_tick_audio_s=float(cfg.max_tick_audio_s),
+        max_connections=int(cfg.max_connections),
+        max_queue=int(cfg.max_queue),
+        behind_s=float(cfg.behind_s),
     )
 
 

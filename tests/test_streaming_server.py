@@ -30,7 +30,15 @@ LIMITS = StreamLimits(
     min_sample_rate=8000, max_sample_rate=48000, max_channels=2, max_message_s=0.25, max_amplitude=16.0
 )
 SETTINGS = ServeSettings(
-    max_message_bytes=16384, unread_message_bytes=32768, idle_timeout_s=0.5, limits=LIMITS
+    max_message_bytes=16384,
+    unread_message_bytes=32768,
+    idle_timeout_s=0.5,
+    limits=LIMITS,
+    tick_s=0.02,
+    max_tick_audio_s=0.06,
+    max_connections=8,
+    max_queue=4,
+    behind_s=0.1,
 )
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
