@@ -70,14 +70,21 @@ async def settled(server: StreamingServer) -> int:
     return server.active
 
 
-async def client(url: str, samples: np.ndarray) -> tuple[dict, list[dict]]:
-    """Stream `samples` (float32 at RATE) in 20 ms messages: (the hierarchy reply, every frame)."""
+async def client(
+    url: str, samples: np.ndarray, size: int = CHUNK, paced: bool = False, delay_s: float = 0.0
+) -> tuple[dict, list[dict]]:
+    """Stream `samples` (float32 at RATE) in messages of `size` samples, each after the previous
+    reply (`paced`: also no earlier than its audio's time, from `delay_s` on): (the hierarchy
+    reply, every frame)."""
+    await asyncio.sleep(delay_s)
     async with connect(url) as connection:
         await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
         hierarchy = json.loads(await connection.recv())
-        frames = []
-        for chunk, start in enumerate(range(0, samples.shape[0], CHUNK)):
-            await connection.send(samples[start : start + CHUNK].astype("<f4").tobytes())
+        frames, began = [], asyncio.get_running_loop().time()
+        for chunk, start in enumerate(range(0, samples.shape[0], size)):
+            if paced:
+                await asyncio.sleep(began + start / RATE - asyncio.get_running_loop().time())
+            await connection.send(samples[start : start + size].astype("<f4").tobytes())
             reply = json.loads(await connection.recv())
             assert reply["type"] == "frames" and reply["chunk"] == chunk
             frames += reply["frames"]
@@ -125,6 +132,74 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
     assert len(lines) == 4 and all("p95" in line and "30 frames" in line for line in lines)
     # one line per connection: none of the WebSocket library's own open and close lines
     assert not [r for r in caplog.records if "connection" in r.getMessage() and r.name != "gesture.serve"]
+
+
+def recording_ticks(server: StreamingServer) -> list[dict[int, int]]:
+    """Each tick's samples per stream (-1: its end), recorded as the server steps them."""
+    ticks, step = [], server.ticks.scheduler.step
+
+    def recorded(chunks):
+        ticks.append({i: -1 if chunk is None else chunk.shape[0] for i, chunk in chunks.items()})
+        return step(chunks)
+
+    server.ticks.scheduler.step = recorded
+    return ticks
+
+
+def test_out_of_phase_real_time_clients_are_stepped_together(model):
+    async def scenario(server, url):
+        ticks = recording_ticks(server)
+        paced = [client(url, speech_like(0.5, seed), paced=True, delay_s=0.007 * seed) for seed in range(3)]
+        await asyncio.gather(*paced)
+        return ticks
+
+    ticks = run_with_server(model, scenario)
+    # ticks once all three are streaming and before the first ends: all of them together, mostly
+    middle = [tick for tick in ticks[3:-3] if -1 not in tick.values()]
+    assert np.mean([len(tick) == 3 for tick in middle]) > 0.5
+
+
+def test_a_client_faster_than_real_time_gets_a_ticks_share_and_does_not_delay_the_others(model):
+    big = min(round(LIMITS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)  # largest message allowed
+    share = round(SETTINGS.max_tick_audio_s * RATE)
+
+    async def scenario(server, url):
+        ticks = recording_ticks(server)
+        fast = asyncio.create_task(client(url, speech_like(3.0, 7), size=big))
+        await asyncio.sleep(0.1)  # the fast client is streaming
+        waits = []
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+            await connection.recv()
+            for start in range(0, 10 * CHUNK, CHUNK):
+                before = len(ticks)
+                await connection.send(speech_like(0.2, 3)[start : start + CHUNK].astype("<f4").tobytes())
+                await connection.recv()
+                waits.append(len(ticks) - before)
+        await fast
+        return ticks, waits
+
+    ticks, waits = run_with_server(model, scenario)
+    assert max(n for tick in ticks for n in tick.values()) <= share  # no stream took over a tick's share
+    assert max(waits) <= 2  # each real-time message was answered by the tick after it arrived
+    assert sum(0 in tick for tick in ticks) >= 3.0 * RATE / share  # the fast stream (id 0) waited its turns
+
+
+def test_a_connection_beyond_max_connections_is_refused(model):
+    settings = ServeSettings(**{**SETTINGS.__dict__, "max_connections": 1})
+
+    async def scenario(server, url):
+        async with connect(url) as first:
+            await first.send(HEADER)
+            await first.recv()
+            async with connect(url) as second:
+                reply = json.loads(await second.recv())
+                await second.wait_closed()
+        return reply, second.close_code, await settled(server)
+
+    reply, code, active = run_with_server(model, scenario, settings)
+    assert reply["type"] == "error" and "max_connections" in reply["message"] and code == 1013
+    assert active == 0
 
 
 def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
