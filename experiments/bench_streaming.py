@@ -5,12 +5,11 @@ pushed through `gesture.streaming` in 33 ms chunks (one frame of audio each), as
 with float32 and with int8 decoder weights, on one torch thread. One stream
 (`StreamingGenerator`): the compute latency from a chunk's arrival (the `push` call) to its frames
 coming back, as p50 / p95 / p99; the real-time factor is the compute time over the audio's
-duration. Concurrent streams: N streams in one `StreamScheduler` (as `gesture.serve` runs them),
-each getting its next chunk every tick and all stepped together in one batch; each stream's chunk
-latency is its tick's wall time (every chunk of a tick arrives at its start), so the p95 of each
-stream is the p95 of the ticks. Each count runs `ROUNDS` times on a part of the audio, the counts
-interleaved, and the median of the rounds' p95 is reported; N streams are sustained in real time
-when that p95 stays within the chunk (33 ms) at every count up to N. Exactness: the largest difference between a stream's BVH values stepped with
+duration. Concurrent streams: N streams through the server's `Ticks` (its tick cadence and share
+from conf/serve.yaml), their messages arriving at real-time pace with staggered phases; each
+frame's lateness runs from its message's arrival to its reply. N streams are sustained when every
+stream's p95 lateness stays within `LATENESS_BOUND_S` and does not grow over the run (by at most
+`GROWTH_BOUND_S`), at every count up to N. Exactness: the largest difference between a stream's BVH values stepped with
 N - 1 others and alone (float32: float rounding; int8: a rounding may cross a quantization step,
 which free-running decoding carries on). The algorithmic latency (the features' and the encoder's
 look-ahead, `StreamingModel.algorithmic_latency_s`) comes from the config.
@@ -20,9 +19,11 @@ Run as `python -m experiments.bench_streaming [--seconds S]`.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import os
 import tempfile
 import time
+from datetime import date
 from pathlib import Path
 
 import numpy as np
@@ -34,13 +35,16 @@ from experiments.speech import speech_like
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
 from gesture.motion import Motion
+from gesture.serve import Ticks
 from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
 from gesture.synthetic.skeleton import demo_skeleton
 
-EXPERIMENT, SECONDS, STREAM_COUNTS, ROUNDS = "genea22_streaming", 10.0, (1, 2, 4, 6, 8, 12, 16), 3
-LATENCY_GOAL_S, STREAMS_GOAL = 0.4, 4
+EXPERIMENT, SECONDS, CONCURRENT_S, STREAM_COUNTS = "genea22_streaming", 10.0, 6.0, (1, 2, 4, 6, 8)
+LATENCY_GOAL_S, STREAMS_GOAL, LATENESS_BOUND_S, GROWTH_BOUND_S = 0.4, 4, 0.1, 0.05
 """Goals: algorithmic latency at most 0.4 s; p95 compute per chunk within the chunk (33 ms);
-at least 4 concurrent real-time streams on 2 cores."""
+at least 4 concurrent real-time streams on 2 cores. N streams are sustained when every stream's
+p95 frame lateness is within LATENESS_BOUND_S (a tick's wait plus its compute, with room) and no
+stream's lateness grew by more than GROWTH_BOUND_S over the run."""
 
 
 def paper_checkpoint(path: Path, experiment: str) -> Path:
@@ -89,19 +93,44 @@ def stage_costs(model, audio: np.ndarray, chunk: int) -> dict[str, float]:
     return {name: seconds / generator.frames_out * 1e3 for name, seconds in spent.items()}
 
 
-def concurrent(model, audios: list[np.ndarray], chunk: int) -> tuple[np.ndarray, list[np.ndarray]]:
-    """All `audios` streamed together through one scheduler, a chunk of each per tick: the wall
-    seconds of each tick, and each stream's frames."""
-    scheduler = StreamScheduler(model)
-    ids = [scheduler.open() for _ in audios]
-    ticks, frames = [], [[] for _ in audios]
-    for start in range(0, audios[0].shape[0] - chunk + 1, chunk):
+def concurrent(
+    model, audios: list[np.ndarray], chunk: int, tick_s: float, max_tick_audio_s: float
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """All `audios` streamed together the way `gesture.serve` runs them: through one `Ticks`, each
+    stream's `chunk`-sample messages arriving at real-time pace with its own phase (stream k starts
+    k / len(audios) of a chunk later), each sent once its previous reply came back (as a real-time
+    client does). Returns each frame's lateness (seconds from its message's arrival, or its due time
+    when the previous reply was later, to its reply), in message order `(streams, frames)` flattened
+    per stream, and each stream's frames."""
+    ticks = Ticks(StreamScheduler(model), tick_s, max_tick_audio_s)
+    chunk_s = chunk / model.sample_rate
+
+    async def one(k: int, audio: np.ndarray, began: float) -> tuple[list[float], np.ndarray]:
+        stream_id = ticks.scheduler.open()
+        lateness, frames = [], []
+        for j, start in enumerate(range(0, audio.shape[0] - chunk + 1, chunk)):
+            due = began + (k / len(audios) + j + 1) * chunk_s  # when the message's audio is complete
+            await asyncio.sleep(due - time.perf_counter())
+            arrived = max(due, time.perf_counter())
+            values = await ticks.compute(stream_id, audio[start : start + chunk])
+            lateness += [time.perf_counter() - arrived] * values.shape[0]
+            frames.append(values)
+        ticks.close(stream_id)
+        return lateness, np.concatenate(frames)
+
+    async def run() -> list[tuple[list[float], np.ndarray]]:
         began = time.perf_counter()
-        out = scheduler.step({i: audio[start : start + chunk] for i, audio in zip(ids, audios, strict=True)})
-        ticks.append(time.perf_counter() - began)
-        for k, i in enumerate(ids):
-            frames[k].append(out[i])
-    return np.array(ticks), [np.concatenate(f) for f in frames]
+        return await asyncio.gather(*(one(k, audio, began) for k, audio in enumerate(audios)))
+
+    results = asyncio.run(run())
+    ticks.pool.shutdown()
+    return [np.array(lateness) for lateness, _ in results], [frames for _, frames in results]
+
+
+def growth(lateness: np.ndarray) -> float:
+    """Seconds by which a stream's frame lateness grew from its first quarter of frames to its last."""
+    quarter = max(1, lateness.shape[0] // 4)
+    return float(lateness[-quarter:].mean() - lateness[:quarter].mean())
 
 
 def main(seconds: float = SECONDS) -> BenchReport:
@@ -115,9 +144,11 @@ def main(seconds: float = SECONDS) -> BenchReport:
     chunk_s = chunk / model.sample_rate
     audios = [speech_like(seconds, model.sample_rate, seed) for seed in range(max(STREAM_COUNTS))]
     warm = speech_like(2.0, model.sample_rate, seed=100)
-    round_samples = audios[0].shape[0] // ROUNDS
+    serve = compose_config("serve", ["checkpoint=unused"])
+    tick_s, share_s = float(serve.tick_ms) / 1000, float(serve.max_tick_audio_s)
+    run_samples = round(min(CONCURRENT_S, seconds) * model.sample_rate)
     rows = ["| precision | p50 ms | p95 ms | p99 ms | RTF | " + " | ".join(
-        f"p95 ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | largest difference together vs alone | ms per frame by step, one stream |",
+        f"p95 lateness / growth ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | largest difference together vs alone | ms per frame by step, one stream |",
         "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|---|---|"]  # fmt: skip
     targets = [
         Target(
@@ -132,20 +163,23 @@ def main(seconds: float = SECONDS) -> BenchReport:
         latencies = chunk_latencies(StreamingGenerator(each), audios[0], chunk)
         p50, p95, p99 = np.percentile(latencies, [50, 95, 99]) * 1e3
         alone = StreamingGenerator(each).push(audios[0])
-        rounds, difference = {n: [] for n in STREAM_COUNTS}, 0.0
-        for _ in range(ROUNDS):  # the counts interleaved, so that the machine's load drifts over all alike
-            for n in STREAM_COUNTS:
-                times, frames = concurrent(each, [a[:round_samples] for a in audios[:n]], chunk)
-                rounds[n].append(np.percentile(times, 95))
-                shared = min(frames[0].shape[0], alone.shape[0])
-                if shared:
-                    difference = max(difference, float(np.abs(frames[0][:shared] - alone[:shared]).max()))
-        ticks = {n: float(np.median(p95s)) for n, p95s in rounds.items()}
-        sustained = max(
-            [n for n in STREAM_COUNTS if all(ticks[m] <= chunk_s for m in STREAM_COUNTS if m <= n)], default=0
-        )
+        lateness, growths, difference, sustained = {}, {}, 0.0, 0
+        for n in STREAM_COUNTS:  # real time: each count takes CONCURRENT_S seconds
+            each_lateness, frames = concurrent(
+                each, [a[:run_samples] for a in audios[:n]], chunk, tick_s, share_s
+            )
+            lateness[n] = max(float(np.percentile(late, 95)) for late in each_lateness)
+            growths[n] = max(growth(late) for late in each_lateness)
+            shared = min(frames[0].shape[0], alone.shape[0])
+            difference = max(difference, float(np.abs(frames[0][:shared] - alone[:shared]).max()))
+            if lateness[n] > LATENESS_BOUND_S or growths[n] > GROWTH_BOUND_S:
+                break  # more streams only fall further behind
+            sustained = n
         rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
-        cells = " | ".join(f"{tick * 1e3:.1f}" for tick in ticks.values())
+        cells = " | ".join(
+            f"{lateness[n] * 1e3:.0f} / {growths[n] * 1e3:+.0f}" if n in lateness else "not run"
+            for n in STREAM_COUNTS
+        )
         stages = stage_costs(each, audios[0], chunk)
         split = ", ".join(f"{name} {ms:.1f}" for name, ms in stages.items())
         rows.append(
@@ -154,8 +188,8 @@ def main(seconds: float = SECONDS) -> BenchReport:
         )
         limit = (
             f"one stream per frame, ms: {split}; N streams stepped together share each decoder weight "
-            f"read, p95 tick {' / '.join(f'{t * 1e3:.0f}' for t in ticks.values())} ms at "
-            f"{' / '.join(str(n) for n in STREAM_COUNTS)} streams, on 2 cores other jobs share "
+            f"read, worst stream's p95 frame lateness {' / '.join(f'{t * 1e3:.0f}' for t in lateness.values())} ms "
+            f"at {' / '.join(str(n) for n in lateness)} streams, on 2 cores other jobs share "
             f"(load average {load_before:.1f})"
         )
         targets.append(
@@ -178,11 +212,16 @@ def main(seconds: float = SECONDS) -> BenchReport:
             )  # fmt: skip
         )
     markdown = (
-        f"{seconds:.0f} s of audio per case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
+        f"{date.today().isoformat()}. {seconds:.0f} s of audio per single-stream case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
         f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s; machine load "
         f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
-        "that other jobs share. The p95 of N streams is each stream's p95 chunk latency (a tick's wall time), "
-        f"the median of {ROUNDS} rounds of {seconds / ROUNDS:.1f} s.\n\n" + "\n".join(rows)
+        "that other jobs share. N streams: the server's ticks (`gesture.serve.Ticks`, tick "
+        f"{tick_s * 1e3:.1f} ms, at most {share_s:g} s of each stream per tick), each stream's messages arriving "
+        f"at real-time pace for {min(CONCURRENT_S, seconds):.0f} s, phases staggered by 1/N of a chunk; cells: "
+        "the worst stream's p95 frame lateness (from its message's arrival to its reply) / how much its lateness "
+        f"grew from the first quarter to the last; sustained: p95 within {LATENESS_BOUND_S * 1e3:.0f} ms and growth "
+        f"within {GROWTH_BOUND_S * 1e3:.0f} ms at every count up to N (counts after the first failure not run)."
+        "\n\n" + "\n".join(rows)
     )
     return BenchReport(markdown, targets)
 
