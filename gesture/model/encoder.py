@@ -166,11 +166,11 @@ class TransformerEncoder(nn.Module):
             x = block(x, key_mask)
         return x
 
-    def embed(self, audio: torch.Tensor, first_position: int = 0) -> torch.Tensor:
+    def embed(self, audio: torch.Tensor) -> torch.Tensor:
         """The first block's input: `audio (B, T, audio_dim)` -> `(B, T, model_dim)`, the embedding
-        plus the positions `first_position`.. (frame 0 of the input is position 0), then dropout."""
+        plus the positions 0..T-1, then dropout."""
         positions = sinusoidal_positional_encoding(
-            audio.shape[1], self.model_dim, device=audio.device, dtype=audio.dtype, first=first_position
+            audio.shape[1], self.model_dim, device=audio.device, dtype=audio.dtype
         )
         return self.dropout(self.embedding(audio) + positions)
 

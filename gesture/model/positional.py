@@ -13,16 +13,17 @@ def sinusoidal_positional_encoding(
     *,
     device: torch.device | None = None,
     dtype: torch.dtype = torch.float32,
-    first: int = 0,
 ) -> torch.Tensor:
-    """The encoding of positions first..first+length-1: `(length, dim)` of `dtype`.
+    """The encoding of positions 0..length-1: `(length, dim)` of `dtype`.
 
     Column 2i holds sin(pos / 10000^(2i/dim)) and column 2i+1 the cosine of the same angle, so the
     frequencies span wavelengths from 2*pi to 10000*2*pi frames. Computed in float64, then cast.
     """
     if length < 0 or dim < 1:
-        raise ValueError(f"positional.py: length must be >= 0 and dim >= 1, got length={length}, dim={dim}")
-    positions = torch.arange(first, first + length, dtype=torch.float64, device=device)[:, None]
+        raise ValueError(
+            f"a positional encoding needs length >= 0 and dim >= 1, got length={length}, dim={dim}"
+        )
+    positions = torch.arange(length, dtype=torch.float64, device=device)[:, None]
     frequencies = torch.exp(
         torch.arange(0, dim, 2, dtype=torch.float64, device=device) * (-math.log(10000.0) / dim)
     )

@@ -123,12 +123,6 @@ class StreamingEncoder:
             self._attend(k, block, windows)
         return [self._collect(track) for track in tracks]
 
-    def finish(self, tracks: Sequence[EncoderTrack]) -> list[torch.Tensor]:
-        like = self.encoder.embedding.weight
-        return self.push(
-            tracks, [like.new_zeros(0, self.encoder.audio_dim)] * len(tracks), [True] * len(tracks)
-        )
-
     def _take(
         self, track: EncoderTrack, audio: torch.Tensor
     ) -> list[tuple[_WindowEncoding, int, torch.Tensor]]:
