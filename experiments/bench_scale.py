@@ -4,23 +4,28 @@ Demo datasets (`python -m gesture.synthetic output=OUT minutes=M seed=0`) of `SI
 training audio (modest sizes: the benchmark machine has 2 cores, often shared), with the GENEA 2022
 data settings (`+experiment=genea22`). Each measurement runs in a fresh process and times only the
 data calls: cold = `prepare_data()` + `setup("fit")` on an empty cache (features computed by
-`data.cache_workers` processes, one per core; the fastest of `COLD_RUNS`), warm = the same on the
-filled cache, epoch = a warm setup, then one epoch of the train loader with `data.num_workers=2`.
-Memory is read from /proc every `SAMPLE_S` seconds over the process and its children (caching and
-loader workers): peak RSS of the largest process (which counts the cache pages it maps), and the
-peak private memory of all of them (anonymous PSS summed: pages a fork shares count once). Each
-quantity gets a least-squares line in the hours of training audio, projected to 18 hours beside the
-goals. Under DDP the ranks of a node map one cache, so N ranks hold N x the private memory and the
-cache once: the DDP row is `(4 private + cache) / (1 private + cache)`, with the epoch's private
-memory and the cache size. The cold row of CPU seconds (the process and its caching workers) does
-not depend on what else runs on the cores. The machine's load average during each phase is printed
-under the table (its cores are shared).
-Run as `python -m experiments.bench_scale`.
+`data.cache_workers` processes, one per core; the fastest of `COLD_RUNS`, and its CPU seconds,
+which other jobs on the cores do not change), warm = the same on the filled cache, epoch = a warm
+setup, then one epoch of the train loader with `data.num_workers=2`. Memory is read from /proc every
+`SAMPLE_S` seconds over the process and its children (caching and loader workers): peak RSS of the
+largest process (which counts the cache pages it maps), and the peak private memory of all of them
+(anonymous PSS summed: pages a fork shares count once). Each quantity gets a least-squares line in
+the hours of training audio, projected to 18 hours beside the goals. Those datasets are of 1-minute
+recordings; a caching worker holds one recording at a time, so cold memory grows with recording
+length instead: one more cold run, on recordings of `LONG_RECORDING_MIN` minutes (GENEA 2022's
+longest), gives the peak per worker, and times the workers (one per core) give the machine's.
+The DDP rows are computed, not measured with N ranks: the ranks of a node map one cache, so by
+this model N ranks hold N x one rank's private memory (measured: the epoch's, which covers the data
+pipeline only, no model, optimizer or activations) and the cache (measured: its size) once;
+counting the cache the ratio is `(4 private + cache) / (private + cache)`, beyond it `4 private /
+private`, 4 whatever the sizes.
+Run as `python -m experiments.bench_scale` (or `python -m experiments.run_benchmarks scale`).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import resource
@@ -38,6 +43,7 @@ from experiments.targets import BenchReport, Target
 
 REPO = Path(__file__).resolve().parents[1]
 SIZES_MIN = (5.0, 10.0, 20.0)
+LONG_RECORDING_MIN = 9.0
 DEMO_SEED = 0
 GENEA_HOURS = 18.0
 SAMPLE_S = 0.05
@@ -115,13 +121,11 @@ def memory_kb(pid: int) -> tuple[int, int]:
 
 @dataclass
 class Measurement:
-    """One phase at one size: seconds (setup, epoch), peaks in GB and the machine's 1-minute load
-    average (lowest, highest) while it ran."""
+    """One phase at one size: seconds (setup, epoch, setup's CPU) and peaks in GB."""
 
     setup_s: float
     peak_rss_gb: float
     peak_private_gb: float
-    load: tuple[float, float]
     epoch_s: float = 0.0
     setup_cpu_s: float = 0.0
 
@@ -136,9 +140,7 @@ def run_phase(phase: str, root: Path, cache: Path, fresh: bool = False) -> Measu
         command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
     )
     peak_rss = peak_private = 0
-    loads = []
     while process.poll() is None:
-        loads.append(os.getloadavg()[0])
         samples = [memory_kb(pid) for pid in process_tree(process.pid)]
         peak_rss = max(peak_rss, max(rss for rss, _ in samples))
         peak_private = max(peak_private, sum(private for _, private in samples))
@@ -148,28 +150,16 @@ def run_phase(phase: str, root: Path, cache: Path, fresh: bool = False) -> Measu
         raise RuntimeError(f"bench_scale {phase} on {root} failed (exit {process.returncode})")
     result = json.loads(output.strip().splitlines()[-1])
     gb = 1024**2
-    load = (min(loads), max(loads)) if loads else (0.0, 0.0)
     return Measurement(
-        result["setup_s"],
-        peak_rss / gb,
-        peak_private / gb,
-        load,
-        result.get("epoch_s", 0.0),
-        result["setup_cpu_s"],
+        result["setup_s"], peak_rss / gb, peak_private / gb, result.get("epoch_s", 0.0), result["setup_cpu_s"]
     )
 
 
 def fastest(runs: list[Measurement]) -> Measurement:
-    """The fastest run's times, the highest memory peaks and the load range of all `runs`."""
+    """The fastest run's times and the highest memory peaks of all `runs`."""
     best = min(runs, key=lambda m: m.setup_s)
-    return Measurement(
-        best.setup_s,
-        max(m.peak_rss_gb for m in runs),
-        max(m.peak_private_gb for m in runs),
-        (min(m.load[0] for m in runs), max(m.load[1] for m in runs)),
-        best.epoch_s,
-        min(m.setup_cpu_s for m in runs),
-    )
+    peak_rss, peak_private = max(m.peak_rss_gb for m in runs), max(m.peak_private_gb for m in runs)
+    return Measurement(best.setup_s, peak_rss, peak_private, best.epoch_s, min(m.setup_cpu_s for m in runs))
 
 
 def folder_gb(folder: Path) -> float:
@@ -189,24 +179,31 @@ def projected(hours: list[float], values: list[float]) -> tuple[float, float]:
     return float(slope), float(intercept + slope * GENEA_HOURS)
 
 
+def build_demo(root: Path, *settings: str) -> None:
+    subprocess.run(
+        [sys.executable, "-m", "gesture.synthetic", f"output={root}", f"seed={DEMO_SEED}", *settings],
+        cwd=REPO, check=True, capture_output=True,
+    )  # fmt: skip
+
+
 def main() -> BenchReport:
     rows: dict[str, list[float]] = {}
     hours: list[float] = []
-    loads: dict[str, list[float]] = {phase: [] for phase in PHASES}
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as scratch:
+        long_root = Path(scratch) / "demo_long"
+        build_demo(long_root, f"minutes={LONG_RECORDING_MIN}", f"recording_minutes={LONG_RECORDING_MIN}",
+                   "eval_recordings=1")  # fmt: skip
+        long = run_phase("cold", long_root, Path(scratch) / "cache_long")
         for minutes in SIZES_MIN:
             root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
-            subprocess.run(
-                [sys.executable, "-m", "gesture.synthetic", f"output={root}", f"minutes={minutes}",
-                 f"seed={DEMO_SEED}"], cwd=REPO, check=True, capture_output=True,
-            )  # fmt: skip
+            build_demo(root, f"minutes={minutes}")
             hours.append(training_hours(root))
             colds = [run_phase("cold", root, cache, fresh=True) for _ in range(COLD_RUNS)]
             measured = {"cold": fastest(colds)} | {
                 phase: run_phase(phase, root, cache) for phase in PHASES[1:]
             }
             for phase, m in measured.items():
-                loads[phase] += m.load
                 rows.setdefault(f"{phase} setup (s)", []).append(m.setup_s)
                 rows.setdefault(f"{phase}: peak RSS of one process (GB)", []).append(m.peak_rss_gb)
                 rows.setdefault(f"{phase}: peak private memory, all processes (GB)", []).append(
@@ -225,23 +222,45 @@ def main() -> BenchReport:
         lines.append(
             f"| {name} | " + " | ".join(f"{v:.3g}" for v in values) + f" | {slope:.3g} | {at_genea:.3g} |"
         )
-    cold_load = (min(loads["cold"]), max(loads["cold"]))
-    lines.append(
-        f"\nLoad average (1 minute) on the {os.cpu_count()} cores, which other jobs share: "
-        + ", ".join(f"{phase} {min(v):.1f}-{max(v):.1f}" for phase, v in loads.items())
-        + "."
-    )
-    return BenchReport("\n".join(lines), targets(fits, cold_load))
+    short = (rows["cold setup (s)"][0], rows["cold: peak RSS of one process (GB)"][0],
+             rows["cold: peak private memory, all processes (GB)"][0])  # fmt: skip
+    lines += [
+        "",
+        f"Cold setup against recording length (3 recordings of {LONG_RECORDING_MIN:g} minutes: trn, val, tst; "
+        f"{available_workers()} caching workers):",
+        "",
+        "| recordings | cold setup (s) | cold: peak RSS of one process (GB) | cold: peak private memory, all processes (GB) |",
+        "|---|---|---|---|",
+        f"| 1 minute ({SIZES_MIN[0]:g} min of training audio) | {short[0]:.3g} | {short[1]:.3g} | {short[2]:.3g} |",
+        f"| {LONG_RECORDING_MIN:g} minutes | {long.setup_s:.3g} | {long.peak_rss_gb:.3g} | {long.peak_private_gb:.3g} |",
+        "",
+        f"(run {datetime.date.today().isoformat()} on {os.cpu_count()} cores, 1-minute load average "
+        f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after; OMP_NUM_THREADS="
+        f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; `python -m experiments.run_benchmarks scale`)",
+    ]  # fmt: skip
+    return BenchReport("\n".join(lines), targets(fits, long, short[1]))
 
 
-def targets(fits: dict[str, tuple[float, float]], cold_load: tuple[float, float]) -> list[Target]:
-    """The issue's goals against the projections to 18 hours."""
+def available_workers() -> int:
+    """The caching workers of a cold setup: `data.cache_workers`, one per core by default."""
+    from gesture.data.cache import available_cores
+
+    return available_cores()
+
+
+def targets(fits: dict[str, tuple[float, float]], long: Measurement, short_rss_gb: float) -> list[Target]:
+    """The goals against the projections to 18 hours, and the cold run on long recordings (`long`;
+    `short_rss_gb`: the same peak on 1-minute recordings)."""
     at = {name: value for name, (_, value) in fits.items()}
     slope = {name: value for name, (value, _) in fits.items()}
     private, cache = at["epoch: peak private memory, all processes (GB)"], at["cache size (GB)"]
     ddp = (DDP_RANKS * private + cache) / (private + cache)
-    cold_rate = slope["cold setup (s)"]
-    cold_cpu, cores = slope["cold setup, CPU of all processes (s)"], os.cpu_count() or 1
+    workers = available_workers()
+    ddp_model = (
+        f"computed, not measured with {DDP_RANKS} ranks: {private:.2f} GB private memory per rank (interpreter, "
+        "torch, loader workers: the data pipeline only, no model, optimizer or activations)"
+    )
+    cold_rate, cold_cpu = slope["cold setup (s)"], slope["cold setup, CPU of all processes (s)"]
     rss_note = (
         "RSS counts the mapped cache pages a process touched; they are page cache, shared and reclaimable"
     )
@@ -250,15 +269,22 @@ def targets(fits: dict[str, tuple[float, float]], cold_load: tuple[float, float]
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
         Target("18 h projected: peak RSS of one process, warm setup (GB)", at["warm: peak RSS of one process (GB)"],
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
-        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's (epoch)", ddp, GOAL_DDP_RATIO, "{:.2f}",
-               limit=f"{private:.2f} GB private memory per rank (interpreter, torch, loader workers) against a "
-                     f"{cache:.2f} GB cache mapped once"),
+        Target(f"cold: peak RSS of one process, {LONG_RECORDING_MIN:g}-minute recordings (GB)", long.peak_rss_gb,
+               GOAL_RSS_GB, "{:.2f}",
+               limit=f"a caching worker holds one recording's audio, features and motion at once: {short_rss_gb:.2f} GB "
+                     f"at 1-minute recordings; x {workers} workers (one per core) = {workers * long.peak_rss_gb:.2f} GB "
+                     f"on this machine (measured, all processes: {long.peak_private_gb:.2f} GB private)"),
+        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's, counting the shared cache", ddp,
+               GOAL_DDP_RATIO, "{:.2f}", limit=f"{ddp_model}, against a {cache:.2f} GB cache mapped once"),
+        Target(f"18 h projected: {DDP_RANKS} DDP ranks' memory / one rank's, beyond the shared cache", float(DDP_RANKS),
+               GOAL_DDP_RATIO, "{:.2f}",
+               limit=f"{ddp_model}: each rank holds its own, so {DDP_RANKS} ranks hold {DDP_RANKS}x; the cache is "
+                     "the only part they share"),
         Target("18 h projected: warm setup (s)", at["warm setup (s)"], GOAL_WARM_S, "{:.1f}",
                limit=f"{slope['warm setup (s)']:.2f} s per hour of audio: scanning, keying and segmenting every recording"),
         Target("18 h projected: cold caching (s)", at["cold setup (s)"], GOAL_COLD_S, "{:.0f}",
-               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers at load average "
-                     f"{cold_load[0]:.1f}-{cold_load[1]:.1f} ({cold_cpu:.0f} CPU s per hour: {cold_cpu / cores:.0f} s "
-                     f"on {cores} idle cores): BVH number parsing, MFCCs and "
+               limit=f"{cold_rate:.0f} s per hour of audio on the cores' caching workers, {cold_cpu:.0f} CPU s "
+                     f"({cold_cpu / workers:.0f} s on {workers} idle cores): BVH number parsing, MFCCs and "
                      "resampling, pose features per recording"),
     ]  # fmt: skip
 

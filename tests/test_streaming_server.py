@@ -16,14 +16,30 @@ import pytest
 import soundfile
 from omegaconf import OmegaConf
 from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
 
-from gesture.serve import ServeSettings, StreamingServer
+import gesture.serve
+from gesture.errors import InputError
+from gesture.serve import ServeSettings, StreamingServer, serve_until_interrupted
 from gesture.stream import stream
 from gesture.streaming import StreamingGenerator, load_streaming_model
-from gesture.streaming.protocol import StreamHeader
+from gesture.streaming.protocol import StreamHeader, StreamLimits
 from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
 
-SETTINGS = ServeSettings(max_message_bytes=16384, idle_timeout_s=0.5, max_sample_rate=48000)
+LIMITS = StreamLimits(
+    min_sample_rate=8000, max_sample_rate=48000, max_channels=2, max_message_s=0.25, max_amplitude=16.0
+)
+SETTINGS = ServeSettings(
+    max_message_bytes=16384,
+    unread_message_bytes=32768,
+    idle_timeout_s=0.5,
+    limits=LIMITS,
+    tick_s=0.02,
+    max_tick_audio_s=0.06,
+    max_connections=8,
+    max_queue=4,
+    behind_s=0.1,
+)
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
 
@@ -54,14 +70,21 @@ async def settled(server: StreamingServer) -> int:
     return server.active
 
 
-async def client(url: str, samples: np.ndarray) -> tuple[dict, list[dict]]:
-    """Stream `samples` (float32 at RATE) in 20 ms messages: (the hierarchy reply, every frame)."""
+async def client(
+    url: str, samples: np.ndarray, size: int = CHUNK, paced: bool = False, delay_s: float = 0.0
+) -> tuple[dict, list[dict]]:
+    """Stream `samples` (float32 at RATE) in messages of `size` samples, each after the previous
+    reply (`paced`: also no earlier than its audio's time, from `delay_s` on): (the hierarchy
+    reply, every frame)."""
+    await asyncio.sleep(delay_s)
     async with connect(url) as connection:
         await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
         hierarchy = json.loads(await connection.recv())
-        frames = []
-        for chunk, start in enumerate(range(0, samples.shape[0], CHUNK)):
-            await connection.send(samples[start : start + CHUNK].astype("<f4").tobytes())
+        frames, began = [], asyncio.get_running_loop().time()
+        for chunk, start in enumerate(range(0, samples.shape[0], size)):
+            if paced:
+                await asyncio.sleep(began + start / RATE - asyncio.get_running_loop().time())
+            await connection.send(samples[start : start + size].astype("<f4").tobytes())
             reply = json.loads(await connection.recv())
             assert reply["type"] == "frames" and reply["chunk"] == chunk
             frames += reply["frames"]
@@ -77,7 +100,7 @@ async def refused(url: str, *messages: str | bytes) -> tuple[dict, int]:
     async with connect(url, max_size=None) as connection:
         for message in messages:
             await connection.send(message)
-        if messages[0] == HEADER:
+        if messages[0] in (HEADER, F32_HEADER):
             assert json.loads(await connection.recv())["type"] == "hierarchy"
         reply = json.loads(await connection.recv())
         await connection.wait_closed()
@@ -94,7 +117,7 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
         results = await asyncio.gather(*(client(url, audio) for audio in audios))
         return results, await settled(server), server.ticks.scheduler.streams
 
-    caplog.set_level(logging.INFO, logger="gesture.serve")
+    caplog.set_level(logging.INFO)
     results, active, streams = run_with_server(model, scenario)
     assert active == 0 and streams == {}  # every stream freed
     assert max(ticks) > 1  # the clients' chunks were stepped together
@@ -107,6 +130,76 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
         np.testing.assert_allclose([f["values"] for f in frames], expected, atol=1e-4)
     lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
     assert len(lines) == 4 and all("p95" in line and "30 frames" in line for line in lines)
+    # one line per connection: none of the WebSocket library's own open and close lines
+    assert not [r for r in caplog.records if "connection" in r.getMessage() and r.name != "gesture.serve"]
+
+
+def recording_ticks(server: StreamingServer) -> list[dict[int, int]]:
+    """Each tick's samples per stream (-1: its end), recorded as the server steps them."""
+    ticks, step = [], server.ticks.scheduler.step
+
+    def recorded(chunks):
+        ticks.append({i: -1 if chunk is None else chunk.shape[0] for i, chunk in chunks.items()})
+        return step(chunks)
+
+    server.ticks.scheduler.step = recorded
+    return ticks
+
+
+def test_out_of_phase_real_time_clients_are_stepped_together(model):
+    async def scenario(server, url):
+        ticks = recording_ticks(server)
+        paced = [client(url, speech_like(0.5, seed), paced=True, delay_s=0.007 * seed) for seed in range(3)]
+        await asyncio.gather(*paced)
+        return ticks
+
+    ticks = run_with_server(model, scenario)
+    # ticks once all three are streaming and before the first ends: all of them together, mostly
+    middle = [tick for tick in ticks[3:-3] if -1 not in tick.values()]
+    assert np.mean([len(tick) == 3 for tick in middle]) > 0.5
+
+
+def test_a_client_faster_than_real_time_gets_a_ticks_share_and_does_not_delay_the_others(model):
+    big = min(round(LIMITS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)  # largest message allowed
+    share = round(SETTINGS.max_tick_audio_s * RATE)
+
+    async def scenario(server, url):
+        ticks = recording_ticks(server)
+        fast = asyncio.create_task(client(url, speech_like(3.0, 7), size=big))
+        await asyncio.sleep(0.1)  # the fast client is streaming
+        waits = []
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+            await connection.recv()
+            for start in range(0, 10 * CHUNK, CHUNK):
+                before = len(ticks)
+                await connection.send(speech_like(0.2, 3)[start : start + CHUNK].astype("<f4").tobytes())
+                await connection.recv()
+                waits.append(len(ticks) - before)
+        await fast
+        return ticks, waits
+
+    ticks, waits = run_with_server(model, scenario)
+    assert max(n for tick in ticks for n in tick.values()) <= share  # no stream took over a tick's share
+    assert max(waits) <= 2  # each real-time message was answered by the tick after it arrived
+    assert sum(0 in tick for tick in ticks) >= 3.0 * RATE / share  # the fast stream (id 0) waited its turns
+
+
+def test_a_connection_beyond_max_connections_is_refused(model):
+    settings = ServeSettings(**{**SETTINGS.__dict__, "max_connections": 1})
+
+    async def scenario(server, url):
+        async with connect(url) as first:
+            await first.send(HEADER)
+            await first.recv()
+            async with connect(url) as second:
+                reply = json.loads(await second.recv())
+                await second.wait_closed()
+        return reply, second.close_code, await settled(server)
+
+    reply, code, active = run_with_server(model, scenario, settings)
+    assert reply["type"] == "error" and "max_connections" in reply["message"] and code == 1013
+    assert active == 0
 
 
 def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
@@ -129,6 +222,7 @@ def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
 
 
 HEADER = StreamHeader(RATE, 1, "s16le").to_json()
+F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
 
 
 @pytest.mark.parametrize(
@@ -138,6 +232,10 @@ HEADER = StreamHeader(RATE, 1, "s16le").to_json()
         ([b"\x00\x01"], "JSON text header", 1008),
         (['{"sample_rate": 24000, "channels": 1, "format": "mp3"}'], "format must be one of", 1008),
         (['{"sample_rate": -5, "format": "s16le"}'], "sample_rate", 1008),
+        (['{"sample_rate": 100, "format": "s16le"}'], "in 8000..48000 (min_sample_rate", 1008),
+        (['{"sample_rate": 24000, "channels": 3, "format": "s16le"}'], "1 to 2 (max_channels)", 1008),
+        ([HEADER, bytes(2 * 7200)], "0.3 s is over the limit of 0.25 s (max_message_s)", 1009),
+        ([F32_HEADER, np.full(240, 1e19, "<f4").tobytes()], "beyond +-16 (max_amplitude", 1003),
         ([HEADER, b"\x00\x01\x02"], "not whole s16le samples", 1003),
         ([HEADER, bytes(20000)], "over the limit of 16384", 1009),
         ([HEADER, "hello"], '{"type": "end"}', 1008),
@@ -148,6 +246,10 @@ HEADER = StreamHeader(RATE, 1, "s16le").to_json()
         "binary-header",
         "wrong-format",
         "bad-rate",
+        "low-rate",
+        "channels",
+        "long-message",
+        "out-of-range",
         "torn-sample",
         "oversized",
         "bad-text",
@@ -181,3 +283,52 @@ def test_stream_command_writes_the_motion_through_the_server_and_in_process(mode
     assert Path(tmp_path / "served.bvh").read_text() == Path(tmp_path / "local.bvh").read_text()
     assert local.motion.num_frames == served.motion.num_frames == 18
     assert served.latencies.shape == (-(-audio.shape[0] // CHUNK),)
+
+
+def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model):
+    async def scenario(server, url):
+        async with connect(url, max_size=None) as connection:
+            await connection.send(HEADER)
+            await connection.recv()
+            await connection.send(bytes(SETTINGS.unread_message_bytes + 2))
+            with pytest.raises(ConnectionClosed):
+                await connection.recv()
+            return connection.close_code, connection.close_reason, await settled(server)
+
+    code, reason, active = run_with_server(model, scenario)
+    assert code == 1009 and str(SETTINGS.unread_message_bytes) in reason and active == 0
+
+
+def test_the_hierarchy_gives_the_latency_at_the_clients_rate(model):
+    async def scenario(server, url):
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(8000, 1, "s16le").to_json())
+            return json.loads(await connection.recv())
+
+    hierarchy = run_with_server(model, scenario)
+    assert hierarchy["algorithmic_latency_s"] == model.latency_s(8000) > model.algorithmic_latency_s
+
+
+def test_ctrl_c_stops_the_server_with_a_log_line(monkeypatch, caplog):
+    async def interrupted(cfg):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(gesture.serve, "serve_until_stopped", interrupted)
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    serve_until_interrupted(OmegaConf.create({}))
+    assert any("stopped" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize(
+    ("seconds", "chunk_ms", "problem"), [(0.01, 20, "shorter than one motion frame"), (0.5, 0, "chunk_ms")]
+)
+def test_stream_command_refuses_audio_without_a_frame_and_empty_chunks(
+    model, tmp_path, seconds, chunk_ms, problem
+):
+    wav = tmp_path / "speech.wav"
+    soundfile.write(wav, speech_like(seconds)[: int(seconds * RATE)], RATE, subtype="FLOAT")
+    cfg = {"checkpoint": model.source, "input": str(wav), "chunk_ms": chunk_ms, "realtime": False, "url": None,
+           "decoder_weights": "float32", "threads": 1, "timeout_s": 10.0, "output": str(tmp_path / "out.bvh")}  # fmt: skip
+    with pytest.raises(InputError, match=problem):
+        stream(OmegaConf.create(cfg))
+    assert not (tmp_path / "out.bvh").exists()
