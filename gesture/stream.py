@@ -24,8 +24,9 @@ from gesture.audio import read_audio
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
 from gesture.files import ensure_dir
+from gesture.generation_files import write_motion
 from gesture.generator import shorter_than_a_frame
-from gesture.motion import Motion, parse_bvh, write_bvh
+from gesture.motion import Motion, parse_bvh
 from gesture.streaming import StreamingGenerator, load_streaming_model
 from gesture.streaming.protocol import StreamHeader
 
@@ -126,10 +127,7 @@ def stream(cfg: DictConfig) -> StreamResult:
     if result.motion.num_frames == 0:
         raise shorter_than_a_frame(cfg.input, round(1 / result.motion.frame_time))
     ensure_dir(Path(cfg.output).parent)
-    try:
-        write_bvh(result.motion, Path(cfg.output))
-    except OSError as error:
-        raise InputError(f"{cfg.output}: cannot write the BVH file ({error.strerror or error})") from None
+    write_motion(result.motion, Path(cfg.output))
     print(f"wrote {cfg.output}: {result.report()}")
     return result
 
