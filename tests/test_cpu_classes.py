@@ -30,6 +30,7 @@ CPU_SENSITIVE_TESTS = [
     "tests/test_model_decoder.py::test_fused_run_works_under_autocast_on_every_cpu",
     "tests/test_model_seq2seq.py::test_curriculum_forward_and_decoding_run_under_mixed_precision",
     "tests/test_training_module.py::test_loss_and_gradient_under_autocast_equal_float32_within_rounding",
+    "tests/test_streaming_scheduler.py::test_int8_streams_together_stay_close_to_each_stream_alone",
 ]
 
 PROBE = """
