@@ -1,19 +1,26 @@
 """The LightningModule's loss and logged epoch losses: exact under mixed precision, and weighted by
-frames. The fits are in-process `gesture.train.train` calls on the demo data with a tiny net."""
+frames; true-precision runs (`bf16-true`, `64-true`) and what they keep float32. The fits are
+in-process `gesture.train.train` calls on the demo data with a tiny net."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import hydra
+import numpy as np
 import pytest
 import torch
 
 from experiments.configs import demo_data_config
+from gesture.checkpoint import STATISTICS
 from gesture.config import compose_config
 from gesture.data.batching import collate_sentences
+from gesture.errors import InputError
+from gesture.generator import generate_motion
+from gesture.motion import read_bvh, write_bvh
 from gesture.train import train
-from gesture.training.module import GestureModule, masked_l1
+from gesture.training.module import GestureModule, check_eps_representable, masked_l1
 from tests.demo_training import TINY_NET, load_module
 
 POSE_DIM = 672
@@ -63,6 +70,44 @@ def test_loss_is_float32_for_half_inputs() -> None:
     assert loss.dtype == torch.float32 and float(loss) == 30.0
 
 
+def test_loss_is_float64_for_float64_inputs() -> None:
+    """A `64-true` run's loss keeps float64: 1 + 1e-12 is 1 in float32."""
+    prediction = torch.full((1, 2, 3), 1.0 + 1e-12, dtype=torch.float64)
+    loss = masked_l1(prediction, torch.zeros_like(prediction), torch.zeros(1, 2, dtype=torch.bool))
+    assert loss.dtype == torch.float64 and float(loss) == 1.0 + 1e-12
+
+
+def tiny_module() -> GestureModule:
+    """The demo experiment's module with the tiny net, untrained."""
+    cfg = compose_config("train", ["+experiment=demo", "paths.output_dir=unused", *TINY_NET])
+    return hydra.utils.instantiate(cfg.model)
+
+
+@pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float64])
+def test_converting_the_module_keeps_statistics_and_epoch_losses_float32(dtype: torch.dtype) -> None:
+    """As a true-precision run converts it: the net takes `dtype`; the statistics keep every
+    float32 digit (93.1 is 93.0 in bfloat16) and the epoch-loss sums stay float32."""
+    module = tiny_module()
+    module.pose_mean.fill_(93.1)
+    module.to(dtype)
+    assert module.net.encoder.embedding.weight.dtype == dtype
+    for name in STATISTICS:
+        assert getattr(module, name).dtype == torch.float32
+    assert torch.equal(module.pose_mean, torch.full_like(module.pose_mean, 93.1))
+    for metric in module.epoch_losses.values():
+        assert metric.dtype == torch.float32
+        assert metric.mean_value.dtype == metric.weight.dtype == torch.float32
+
+
+def test_an_eps_that_is_zero_in_the_weights_dtype_is_refused_naming_the_precision() -> None:
+    """Adam's default eps (1e-8) is 0 in float16; in bfloat16 and float32 it is not."""
+    half = torch.optim.Adam(torch.nn.Linear(2, 2).half().parameters())
+    with pytest.raises(InputError, match="trainer.precision=16-true: the optimizer's eps=1e-08 is 0"):
+        check_eps_representable(half, "16-true")
+    check_eps_representable(torch.optim.Adam(torch.nn.Linear(2, 2).bfloat16().parameters()), "bf16-true")
+    check_eps_representable(torch.optim.Adam(torch.nn.Linear(2, 2).half().parameters(), eps=1e-4), "16-true")
+
+
 @pytest.fixture(scope="module")
 def feature_cache(tmp_path_factory) -> Path:
     """One feature cache for this module's fits (the demo data's features are computed once)."""
@@ -98,6 +143,39 @@ def test_a_float16_mixed_fit_trains_on_a_non_zero_loss(demo_dataset, feature_cac
         )
     for name in ("train/loss_epoch", "val/loss", "val/free_run_l1"):
         assert 0.1 < metrics[name] < 10.0, (name, metrics[name])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("precision", "dtype"), [("bf16-true", torch.bfloat16), ("64-true", torch.float64)])
+def test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generates(
+    precision: str, dtype: torch.dtype, demo_dataset, feature_cache, tmp_path
+) -> None:
+    """Two epochs in `precision` through the free-running validation the module batches itself,
+    and its TensorBoard figure; the checkpoint holds `dtype` weights, the data's own float32
+    statistics, and generates a BVH."""
+    metrics = fit(tmp_path, demo_dataset, feature_cache, f"trainer.precision={precision}",
+                  "trainer.max_epochs=2", "logger=tensorboard")  # fmt: skip
+    assert math.isfinite(metrics["val/free_run_l1"]) and metrics["val/free_run_l1"] > 0
+    (events,) = (tmp_path / "tensorboard").glob("events.out.tfevents.*")
+    assert b"val/free_run_joint_height" in events.read_bytes()
+    path = tmp_path / "checkpoints" / "last.ckpt"
+    checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    assert checkpoint["state_dict"]["net.encoder.embedding.weight"].dtype == dtype
+    data = checkpoint["GestureDataModule"]["normalisation"]
+    for name in STATISTICS:
+        assert checkpoint["gesture"][name].dtype == torch.float32
+        assert torch.equal(checkpoint["gesture"][name], data[name])
+    write_bvh(generate_motion(path, demo_dataset / "val" / "wav" / "val_demo_000.wav"), tmp_path / "out.bvh")
+    motion = read_bvh(tmp_path / "out.bvh")
+    assert len(motion.values) > 100 and np.isfinite(motion.values).all()
+
+
+def test_a_float16_true_fit_is_refused_in_one_error_naming_the_setting(
+    demo_dataset, feature_cache, tmp_path
+) -> None:
+    """`16-true` with Adam's default eps would train on NaN weights from its first step."""
+    with pytest.raises(InputError, match="trainer.precision=16-true"):
+        fit(tmp_path, demo_dataset, feature_cache, "trainer.precision=16-true", "logger=none")
 
 
 def per_frame_l1(module: GestureModule, dataset) -> float:

@@ -2,8 +2,9 @@ _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 accelerator: auto
 devices: 1
-# Lightning's precision: 32-true, or mixed precision (bf16-mixed, 16-mixed).
-# The no-grad decoder steps (curriculum look-ahead, free-running validation) stay in float32.
+# Lightning's precision: 32-true, mixed precision (bf16-mixed, 16-mixed) or the whole net in one dtype
+# (bf16-true, 64-true; 16-true is refused: Adam's eps is 0 in float16).
+# Under mixed precision the no-grad decoder steps (curriculum look-ahead, free-running validation) stay in float32.
 precision: 32-true
 max_epochs: 500
 gradient_clip_val: null

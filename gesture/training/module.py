@@ -16,6 +16,7 @@ import torch
 from torchmetrics import MeanMetric
 
 from gesture.checkpoint import ENTRY, STATISTICS, write_payload
+from gesture.errors import InputError
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import check_float32_precision, set_float32_precision
@@ -29,15 +30,18 @@ LOGGED_LOSSES = ("train/loss", "val/loss", "val/free_run_l1", "test/free_run_l1"
 
 
 def masked_l1(prediction: torch.Tensor, target: torch.Tensor, padding_mask: torch.Tensor) -> torch.Tensor:
-    """Mean absolute error over the frames that are not padding, a float32 scalar.
+    """Mean absolute error over the frames that are not padding, a float32 scalar (float64 for a
+    float64 `prediction`, as in a `64-true` run).
 
     prediction, target: (B, T, D) of any float dtype; padding_mask: (B, T) bool, True on padded
-    frames. The sum and the element count are float32 whatever the inputs' dtype (under float16
-    autocast either would pass float16's largest value, 65504, in a batch of a few hundred frames).
+    frames. The sum and the element count are at least float32 whatever the inputs' dtype (under
+    float16 autocast either would pass float16's largest value, 65504, in a batch of a few hundred
+    frames).
     """
-    error = (prediction.float() - target.float()).abs().masked_fill(padding_mask.unsqueeze(-1), 0.0)
+    dtype = torch.promote_types(prediction.dtype, torch.float32)
+    error = (prediction.to(dtype) - target.to(dtype)).abs().masked_fill(padding_mask.unsqueeze(-1), 0.0)
     elements = (~padding_mask).sum() * prediction.shape[-1]
-    return error.sum() / elements.clamp_min(1).float()
+    return error.sum() / elements.clamp_min(1).to(dtype)
 
 
 class GestureModule(L.LightningModule):
@@ -111,6 +115,28 @@ class GestureModule(L.LightningModule):
             getattr(self, name).copy_(torch.from_numpy(getattr(norm, name)))
         self.pose_joints = list(datamodule.pose_joints)
         self.template_bvh = datamodule.template_bvh
+
+    def _apply(self, fn: Callable, recurse: bool = True) -> GestureModule:
+        """Every conversion of the module (`.to`, `.cuda`, `.double`, ...) moves the normalisation
+        statistics and the epoch-loss sums with it but keeps them float32, whatever the net's dtype.
+
+        A true-precision run (`trainer.precision=bf16-true`, `64-true`) converts the whole module.
+        In bfloat16 (8 significant bits) the statistics would shift generated pose features by up to
+        1.25 of their standard deviations on the demo data (a mean of 9.3 beside a standard deviation
+        of 0.01), and the metrics' frame counts would stop growing (bfloat16's spacing at 2**18 is
+        2048: a batch of fewer frames adds nothing). The statistics are kept as they
+        were, not converted back, so none of their float32 digits is lost; the metrics are set back
+        to float32 (Lightning converts the module before their first update, while they hold zeros).
+        """
+        statistics = {name: self._buffers[name] for name in STATISTICS}
+        super()._apply(fn, recurse)
+        for name, kept in statistics.items():
+            if self._buffers[name].dtype != kept.dtype:
+                self._buffers[name] = kept.to(self._buffers[name].device)
+        for metric in self.epoch_losses.values():
+            if metric.dtype != torch.float32:
+                metric.set_dtype(torch.float32)
+        return self
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         statistics = {name: getattr(self, name) for name in STATISTICS}
@@ -194,7 +220,9 @@ class GestureModule(L.LightningModule):
         datamodule = getattr(self.trainer, "datamodule", None)
         if datamodule is None or datamodule.val_free_run_sentences <= 0 or self.trainer.sanity_checking:
             return
-        batch = datamodule.free_run_batch()
+        # As Lightning's loops treat their batches: floats in the precision of a true-precision run
+        # (`64-true`, `bf16-true`: the net's dtype; unchanged otherwise), then onto the device.
+        batch = self.trainer.precision_plugin.convert_input(datamodule.free_run_batch())
         batch = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in batch.items()}
         with torch.no_grad():
             generated = self.generate(batch["audio"], batch["padding_mask"])
@@ -231,10 +259,29 @@ class GestureModule(L.LightningModule):
 
     def configure_optimizers(self):
         optimizer = self.optimizer_factory(params=self.parameters())
+        check_eps_representable(optimizer, self.trainer.precision)
         if self.scheduler_factory is None:
             return optimizer
         scheduler = self.scheduler_factory(optimizer=optimizer)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss"}}
+
+
+def check_eps_representable(optimizer: torch.optim.Optimizer, precision: str) -> None:
+    """InputError naming `trainer.precision` when an optimizer's non-zero `eps` rounds to 0 in the
+    dtype of the weights it steps (Lightning calls `configure_optimizers` after a true-precision run
+    has converted them): Adam's default 1e-8 is below float16's smallest value (6e-8), so under
+    `16-true` its first step divides 0 by 0 on every weight whose gradient underflows."""
+    for group in optimizer.param_groups:
+        eps = group.get("eps")
+        if not isinstance(eps, float) or eps == 0:
+            continue
+        for dtype in {parameter.dtype for parameter in group["params"]}:
+            if torch.tensor(eps, dtype=dtype) == 0:
+                raise InputError(
+                    f"trainer.precision={precision}: the optimizer's eps={eps:g} is 0 in {dtype}, so its "
+                    "first step makes weights NaN; use trainer.precision=16-mixed (float32 weights) or "
+                    "bf16-true, or a larger eps (e.g. +model.optimizer.eps=1e-4)"
+                )
 
 
 def _metric_key(name: str) -> str:
