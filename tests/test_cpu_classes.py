@@ -24,12 +24,13 @@ AVX2_ONLY = {
     "FBGEMM_ENABLE_INSTRUCTIONS": "AVX2",
 }
 
-# The tests whose paths depend on the CPU class: int8 decoding, the fused LSTM under autocast.
+# The tests whose paths depend on the CPU class: int8 decoding, the fused LSTM under autocast or in bf16.
 CPU_SENSITIVE_TESTS = [
     "tests/test_model_decoding.py",
     "tests/test_model_decoder.py::test_fused_run_works_under_autocast_on_every_cpu",
     "tests/test_model_seq2seq.py::test_curriculum_forward_and_decoding_run_under_mixed_precision",
     "tests/test_training_module.py::test_loss_and_gradient_under_autocast_equal_float32_within_rounding",
+    "tests/test_training_module.py::test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generates[bf16-true]",
     "tests/test_streaming_scheduler.py::test_int8_streams_together_stay_close_to_each_stream_alone",
 ]
 

@@ -146,7 +146,11 @@ def test_a_float16_mixed_fit_trains_on_a_non_zero_loss(demo_dataset, feature_cac
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("precision", "dtype"), [("bf16-true", torch.bfloat16), ("64-true", torch.float64)])
+@pytest.mark.parametrize(
+    ("precision", "dtype"),
+    [("bf16-true", torch.bfloat16), ("64-true", torch.float64)],
+    ids=["bf16-true", "64-true"],
+)
 def test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generates(
     precision: str, dtype: torch.dtype, demo_dataset, feature_cache, tmp_path
 ) -> None:
