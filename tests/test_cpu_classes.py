@@ -63,10 +63,14 @@ def test_the_switches_make_this_cpu_an_avx2_only_one() -> None:
     assert done.stdout.split() == ["AVX2", "False", "True"]
 
 
-def test_cpu_sensitive_tests_pass_on_an_avx2_only_cpu() -> None:
+def test_cpu_sensitive_tests_pass_on_an_avx2_only_cpu(request: pytest.FixtureRequest) -> None:
+    """The subprocess selects with this run's `-m`: `make test-fast` ("not slow") leaves out the
+    bf16-true fit there, `make test` runs it."""
+    markexpr = request.config.getoption("markexpr")
     done = run_avx2_only(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *CPU_SENSITIVE_TESTS]
-    )
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+         *(["-m", markexpr] if markexpr else []), *CPU_SENSITIVE_TESTS]
+    )  # fmt: skip
     assert done.returncode == 0, done.stdout[-5000:]
 
 

@@ -99,13 +99,44 @@ def test_converting_the_module_keeps_statistics_and_epoch_losses_float32(dtype: 
         assert metric.mean_value.dtype == metric.weight.dtype == torch.float32
 
 
-def test_an_eps_that_is_zero_in_the_weights_dtype_is_refused_naming_the_precision() -> None:
-    """Adam's default eps (1e-8) is 0 in float16; in bfloat16 and float32 it is not."""
-    half = torch.optim.Adam(torch.nn.Linear(2, 2).half().parameters())
-    with pytest.raises(InputError, match="trainer.precision=16-true: the optimizer's eps=1e-08 is 0"):
-        check_eps_representable(half, "16-true")
+@pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float64])
+def test_float64_statistics_become_float32_at_the_next_conversion(dtype: torch.dtype) -> None:
+    """`load_state_dict(..., assign=True)` of a float64 state leaves float64 statistics; converting
+    the module (back to float32, or to `dtype`) makes them float32 with their values."""
+    module = tiny_module()
+    state = {name: value.double() for name, value in module.state_dict().items()}
+    state["pose_mean"].fill_(93.1)
+    module.load_state_dict(state, assign=True)
+    assert module.pose_mean.dtype == torch.float64
+    for convert in (torch.float32, dtype):
+        module.to(convert)
+        for name in STATISTICS:
+            assert getattr(module, name).dtype == torch.float32, (convert, name)
+        assert torch.equal(module.pose_mean, torch.full_like(module.pose_mean, 93.1))
+
+
+def test_an_eps_under_the_weights_smallest_normal_value_is_refused_naming_the_precision() -> None:
+    """In float16 (smallest normal 6.1e-5) Adam's default eps (1e-8) is 0 and 1e-7 is subnormal:
+    both are refused; in bfloat16 (smallest normal 1.2e-38) 1e-8 passes, as 1e-4 does in float16."""
+    for eps, rounded in ((1e-8, "0"), (1e-7, "1.19e-07")):
+        half = torch.optim.Adam(torch.nn.Linear(2, 2).half().parameters(), eps=eps)
+        with pytest.raises(
+            InputError,
+            match=rf"trainer.precision=16-true: the optimizer's eps={eps:g} is under the smallest normal "
+            rf"torch.float16 value \(6.1e-05; it is {rounded} there\)",
+        ):
+            check_eps_representable(half, "16-true")
     check_eps_representable(torch.optim.Adam(torch.nn.Linear(2, 2).bfloat16().parameters()), "bf16-true")
     check_eps_representable(torch.optim.Adam(torch.nn.Linear(2, 2).half().parameters(), eps=1e-4), "16-true")
+
+
+def test_configure_optimizers_works_without_a_trainer() -> None:
+    """Without a Trainer the module builds its optimizer, and refuses an eps its float16 weights
+    cannot hold without naming a setting it has not got."""
+    module = tiny_module()
+    assert isinstance(module.configure_optimizers(), torch.optim.Adam)
+    with pytest.raises(InputError, match=r"^the optimizer's eps=1e-08 is under .*use float32 or bfloat16"):
+        module.half().configure_optimizers()
 
 
 @pytest.fixture(scope="module")
@@ -177,7 +208,7 @@ def test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generate
 def test_a_float16_true_fit_is_refused_in_one_error_naming_the_setting(
     demo_dataset, feature_cache, tmp_path
 ) -> None:
-    """`16-true` with Adam's default eps would train on NaN weights from its first step."""
+    """`16-true` with Adam's default eps (0 in float16) would train on NaN weights from its first step."""
     with pytest.raises(InputError, match="trainer.precision=16-true"):
         fit(tmp_path, demo_dataset, feature_cache, "trainer.precision=16-true", "logger=none")
 

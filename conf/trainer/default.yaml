@@ -3,7 +3,8 @@ default_root_dir: ${paths.output_dir}
 accelerator: auto
 devices: 1
 # Lightning's precision: 32-true, mixed precision (bf16-mixed, 16-mixed) or the whole net in one dtype
-# (bf16-true, 64-true; 16-true is refused: Adam's eps is 0 in float16).
+# (bf16-true, 64-true; 16-true is refused with an optimizer eps under float16's smallest normal value,
+# 6.1e-5, e.g. Adam's default 1e-8: set +model.optimizer.eps=1e-4 or use 16-mixed).
 # Under mixed precision the no-grad decoder steps (curriculum look-ahead, free-running validation) stay in float32.
 precision: 32-true
 max_epochs: 500

@@ -1,8 +1,9 @@
-"""The float32 frame stepper: fast one-frame decoder steps without gradients (inference, the
-curriculum's look-ahead).
+"""The floating-point frame stepper: fast one-frame decoder steps without gradients (inference,
+the curriculum's look-ahead).
 
-`FrameStepper` snapshots an LSTM decoder's weights in float32 and reproduces its steps up to float
-rounding; `gesture.decoding.int8_step.Int8FrameStepper` keeps the LSTM matrices in int8 instead.
+`FrameStepper` snapshots an LSTM decoder's weights in their own dtype (float32; bfloat16 or float64
+in a `bf16-true` or `64-true` training run) and reproduces its steps up to float rounding;
+`gesture.decoding.int8_step.Int8FrameStepper` keeps the LSTM matrices in int8 instead.
 Both have the same interface: `encoder_gates` once for a span of frames, then `step` per frame, on
 a per-layer state (`gesture.decoding.lstm_state.StepState`).
 """
@@ -41,7 +42,8 @@ def _copy_into(target: object, source: object) -> None:
 
 
 class FrameStepper:
-    """One-frame decoder steps without gradients, on a float32 snapshot of a decoder's weights.
+    """One-frame decoder steps without gradients, on a snapshot of a decoder's weights in their
+    dtype (`dtype`: float32 but in a true-precision run, `bf16-true` or `64-true`).
 
     Same arithmetic as the decoder's own LSTM (PyTorch's LSTM cell) up to float rounding, but
     faster on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
@@ -55,7 +57,7 @@ class FrameStepper:
     one sigmoid call covers three of them. Subclasses change how the LSTM layers' matrices are
     stored and multiplied by overriding `_build_layers` and `_layer_gates`; the
     embedding, the encoder's and the previous pose's shares of the first layer's gates and the
-    read-out stay float32.
+    read-out stay in `dtype`.
     """
 
     @torch.no_grad()

@@ -118,21 +118,24 @@ class GestureModule(L.LightningModule):
 
     def _apply(self, fn: Callable, recurse: bool = True) -> GestureModule:
         """Every conversion of the module (`.to`, `.cuda`, `.double`, ...) moves the normalisation
-        statistics and the epoch-loss sums with it but keeps them float32, whatever the net's dtype.
+        statistics and the epoch-loss sums with it but leaves them float32, whatever the net's dtype.
 
         A true-precision run (`trainer.precision=bf16-true`, `64-true`) converts the whole module.
         In bfloat16 (8 significant bits) the statistics would shift generated pose features by up to
         1.25 of their standard deviations on the demo data (a mean of 9.3 beside a standard deviation
         of 0.01), and the metrics' frame counts would stop growing (bfloat16's spacing at 2**18 is
-        2048: a batch of fewer frames adds nothing). The statistics are kept as they
-        were, not converted back, so none of their float32 digits is lost; the metrics are set back
-        to float32 (Lightning converts the module before their first update, while they hold zeros).
+        2048 and sums round to nearest, so a batch of fewer than 1024 frames adds nothing). The
+        statistics are converted to float32 from the values they held before the conversion, so a
+        bfloat16 conversion loses none of their float32 digits (and float64 statistics, as
+        `load_state_dict(..., assign=True)` leaves them, become float32 at the next conversion);
+        the metrics are set back to float32 (Lightning converts the module before their first
+        update, while they hold zeros).
         """
         statistics = {name: self._buffers[name] for name in STATISTICS}
         super()._apply(fn, recurse)
         for name, kept in statistics.items():
-            if self._buffers[name].dtype != kept.dtype:
-                self._buffers[name] = kept.to(self._buffers[name].device)
+            if self._buffers[name].dtype != torch.float32:
+                self._buffers[name] = kept.to(self._buffers[name].device, torch.float32)
         for metric in self.epoch_losses.values():
             if metric.dtype != torch.float32:
                 metric.set_dtype(torch.float32)
@@ -258,29 +261,43 @@ class GestureModule(L.LightningModule):
         plt.close(fig)
 
     def configure_optimizers(self):
+        """The optimizer (and scheduler) of the module's parameters, refused where the weights'
+        dtype cannot hold its `eps` (`check_eps_representable`); works without a Trainer too."""
         optimizer = self.optimizer_factory(params=self.parameters())
-        check_eps_representable(optimizer, self.trainer.precision)
+        check_eps_representable(optimizer, None if self._trainer is None else self._trainer.precision)
         if self.scheduler_factory is None:
             return optimizer
         scheduler = self.scheduler_factory(optimizer=optimizer)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss"}}
 
 
-def check_eps_representable(optimizer: torch.optim.Optimizer, precision: str) -> None:
-    """InputError naming `trainer.precision` when an optimizer's non-zero `eps` rounds to 0 in the
-    dtype of the weights it steps (Lightning calls `configure_optimizers` after a true-precision run
-    has converted them): Adam's default 1e-8 is below float16's smallest value (6e-8), so under
-    `16-true` its first step divides 0 by 0 on every weight whose gradient underflows."""
+def check_eps_representable(optimizer: torch.optim.Optimizer, precision: str | None = None) -> None:
+    """InputError when an optimizer's non-zero `eps` is under the smallest normal value
+    (`torch.finfo(dtype).tiny`) of the dtype of the weights it steps, naming `trainer.precision`
+    when `precision` is given (Lightning calls `configure_optimizers` after a true-precision run has
+    converted the weights). Float16's smallest normal value is 6.1e-5: Adam's default eps (1e-8)
+    is 0 there, and a subnormal one keeps few bits (1e-7 becomes 1.19e-7); where the square of a
+    gradient underflows to 0 the step divides by eps alone, and a `16-true` demo run with
+    eps=1e-7 reached NaN weights within 3 epochs. Bfloat16's (and float32's) is 1.2e-38, so
+    Adam's default passes under `bf16-true`."""
     for group in optimizer.param_groups:
         eps = group.get("eps")
         if not isinstance(eps, float) or eps == 0:
             continue
         for dtype in {parameter.dtype for parameter in group["params"]}:
-            if torch.tensor(eps, dtype=dtype) == 0:
+            tiny = torch.finfo(dtype).tiny
+            if eps < tiny:
+                setting = "" if precision is None else f"trainer.precision={precision}: "
+                fix = (
+                    "use float32 or bfloat16 weights"
+                    if precision is None
+                    else "use trainer.precision=16-mixed (float32 weights) or bf16-true"
+                )
                 raise InputError(
-                    f"trainer.precision={precision}: the optimizer's eps={eps:g} is 0 in {dtype}, so its "
-                    "first step makes weights NaN; use trainer.precision=16-mixed (float32 weights) or "
-                    "bf16-true, or a larger eps (e.g. +model.optimizer.eps=1e-4)"
+                    f"{setting}the optimizer's eps={eps:g} is under the smallest normal {dtype} value "
+                    f"({tiny:.2g}; it is {torch.tensor(eps, dtype=dtype).item():.3g} there): where a "
+                    "gradient's square underflows to 0 the step divides by eps alone and can make "
+                    f"weights NaN; {fix}, or an eps of at least {tiny:.2g} (e.g. +model.optimizer.eps=1e-4)"
                 )
 
 
