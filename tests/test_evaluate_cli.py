@@ -476,3 +476,46 @@ def test_the_report_says_which_numbers_sit_beside_the_papers(tmp_path, shared_da
     assert upper["beside_paper"]["global_cca"] == "no (not the full-body joints)"
     assert compose_config(["natural=unused"]).evaluation.paper_tier is True
     assert compose_config(["natural=unused", "evaluation=genea22_upper_body"]).evaluation.paper_tier is False
+
+
+def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_path, shared_data):
+    """official_drop_last_frame=false keeps each BVH file's last frame, unlike the organisers'
+    pipeline: the report says so for the metrics it changes, but not for `.npy` files, which are
+    read as they are whatever the setting."""
+    statistics = shared_data / "genea2022_skeleton" / "genea2022_eval_positions_mean_std.json"
+    natural = write_bvh_folder(
+        tmp_path / "natural", demo_skeleton(), ["a"], frames=100, seed=1, amplitude=4.0
+    )
+
+    def report(folder: Path, name: str, drop_last_frame: bool, *extra: str) -> tuple[dict, str, str]:
+        output = tmp_path / name
+        run(compose_config(
+            [f"natural={folder}", f"output={output}", "positions=genea_official",
+             "metrics.hellinger_mode=genea_official", f"official_drop_last_frame={drop_last_frame}",
+             f"fgd_statistics={statistics}", "raw_fgd.chunk_lengths=[30]", "fgd=null", *extra]
+        ))  # fmt: skip
+        csv_last = (output / "metrics.csv").read_text().splitlines()[1].rsplit(",", 1)[1]
+        return (
+            json.loads((output / "metrics.json").read_text()),
+            (output / "metrics.md").read_text(),
+            csv_last,
+        )
+
+    kept, text, comparable = report(natural, "kept", False)
+    reason = "no (official_drop_last_frame=false: BVH files keep their last frame)"
+    for key in ("jerk", "acceleration", "global_cca", "hellinger", "raw_fgd"):
+        assert kept["beside_paper"][key] == reason, key
+    assert kept["beside_paper"]["fgd"].startswith("method only")
+    assert f"- Average jerk: {reason}" in text and f"- Raw FGD: {reason}" in text
+    assert comparable == ""
+    dropped, _, comparable = report(natural, "dropped", True, f"export_positions={tmp_path / 'npy'}")
+    assert set(dropped["beside_paper"].values()) == {"yes", kept["beside_paper"]["fgd"]}
+    assert comparable == "jerk;acceleration;global_cca;hellinger;raw_fgd"
+    # the organisers' layout as .npy files: the setting changes nothing, so neither does the verdict
+    from_npy, text, comparable = report(tmp_path / "npy" / "GroundTruth", "npy", False)
+    assert from_npy["beside_paper"] == dropped["beside_paper"]
+    assert "- Global CCA: yes" in text and comparable == "jerk;acceleration;global_cca;hellinger;raw_fgd"
+    # the organisers' natural .npy files against generated BVH files that keep their last frame
+    model = write_bvh_folder(tmp_path / "model", demo_skeleton(), ["a"], frames=100, seed=2, amplitude=3.0)
+    mixed, _, comparable = report(tmp_path / "npy" / "GroundTruth", "mixed", False, f"generated={model}")
+    assert mixed["beside_paper"]["hellinger"] == reason and comparable == ""

@@ -40,18 +40,26 @@ log = logging.getLogger(__name__)
 
 
 def beside_paper(
-    convention: str, paper_joints: bool, hellinger_mode: str, raw_normalisation: Normalisation | None
+    convention: str,
+    paper_joints: bool,
+    hellinger_mode: str,
+    raw_normalisation: Normalisation | None,
+    bvh_last_frame_kept: bool,
 ) -> dict[str, str]:
     """Which numbers of the report can be set beside the paper's (GENEA 2022 full-body tier), each
     metric -> `yes`, `method only` or `no (why)`. Jerk, acceleration and global CCA need positions
-    in the organisers' convention on the full-body joints; Hellinger also their grouping
-    (`metrics.hellinger_mode=genea_official`); raw-space FGD also their published statistics.
+    in the organisers' convention on the full-body joints, BVH files without their last frame as in
+    the organisers' pipeline (`bvh_last_frame_kept`: some kept it, `kept_bvh_last_frame`); Hellinger
+    also their grouping (`metrics.hellinger_mode=genea_official`); raw-space FGD also their
+    published statistics.
     Feature-space FGD is comparable in method only: their autoencoder checkpoints were never published."""
     missing = []
     if convention != OFFICIAL:
         missing.append(f"positions={convention}, not {OFFICIAL}")
     if not paper_joints:
         missing.append("not the full-body joints")
+    if bvh_last_frame_kept:
+        missing.append("official_drop_last_frame=false: BVH files keep their last frame")
     base = "yes" if not missing else f"no ({'; '.join(missing)})"
     hellinger = base
     if hellinger_mode != OFFICIAL:
@@ -68,6 +76,15 @@ def beside_paper(
         "raw_fgd": raw,
         "fgd": "method only (the organisers' autoencoder checkpoints were never published)",
     }
+
+
+def kept_bvh_last_frame(sets: dict[str, PositionSet], drop_last_frame: bool) -> bool:
+    """Whether some folder of `sets` is BVH files read in the organisers' convention with their last
+    frame (`drop_last_frame` off), which the organisers' PyMO pipeline drops. `.npy` position files
+    are read as they are, and `fk` positions never drop it, so neither counts."""
+    return not drop_last_frame and any(
+        position_set.convention == OFFICIAL and position_set.from_bvh for position_set in sets.values()
+    )
 
 
 def resolve_fgd_model(
@@ -187,7 +204,8 @@ def evaluate_folders(
     carry their own); positions: `fk` or `genea_official` (which drops each BVH file's last frame
     when `drop_last_frame`, as the organisers' pipeline does); npy_positions: the convention of
     `.npy` files that no export record describes. paper_joints: `joints` are the paper's
-    (full-body tier), for the report's `beside_paper`. Raw-space FGD with the `raw_fgd`
+    (full-body tier), for the report's `beside_paper` (which also says no when BVH files in the
+    organisers' convention keep their last frame). Raw-space FGD with the `raw_fgd`
     chunking (skipped when None); both FGDs normalise chunks by the organisers' statistics file
     `fgd_statistics` for positions in their convention when it has these joints (InputError when
     it is missing), else by natural motion's own (logged, and said in `beside_paper`).
@@ -243,6 +261,7 @@ def evaluate_folders(
             paper_joints and labels == list(joints),
             metrics.hellinger_mode,
             raw_normalisation,
+            kept_bvh_last_frame(sets, drop_last_frame),
         ),
         "joints": labels,
         "metrics_settings": asdict(metrics),

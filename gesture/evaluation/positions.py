@@ -120,6 +120,11 @@ class PositionSet:
     def num_joints(self) -> int:
         return next(iter(self.positions.values())).shape[1]
 
+    @property
+    def from_bvh(self) -> bool:
+        """Whether the folder's files are BVH motion (a folder holds one kind, `motion_files`)."""
+        return next(iter(self.files.values())).suffix.lower() == ".bvh"
+
 
 def check_convention(convention: str, setting: str) -> None:
     """InputError naming `setting` when `convention` is not one of `CONVENTIONS`."""
