@@ -6,8 +6,9 @@ Raw-space FGD needs no model (`raw_fgd=null` skips it). Feature-space FGD: with 
 that model is used (it must have been trained on the same position convention and joints);
 otherwise one is trained on the natural folder (logged) and saved as `output/fgd_autoencoder.pt`;
 `fgd=null` skips it. `export_positions=DIR` also writes the positions evaluated as `.npy` files in
-the organisers' layout, with `positions.json` recording their convention. The report says which of
-its numbers can be set beside the paper's (`beside_paper`).
+the organisers' layout, with `positions.json` recording their convention and whether they kept their
+BVH files' last frame (`official_drop_last_frame`). The report says which of its numbers can be set
+beside the paper's (`beside_paper`).
 """
 
 from __future__ import annotations

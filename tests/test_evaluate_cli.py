@@ -383,7 +383,11 @@ def test_exported_positions_evaluate_in_the_convention_they_were_computed_in(tmp
     from_bvh = evaluate_folders(natural, {"sys": generated}, positions="fk", export_positions=tmp_path / "x",
                                 export_layout=layout, **common)  # fmt: skip
     record = json.loads((tmp_path / "x" / "positions.json").read_text())
-    assert record == {"positions": "fk", "folders": ["GroundTruth", "Cond_sys"]}
+    assert record == {
+        "positions": "fk",
+        "folders": ["GroundTruth", "Cond_sys"],
+        "last_frame_kept": {"GroundTruth": True, "Cond_sys": True},  # fk drops no frame
+    }
     exported = (tmp_path / "x" / "GroundTruth", {"sys": tmp_path / "x" / "Cond_sys"})
     from_npy = evaluate_folders(*exported, positions="genea_official", **common)
     assert from_npy["positions"] == "fk"
@@ -478,10 +482,11 @@ def test_the_report_says_which_numbers_sit_beside_the_papers(tmp_path, shared_da
     assert compose_config(["natural=unused", "evaluation=genea22_upper_body"]).evaluation.paper_tier is False
 
 
-def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_path, shared_data):
+def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_path, shared_data, caplog):
     """official_drop_last_frame=false keeps each BVH file's last frame, unlike the organisers'
-    pipeline: the report says so for the metrics it changes, but not for `.npy` files, which are
-    read as they are whatever the setting."""
+    pipeline: the report says so for the metrics it changes, also for the positions exported so
+    (positions.json records it), but not for the organisers' `.npy` files, which are read as they
+    are whatever the setting, nor for an export record written before it recorded this."""
     statistics = shared_data / "genea2022_skeleton" / "genea2022_eval_positions_mean_std.json"
     natural = write_bvh_folder(
         tmp_path / "natural", demo_skeleton(), ["a"], frames=100, seed=1, amplitude=4.0
@@ -501,8 +506,9 @@ def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_pat
             csv_last,
         )
 
-    kept, text, comparable = report(natural, "kept", False)
-    reason = "no (official_drop_last_frame=false: BVH files keep their last frame)"
+    kept, text, comparable = report(natural, "kept", False, f"export_positions={tmp_path / 'kept_npy'}")
+    reason = "no (positions keep their BVH files' last frame, as with official_drop_last_frame=false)"
+    assert kept["official_drop_last_frame"] is False
     for key in ("jerk", "acceleration", "global_cca", "hellinger", "raw_fgd"):
         assert kept["beside_paper"][key] == reason, key
     assert kept["beside_paper"]["fgd"].startswith("method only")
@@ -511,6 +517,23 @@ def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_pat
     dropped, _, comparable = report(natural, "dropped", True, f"export_positions={tmp_path / 'npy'}")
     assert set(dropped["beside_paper"].values()) == {"yes", kept["beside_paper"]["fgd"]}
     assert comparable == "jerk;acceleration;global_cca;hellinger;raw_fgd"
+    assert dropped["official_drop_last_frame"] is True
+    # the positions exported with the last frame judge as the BVH files did, whatever the setting now
+    record_path = tmp_path / "kept_npy" / "positions.json"
+    record = json.loads(record_path.read_text())
+    assert record["last_frame_kept"] == {"GroundTruth": True}
+    exported, _, comparable = report(tmp_path / "kept_npy" / "GroundTruth", "kept_npy", True)
+    assert exported["beside_paper"] == kept["beside_paper"] and comparable == ""
+    # a record from before it said so: unknown, so the verdict stays what it was, with a warning
+    del record["last_frame_kept"]
+    record_path.write_text(json.dumps(record))
+    with caplog.at_level("WARNING", logger="gesture.evaluation.positions"):
+        unknown, _, _ = report(tmp_path / "kept_npy" / "GroundTruth", "unknown", True)
+    assert unknown["beside_paper"] == dropped["beside_paper"]
+    assert "does not say whether these positions kept their BVH files' last frame" in caplog.text
+    record_path.write_text(json.dumps({**record, "last_frame_kept": {"GroundTruth": "yes"}}))
+    with pytest.raises(ValueError, match="last_frame_kept of GroundTruth is 'yes', not true, false or null"):
+        report(tmp_path / "kept_npy" / "GroundTruth", "malformed", True)
     # the organisers' layout as .npy files: the setting changes nothing, so neither does the verdict
     from_npy, text, comparable = report(tmp_path / "npy" / "GroundTruth", "npy", False)
     assert from_npy["beside_paper"] == dropped["beside_paper"]

@@ -44,22 +44,22 @@ def beside_paper(
     paper_joints: bool,
     hellinger_mode: str,
     raw_normalisation: Normalisation | None,
-    bvh_last_frame_kept: bool,
+    last_frame_kept: bool,
 ) -> dict[str, str]:
     """Which numbers of the report can be set beside the paper's (GENEA 2022 full-body tier), each
     metric -> `yes`, `method only` or `no (why)`. Jerk, acceleration and global CCA need positions
-    in the organisers' convention on the full-body joints, BVH files without their last frame as in
-    the organisers' pipeline (`bvh_last_frame_kept`: some kept it, `kept_bvh_last_frame`); Hellinger
-    also their grouping (`metrics.hellinger_mode=genea_official`); raw-space FGD also their
-    published statistics.
+    in the organisers' convention on the full-body joints, computed from BVH files without each
+    file's last frame as the organisers' pipeline computes them (`last_frame_kept`: some evaluated
+    folder kept it, `kept_bvh_last_frame`); Hellinger also their grouping
+    (`metrics.hellinger_mode=genea_official`); raw-space FGD also their published statistics.
     Feature-space FGD is comparable in method only: their autoencoder checkpoints were never published."""
     missing = []
     if convention != OFFICIAL:
         missing.append(f"positions={convention}, not {OFFICIAL}")
     if not paper_joints:
         missing.append("not the full-body joints")
-    if bvh_last_frame_kept:
-        missing.append("official_drop_last_frame=false: BVH files keep their last frame")
+    if last_frame_kept:
+        missing.append("positions keep their BVH files' last frame, as with official_drop_last_frame=false")
     base = "yes" if not missing else f"no ({'; '.join(missing)})"
     hellinger = base
     if hellinger_mode != OFFICIAL:
@@ -78,12 +78,15 @@ def beside_paper(
     }
 
 
-def kept_bvh_last_frame(sets: dict[str, PositionSet], drop_last_frame: bool) -> bool:
-    """Whether some folder of `sets` is BVH files read in the organisers' convention with their last
-    frame (`drop_last_frame` off), which the organisers' PyMO pipeline drops. `.npy` position files
-    are read as they are, and `fk` positions never drop it, so neither counts."""
-    return not drop_last_frame and any(
-        position_set.convention == OFFICIAL and position_set.from_bvh for position_set in sets.values()
+def kept_bvh_last_frame(sets: dict[str, PositionSet]) -> bool:
+    """Whether some folder of `sets` holds positions in the organisers' convention that kept each BVH
+    file's last frame, which the organisers' PyMO pipeline drops: BVH files read with
+    `drop_last_frame` off, or `.npy` files exported from such (`PositionSet.last_frame_kept`).
+    `fk` positions are not the organisers' anyway, and folders that cannot tell (an export record
+    written before it recorded this) do not count: the verdict says no only when it knows."""
+    return any(
+        position_set.convention == OFFICIAL and position_set.last_frame_kept is True
+        for position_set in sets.values()
     )
 
 
@@ -204,15 +207,16 @@ def evaluate_folders(
     carry their own); positions: `fk` or `genea_official` (which drops each BVH file's last frame
     when `drop_last_frame`, as the organisers' pipeline does); npy_positions: the convention of
     `.npy` files that no export record describes. paper_joints: `joints` are the paper's
-    (full-body tier), for the report's `beside_paper` (which also says no when BVH files in the
-    organisers' convention keep their last frame). Raw-space FGD with the `raw_fgd`
+    (full-body tier), for the report's `beside_paper` (which also says no when positions in the
+    organisers' convention keep their BVH files' last frame, also when read from an export). Raw-space FGD with the `raw_fgd`
     chunking (skipped when None); both FGDs normalise chunks by the organisers' statistics file
     `fgd_statistics` for positions in their convention when it has these joints (InputError when
     it is missing), else by natural motion's own (logged, and said in `beside_paper`).
     Feature-space FGD uses `fgd_model` (it must match the convention and joints), else one trained
     on the natural folder with `fgd_training` (saved to `fgd_save_path` when given), else is
     skipped. With `export_positions` every set's positions are written there (`export_layout`).
-    Returns a JSON-ready dict: `conditions` (name -> metrics, natural first) and the settings.
+    Returns a JSON-ready dict: `conditions` (name -> metrics, natural first) and the settings
+    (`official_drop_last_frame`: `drop_last_frame`).
     """
     sets = load_sets(
         natural,
@@ -256,12 +260,13 @@ def evaluate_folders(
         "normalisation_warning": normalisation_warning(natural_set.convention, normalisation),
         "natural": str(natural_set.folder),
         "positions": natural_set.convention,
+        "official_drop_last_frame": drop_last_frame,
         "beside_paper": beside_paper(
             natural_set.convention,
             paper_joints and labels == list(joints),
             metrics.hellinger_mode,
             raw_normalisation,
-            kept_bvh_last_frame(sets, drop_last_frame),
+            kept_bvh_last_frame(sets),
         ),
         "joints": labels,
         "metrics_settings": asdict(metrics),

@@ -1,5 +1,6 @@
 """Evaluated positions written as `.npy` files in the organisers' folder layout, with a record of
-their convention (`positions.json`) so that evaluating them again reads them as they were computed."""
+their convention and of whether they kept their BVH files' last frame (`positions.json`) so that
+evaluating them again reads and judges them as they were computed."""
 
 from __future__ import annotations
 
@@ -32,8 +33,9 @@ class ExportLayout:
 
 def export_position_files(sets: dict[str, PositionSet], folder: Path, layout: ExportLayout) -> None:
     """Write every set's positions as `folder/<set folder>/NAME.npy`, `(frames, 3 * joints)` float64 cm,
-    and `folder/positions.json` recording their convention and folders, so that evaluating the
-    exported files reads them in the convention they were computed in."""
+    and `folder/positions.json` recording their convention, folders and each folder's
+    `last_frame_kept` (`PositionSet`), so that evaluating the exported files reads them in the
+    convention they were computed in and `beside_paper` knows whether they kept the last frame."""
     names = {}
     for name, position_set in sets.items():
         names[name] = layout.natural if name == NATURAL else layout.condition_prefix + name
@@ -43,5 +45,9 @@ def export_position_files(sets: dict[str, PositionSet], folder: Path, layout: Ex
             np.save(buffer, positions.reshape(positions.shape[0], -1), allow_pickle=False)
             atomic_write_bytes(target / f"{key}.npy", buffer.getvalue())
         log.info("positions of %s written to %s (%d files)", name, target, len(position_set.positions))
-    record = {"positions": sets[NATURAL].convention, "folders": list(names.values())}
+    record = {
+        "positions": sets[NATURAL].convention,
+        "folders": list(names.values()),
+        "last_frame_kept": {names[name]: position_set.last_frame_kept for name, position_set in sets.items()},
+    }
     atomic_write_bytes(folder / EXPORT_RECORD, (json.dumps(record, indent=2) + "\n").encode("utf-8"))

@@ -13,7 +13,8 @@ Position files carry no convention of their own: a folder of them is in `npy_con
 
 BVH files in the `genea_official` convention also lose their last frame (`drop_last_frame`): the
 organisers' position files come from PyMO, whose DownSampler keeps frames `[0:-1]` even from 30 to
-30 fps, so this makes BVH input give the numbers their `.npy` files give.
+30 fps, so this makes BVH input give the numbers their `.npy` files give. Whether a folder's
+positions kept that frame is `PositionSet.last_frame_kept`; the export record keeps it per folder.
 """
 
 from __future__ import annotations
@@ -32,9 +33,16 @@ log = logging.getLogger(__name__)
 
 MOTION_SUFFIXES = (".bvh", ".npy")
 OFFICIAL = "genea_official"
-# Written by export_positions beside the exported folders: {"positions": convention, "folders": [...]}.
+# Written by export_positions beside the exported folders: {"positions": convention, "folders": [...],
+# "last_frame_kept": {folder: true, false or null}} (`PositionSet.last_frame_kept`; records written
+# before it was recorded lack it).
 EXPORT_RECORD = "positions.json"
 MIN_FRAMES = 4  # the 3rd finite difference (jerk) needs at least 4 frames
+
+
+def is_bvh(path: Path) -> bool:
+    """Whether `path` is a BVH motion file (else a `.npy` position file, `motion_files`)."""
+    return path.suffix.lower() == ".bvh"
 
 
 def motion_files(folder: Path) -> list[Path]:
@@ -51,6 +59,12 @@ def motion_files(folder: Path) -> list[Path]:
     if len(kinds) > 1:
         raise InputError(f"{folder}: mixes .bvh and .npy files; keep one kind per folder")
     return files
+
+
+def drops_last_frame(convention: str, drop_last_frame: bool) -> bool:
+    """Whether BVH positions in `convention` lose each file's last frame (`genea_official` with
+    `drop_last_frame`, as the organisers' pipeline does; module docstring)."""
+    return convention == OFFICIAL and drop_last_frame
 
 
 def bvh_positions(
@@ -71,7 +85,7 @@ def bvh_positions(
             f"(pick the joint list with evaluation=...)"
         )
     positions = np.asarray(joint_positions(motion, convention=convention, joints=joints), dtype=np.float64)
-    if convention == OFFICIAL and drop_last_frame:
+    if drops_last_frame(convention, drop_last_frame):
         return positions[:-1]
     return positions
 
@@ -109,21 +123,21 @@ class PositionSet:
     files: NAME -> source path; positions: NAME -> `(frames, joints, 3)` float64 cm (same keys).
     convention: the position convention (`fk`, `genea_official`): of the BVH positions computed, or
     the one a folder of position files is taken to be in.
+    last_frame_kept: whether the positions keep the last frame of each BVH file they come from (the
+    organisers' PyMO pipeline drops it): for BVH files, unless `genea_official` with
+    `drop_last_frame`; for position files, as their export record says, False without a record
+    (taken as the organisers' own, like their convention), None when the record predates the field.
     """
 
     folder: Path
     convention: str
     files: dict[str, Path]
     positions: dict[str, np.ndarray]
+    last_frame_kept: bool | None = None
 
     @property
     def num_joints(self) -> int:
         return next(iter(self.positions.values())).shape[1]
-
-    @property
-    def from_bvh(self) -> bool:
-        """Whether the folder's files are BVH motion (a folder holds one kind, `motion_files`)."""
-        return next(iter(self.files.values())).suffix.lower() == ".bvh"
 
 
 def check_convention(convention: str, setting: str) -> None:
@@ -134,35 +148,51 @@ def check_convention(convention: str, setting: str) -> None:
         )
 
 
-def exported_convention(folder: Path) -> str | None:
-    """The convention that `export_positions` recorded for `folder` (in `folder/../positions.json`),
-    or None when no record names this folder. InputError naming the record when it is malformed."""
+def exported_folder(folder: Path) -> tuple[str, bool | None] | None:
+    """The convention and `last_frame_kept` (`PositionSet`) that `export_positions` recorded for
+    `folder` (in `folder/../positions.json`); the latter None when the record predates that field.
+    None when no record names this folder. InputError naming the record when it is malformed."""
     record_path = folder.parent / EXPORT_RECORD
     if not record_path.is_file():
         return None
     try:
         record = json.loads(record_path.read_text())
         convention, folders = record["positions"], list(record["folders"])
-    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        last_frame_kept = dict(record.get("last_frame_kept", {})).get(folder.name)
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise InputError(f"{record_path}: not a position export record ({error})") from error
     if folder.name not in folders:
         return None
     check_convention(convention, f"{record_path}: positions")
-    return convention
+    if last_frame_kept is not None and not isinstance(last_frame_kept, bool):
+        raise InputError(
+            f"{record_path}: last_frame_kept of {folder.name} is {last_frame_kept!r}, not true, false or null"
+        )
+    return convention, last_frame_kept
 
 
-def npy_folder_convention(folder: Path, npy_convention: str) -> str:
-    """The convention of a folder of position files: its export record's, else `npy_convention`."""
+def npy_folder_record(folder: Path, npy_convention: str) -> tuple[str, bool | None]:
+    """The convention and `last_frame_kept` (`PositionSet`) of a folder of position files: its
+    export record's, else `npy_convention` and False (the organisers' files, PyMO's frames)."""
     check_convention(npy_convention, "npy_positions")
-    recorded = exported_convention(folder)
+    recorded = exported_folder(folder)
     if recorded is None:
-        return npy_convention
-    if recorded != npy_convention:
+        return npy_convention, False
+    convention, last_frame_kept = recorded
+    record_path = folder.parent / EXPORT_RECORD
+    if convention != npy_convention:
         log.info(
             "%s: positions exported as %s (%s), not npy_positions=%s: read as %s",
-            folder, recorded, folder.parent / EXPORT_RECORD, npy_convention, recorded,
+            folder, convention, record_path, npy_convention, convention,
         )  # fmt: skip
-    return recorded
+    if last_frame_kept is None:
+        log.warning(
+            "%s: %s does not say whether these positions kept their BVH files' last frame (a record "
+            "older than that field): beside_paper cannot tell, and does not say no for it; "
+            "export them again to know",
+            folder, record_path,
+        )  # fmt: skip
+    return convention, last_frame_kept
 
 
 def load_positions_folder(
@@ -176,14 +206,15 @@ def load_positions_folder(
     """Positions of every motion file of `folder`.
 
     joints, convention, fps and drop_last_frame apply to BVH files; `.npy` files carry their own
-    joints and are in `npy_convention` unless an export record says otherwise (module docstring).
+    joints and are in `npy_convention` unless an export record says otherwise (module docstring),
+    which also says whether they kept their BVH files' last frame (`PositionSet.last_frame_kept`).
     All files of a folder must have the same joint count (ValueError naming the first that differs).
     """
     files: dict[str, Path] = {}
     positions: dict[str, np.ndarray] = {}
     paths = motion_files(folder)
     for path in paths:
-        if path.suffix.lower() == ".bvh":
+        if is_bvh(path):
             array = bvh_positions(path, joints, convention, fps, drop_last_frame)
         else:
             array = npy_positions(path)
@@ -196,9 +227,13 @@ def load_positions_folder(
                 )
         files[path.stem] = path
         positions[path.stem] = array
-    is_bvh = paths[0].suffix.lower() == ".bvh"
-    kind = convention if is_bvh else npy_folder_convention(folder, npy_convention)
-    return PositionSet(folder=folder, convention=kind, files=files, positions=positions)
+    if is_bvh(paths[0]):
+        kind, last_frame_kept = convention, not drops_last_frame(convention, drop_last_frame)
+    else:
+        kind, last_frame_kept = npy_folder_record(folder, npy_convention)
+    return PositionSet(
+        folder=folder, convention=kind, files=files, positions=positions, last_frame_kept=last_frame_kept
+    )
 
 
 def check_same_joints(reference: PositionSet, other: PositionSet) -> None:
