@@ -22,10 +22,13 @@ max_message_bytes: 262144
 # A message over this many bytes is not even read: the WebSocket library closes the connection
 # (1009, its reason names both sizes) without an error message. At least max_message_bytes.
 unread_message_bytes: 1048576
-# Seconds of audio one message may hold (more: an error message and a close, 1009). A stream's next
-# message is read only once ticks have taken all of this one, so a client that sends faster than
-# real time is throttled through its socket and has at most this much audio queued.
+# Seconds of audio one message may hold (more: an error message and a close, 1009).
 max_message_s: 1.0
+# A connection's messages are read as they arrive while the server holds less than this many
+# seconds of its audio whose frames are not sent yet; then the next is read once frames go out, so
+# a client that sends faster than real time is throttled through its socket and has at most
+# read_ahead_s + max_message_s of audio held.
+read_ahead_s: 1.0
 # The streams are stepped together in ticks, one every tick_ms (at once when behind): a tick takes
 # every stream's queued audio, at most max_tick_audio_s seconds of each (the rest waits for its next
 # ticks), so out-of-phase clients share ticks and a fast client cannot make the others late.

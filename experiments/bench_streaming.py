@@ -5,14 +5,23 @@ pushed through `gesture.streaming` in 33 ms chunks (one frame of audio each), as
 with float32 and with int8 decoder weights, on one torch thread. One stream
 (`StreamingGenerator`): the compute latency from a chunk's arrival (the `push` call) to its frames
 coming back, as p50 / p95 / p99; the real-time factor is the compute time over the audio's
-duration. Concurrent streams: N streams through the server's `Ticks` (its tick cadence and share
-from conf/serve.yaml), their messages arriving at real-time pace with staggered phases; each
-frame's lateness runs from its message's arrival to its reply. N streams are sustained when every
-stream's p95 lateness stays within `LATENESS_BOUND_S` and does not grow over the run (by at most
-`GROWTH_BOUND_S`), at every count up to N. Exactness: the largest difference between a stream's BVH values stepped with
-N - 1 others and alone (float32: float rounding; int8: a rounding may cross a quantization step,
-which free-running decoding carries on). The algorithmic latency (the features' and the encoder's
-look-ahead, `StreamingModel.algorithmic_latency_s`) comes from the config.
+duration. Concurrent streams, through real WebSocket connections on loopback: one server process
+per precision (`python -m gesture.serve`, conf/serve.yaml's settings, one torch thread) and N
+clients at once in this process (so on the same 2 cores), each sending CONCURRENT_S seconds of
+audio as 33 ms messages at real-time pace, phases staggered by 1/N of a chunk, without waiting for
+replies (as a microphone does), then the end message, while reading every reply. A frame's lag is
+its arrival at the client minus the moment its speech was sent (the stream's start plus the
+frame's time): the algorithmic latency, up to one chunk for the audio message that completes what
+the frame needs, the server's wait for a tick and its compute, and the sockets (the frames of the
+end's reply are left out: they are determined without look-ahead). N streams are sustained when,
+for every stream, the p95 lag beyond the algorithmic latency is within one chunk plus
+`LATENESS_BOUND_S` and the lag grew by at most `GROWTH_BOUND_S` from the first quarter of the
+frames to the last (`gesture.streaming.lateness.lateness_growth`: a server that falls behind real
+time grows with the run), at every count up to N. Exactness: the largest difference between
+stream 0's BVH values through the server with N - 1 others and those of `StreamingGenerator`
+alone (float32: float rounding; int8: a rounding may cross a quantization step, which free-running
+decoding carries on). The algorithmic latency (the features' and the encoder's look-ahead,
+`StreamingModel.algorithmic_latency_s`) comes from the config.
 Run as `python -m experiments.bench_streaming [--seconds S]`.
 """
 
@@ -20,31 +29,52 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
+import math
 import os
+import queue
+import re
+import signal
+import subprocess
+import sys
 import tempfile
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import AsyncExitStack, contextmanager
+from dataclasses import dataclass
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf
+from websockets.asyncio.client import ClientConnection, connect
 
 from experiments.checkpoints import random_checkpoint
 from experiments.speech import speech_like
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
 from gesture.motion import Motion
-from gesture.serve import Ticks
-from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
+from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.streaming.lateness import lateness_growth
+from gesture.streaming.protocol import StreamHeader
 from gesture.synthetic.skeleton import demo_skeleton
 
-EXPERIMENT, SECONDS, CONCURRENT_S, STREAM_COUNTS = "genea22_streaming", 10.0, 6.0, (1, 2, 4, 6, 8)
+EXPERIMENT, SECONDS, CONCURRENT_S, STREAM_COUNTS = "genea22_streaming", 10.0, 8.0, (1, 2, 4, 6, 8)
 LATENCY_GOAL_S, STREAMS_GOAL, LATENESS_BOUND_S, GROWTH_BOUND_S = 0.4, 4, 0.1, 0.05
 """Goals: algorithmic latency at most 0.4 s; p95 compute per chunk within the chunk (33 ms);
 at least 4 concurrent real-time streams on 2 cores. N streams are sustained when every stream's
-p95 frame lateness is within LATENESS_BOUND_S (a tick's wait plus its compute, with room) and no
-stream's lateness grew by more than GROWTH_BOUND_S over the run."""
+p95 frame lag beyond the algorithmic latency is within a chunk (the wait for the message that
+completes a frame's audio) plus LATENESS_BOUND_S (a tick's wait plus its compute, with room) and
+no stream's lag grew by more than GROWTH_BOUND_S over its CONCURRENT_S seconds (long enough for
+a server that drifts behind real time to show it)."""
+SERVER_START_S, SERVER_STOP_S, DRAIN_S = 120.0, 10.0, 15.0
+"""Seconds a server may take to start listening and to stop after Ctrl-C (then it is killed), and
+that N streams may take past CONCURRENT_S to connect, catch up and end (then they count as not
+sustained)."""
+SERVING = re.compile(r"serving .* on (ws://\S+:\d+) ")
+"""The server's log line once it listens (on its stdout, Hydra's console log)."""
 
 
 def paper_checkpoint(path: Path, experiment: str) -> Path:
@@ -93,94 +123,216 @@ def stage_costs(model, audio: np.ndarray, chunk: int) -> dict[str, float]:
     return {name: seconds / generator.frames_out * 1e3 for name, seconds in spent.items()}
 
 
-def concurrent(
-    model, audios: list[np.ndarray], chunk: int, tick_s: float, max_tick_audio_s: float
-) -> tuple[np.ndarray, list[np.ndarray]]:
-    """All `audios` streamed together the way `gesture.serve` runs them: through one `Ticks`, each
-    stream's `chunk`-sample messages arriving at real-time pace with its own phase (stream k starts
-    k / len(audios) of a chunk later), each sent once its previous reply came back (as a real-time
-    client does). Returns each frame's lateness (seconds from its message's arrival, or its due time
-    when the previous reply was later, to its reply), in message order `(streams, frames)` flattened
-    per stream, and each stream's frames."""
-    ticks = Ticks(StreamScheduler(model), tick_s, max_tick_audio_s)
-    chunk_s = chunk / model.sample_rate
+@contextmanager
+def serving(checkpoint: Path, weights: str, folder: Path) -> Iterator[str]:
+    """A `python -m gesture.serve` process on `checkpoint` with `weights` decoder weights and one
+    torch thread, on a free loopback port, its Hydra run folder under `folder`: yields its URL once
+    it listens, then stops it (Ctrl-C, a kill after SERVER_STOP_S), also when the caller fails."""
+    command = [
+        sys.executable, "-m", "gesture.serve", f"checkpoint={checkpoint}", "host=127.0.0.1", "port=0",
+        f"decoder_weights={weights}", "threads=1", f"hydra.run.dir={folder}/serve-{weights}",
+    ]  # fmt: skip
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    try:
+        yield listening_url(process)
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(SERVER_STOP_S)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
-    async def one(k: int, audio: np.ndarray, began: float) -> tuple[list[float], np.ndarray]:
-        stream_id = ticks.scheduler.open()
-        lateness, frames = [], []
-        for j, start in enumerate(range(0, audio.shape[0] - chunk + 1, chunk)):
-            due = began + (k / len(audios) + j + 1) * chunk_s  # when the message's audio is complete
-            await asyncio.sleep(due - time.perf_counter())
-            arrived = max(due, time.perf_counter())
-            values = await ticks.compute(stream_id, audio[start : start + chunk])
-            lateness += [time.perf_counter() - arrived] * values.shape[0]
-            frames.append(values)
-        ticks.close(stream_id)
-        return lateness, np.concatenate(frames)
 
-    async def run() -> list[tuple[list[float], np.ndarray]]:
+def listening_url(process: subprocess.Popen) -> str:
+    """The URL a starting server's log line names (`SERVING`); its output is read on (and dropped)
+    in a thread until it exits. RuntimeError with its output so far when the output ends first or
+    the line does not come within SERVER_START_S."""
+    found: queue.Queue[str | None] = queue.Queue()
+    output: list[str] = []
+
+    def read() -> None:
+        for line in process.stdout:
+            output.append(line)
+            if match := SERVING.search(line):
+                found.put(match[1])
+        found.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        url = found.get(timeout=SERVER_START_S)
+    except queue.Empty:
+        url, how = None, f"no serving line within {SERVER_START_S:g} s"
+    else:
+        how = "it exited" if url is None else ""
+    if url is None:
+        raise RuntimeError(
+            f"`{' '.join(process.args)}` did not start serving ({how}); its output:\n" + "".join(output)
+        )
+    return url
+
+
+def server_reply(message: str | bytes, kinds: tuple[str, ...]) -> dict:
+    """A server message, parsed; RuntimeError with it when its type is not one of `kinds`."""
+    reply = json.loads(message)
+    if reply.get("type") not in kinds:
+        raise RuntimeError(f"expected a {' or '.join(kinds)} message from the server, got {message[:500]!r}")
+    return reply
+
+
+async def one_stream(
+    connection: ClientConnection, audio: np.ndarray, chunk: int, chunk_s: float, start: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One client after its header: `audio`'s `chunk`-sample messages, message j sent at `start +
+    (j + 1) * chunk_s` (perf_counter s: when its audio is complete, had it been spoken from `start`)
+    without waiting for replies, then the end, while every reply is read. Returns each frame's lag
+    `(frames,)`, its arrival minus (`start` plus its time), s, and the frames' values `(frames,
+    channels)`, for the replies to audio messages."""
+    messages = audio.shape[0] // chunk
+
+    async def send() -> None:
+        for j in range(messages):
+            await asyncio.sleep(start + (j + 1) * chunk_s - time.perf_counter())
+            await connection.send(audio[j * chunk : (j + 1) * chunk].astype("<f4").tobytes())
+        await connection.send(json.dumps({"type": "end"}))
+
+    async def receive() -> tuple[np.ndarray, np.ndarray]:
+        lag, values = [], []
+        while True:
+            message = await connection.recv()
+            arrived = time.perf_counter()
+            reply = server_reply(message, ("frames", "end"))
+            if reply["type"] == "end":
+                return np.array(lag), np.array(values)
+            if reply["chunk"] < messages:
+                lag += [arrived - start - frame["time"] for frame in reply["frames"]]
+                values += [frame["values"] for frame in reply["frames"]]
+
+    _, frames = await asyncio.gather(send(), receive())
+    return frames
+
+
+async def streams_through(
+    url: str, audios: list[np.ndarray], chunk: int, rate: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """All `audios` (float32 mono at `rate` Hz) through the server at `url` at once, a connection
+    each: every header answered first, then stream k starts k / len(audios) of a chunk after the
+    first (`one_stream`). Returns `one_stream`'s lags and values of each."""
+    chunk_s = chunk / rate
+    async with AsyncExitStack() as stack:
+        connections = [await stack.enter_async_context(connect(url, max_size=None)) for _ in audios]
+        for connection in connections:
+            await connection.send(StreamHeader(rate, 1, "f32le").to_json())
+            server_reply(await connection.recv(), ("hierarchy",))
         began = time.perf_counter()
-        return await asyncio.gather(*(one(k, audio, began) for k, audio in enumerate(audios)))
+        return await asyncio.gather(
+            *(
+                one_stream(connection, audio, chunk, chunk_s, began + k / len(audios) * chunk_s)
+                for k, (connection, audio) in enumerate(zip(connections, audios, strict=True))
+            )
+        )
 
-    results = asyncio.run(run())
-    ticks.pool.shutdown()
-    return [np.array(lateness) for lateness, _ in results], [frames for _, frames in results]
+
+@dataclass(frozen=True)
+class Lags:
+    """How N streams through the server kept up, each the largest over the streams: the p50 and p95
+    of a frame's lag beyond the algorithmic latency, and the lag's growth over the run, s (all inf:
+    the streams did not end within CONCURRENT_S + DRAIN_S)."""
+
+    p50: float
+    p95: float
+    growth: float
+
+    def sustained(self, chunk_s: float) -> bool:
+        """Whether every stream kept real time (the bounds of the module docstring)."""
+        return self.p95 <= chunk_s + LATENESS_BOUND_S and self.growth <= GROWTH_BOUND_S
+
+    def cell(self) -> str:
+        """p95 / growth in ms, for the table."""
+        return f"{self.p95 * 1e3:.0f} / {self.growth * 1e3:+.0f}" if math.isfinite(self.p95) else "timed out"
+
+    def summary(self) -> str:
+        """p50, p95 and growth in ms, for a target's limit."""
+        if not math.isfinite(self.p95):
+            return "timed out"
+        return f"p50 {self.p50 * 1e3:.0f} / p95 {self.p95 * 1e3:.0f}, growth {self.growth * 1e3:+.0f} ms"
 
 
-def growth(lateness: np.ndarray) -> float:
-    """Seconds by which a stream's frame lateness grew from its first quarter of frames to its last."""
-    quarter = max(1, lateness.shape[0] // 4)
-    return float(lateness[-quarter:].mean() - lateness[:quarter].mean())
+def lags_through(
+    url: str, audios: list[np.ndarray], chunk: int, rate: int, latency_s: float
+) -> tuple[Lags, np.ndarray | None]:
+    """`audios` streamed through the server at `url` together (`streams_through`), against the
+    algorithmic latency `latency_s`: their `Lags` and stream 0's values `(frames, channels)` (None
+    when they did not end in time)."""
+    try:
+        streams = asyncio.run(
+            asyncio.wait_for(streams_through(url, audios, chunk, rate), CONCURRENT_S + DRAIN_S)
+        )
+    except asyncio.TimeoutError:
+        return Lags(math.inf, math.inf, math.inf), None
+    beyond = [lag - latency_s for lag, _ in streams]
+    lags = Lags(
+        p50=max(float(np.percentile(late, 50)) for late in beyond),
+        p95=max(float(np.percentile(late, 95)) for late in beyond),
+        growth=max(lateness_growth(lag) for lag, _ in streams),
+    )
+    return lags, streams[0][1]
 
 
 def main(seconds: float = SECONDS) -> BenchReport:
     torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:  # until the servers are done
+        return measure(Path(folder), seconds)
+
+
+def measure(folder: Path, seconds: float) -> BenchReport:
+    """The benchmark (`seconds` of audio per single-stream case), its checkpoint and the servers'
+    run folders in `folder`."""
     load_before = os.getloadavg()[0]
-    with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:
-        path = paper_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
-        models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
+    path = paper_checkpoint(folder / "paper_streaming.ckpt", EXPERIMENT)
+    models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
     model = models["float32"]
     chunk = model.sample_rate // model.fps
     chunk_s = chunk / model.sample_rate
-    audios = [speech_like(seconds, model.sample_rate, seed) for seed in range(max(STREAM_COUNTS))]
+    latency_s = model.algorithmic_latency_s
+    audio = speech_like(seconds, model.sample_rate, seed=0)
+    streamed = [speech_like(CONCURRENT_S, model.sample_rate, seed) for seed in range(max(STREAM_COUNTS))]
     warm = speech_like(2.0, model.sample_rate, seed=100)
-    serve = compose_config("serve", ["checkpoint=unused"])
-    tick_s, share_s = float(serve.tick_ms) / 1000, float(serve.max_tick_audio_s)
-    run_samples = round(min(CONCURRENT_S, seconds) * model.sample_rate)
     rows = ["| precision | p50 ms | p95 ms | p99 ms | RTF | " + " | ".join(
-        f"p95 lateness / growth ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | largest difference together vs alone | ms per frame by step, one stream |",
+        f"p95 lag beyond latency / growth ms, {n} streams" for n in STREAM_COUNTS) + " | real-time streams | largest difference together vs alone | ms per frame by step, one stream |",
         "|---|---|---|---|---|" + "---|" * len(STREAM_COUNTS) + "---|---|---|"]  # fmt: skip
     targets = [
         Target(
             f"algorithmic latency, s ({EXPERIMENT})",
-            model.algorithmic_latency_s,
+            latency_s,
             LATENCY_GOAL_S,
             limit="the features' look-ahead (4 delta frames, half an FFT window) plus num_blocks x future frames",
         )
     ]
     for weights, each in models.items():
         chunk_latencies(StreamingGenerator(each), warm, chunk)
-        latencies = chunk_latencies(StreamingGenerator(each), audios[0], chunk)
+        latencies = chunk_latencies(StreamingGenerator(each), audio, chunk)
         p50, p95, p99 = np.percentile(latencies, [50, 95, 99]) * 1e3
-        alone = StreamingGenerator(each).push(audios[0])
-        lateness, growths, difference, sustained = {}, {}, 0.0, 0
-        for n in STREAM_COUNTS:  # real time: each count takes CONCURRENT_S seconds
-            each_lateness, frames = concurrent(
-                each, [a[:run_samples] for a in audios[:n]], chunk, tick_s, share_s
-            )
-            lateness[n] = max(float(np.percentile(late, 95)) for late in each_lateness)
-            growths[n] = max(growth(late) for late in each_lateness)
-            shared = min(frames[0].shape[0], alone.shape[0])
-            difference = max(difference, float(np.abs(frames[0][:shared] - alone[:shared]).max()))
-            if lateness[n] > LATENESS_BOUND_S or growths[n] > GROWTH_BOUND_S:
-                break  # more streams only fall further behind
-            sustained = n
+        alone = StreamingGenerator(each).push(streamed[0])
+        lags, difference, sustained = {}, 0.0, 0
+        with serving(path, weights, folder) as url:
+            for n in STREAM_COUNTS:  # real time: each count takes CONCURRENT_S seconds
+                lags[n], values = lags_through(url, streamed[:n], chunk, model.sample_rate, latency_s)
+                if values is not None:
+                    shared = min(values.shape[0], alone.shape[0])
+                    difference = max(difference, float(np.abs(values[:shared] - alone[:shared]).max()))
+                if not lags[n].sustained(chunk_s):
+                    break  # more streams only fall further behind
+                sustained = n
         rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
-        cells = " | ".join(
-            f"{lateness[n] * 1e3:.0f} / {growths[n] * 1e3:+.0f}" if n in lateness else "not run"
-            for n in STREAM_COUNTS
-        )
-        stages = stage_costs(each, audios[0], chunk)
+        cells = " | ".join(lags[n].cell() if n in lags else "not run" for n in STREAM_COUNTS)
+        stages = stage_costs(each, audio, chunk)
         split = ", ".join(f"{name} {ms:.1f}" for name, ms in stages.items())
         rows.append(
             f"| {weights} | {p50:.1f} | {p95:.1f} | {p99:.1f} | {rtf:.3f} | {cells} | {sustained} | "
@@ -188,9 +340,11 @@ def main(seconds: float = SECONDS) -> BenchReport:
         )
         limit = (
             f"one stream per frame, ms: {split}; N streams stepped together share each decoder weight "
-            f"read, worst stream's p95 frame lateness {' / '.join(f'{t * 1e3:.0f}' for t in lateness.values())} ms "
-            f"at {' / '.join(str(n) for n in lateness)} streams, on 2 cores other jobs share "
-            f"(load average {load_before:.1f})"
+            "read; through the server (real sockets, clients not waiting for replies), the worst "
+            "stream's frame lag beyond the algorithmic latency: "
+            + "; ".join(f"{n} streams {lag.summary()}" for n, lag in lags.items())
+            + f" (bounds: p95 {(chunk_s + LATENESS_BOUND_S) * 1e3:.1f} ms, growth {GROWTH_BOUND_S * 1e3:.0f} ms), "
+            f"on 2 cores other jobs share (load average {load_before:.1f})"
         )
         targets.append(
             Target(
@@ -213,14 +367,19 @@ def main(seconds: float = SECONDS) -> BenchReport:
         )
     markdown = (
         f"{date.today().isoformat()}. {seconds:.0f} s of audio per single-stream case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
-        f"{model.sample_rate} Hz; algorithmic latency {model.algorithmic_latency_s:.3f} s; machine load "
+        f"{model.sample_rate} Hz; algorithmic latency {latency_s:.3f} s; machine load "
         f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
-        "that other jobs share. N streams: the server's ticks (`gesture.serve.Ticks`, tick "
-        f"{tick_s * 1e3:.1f} ms, at most {share_s:g} s of each stream per tick), each stream's messages arriving "
-        f"at real-time pace for {min(CONCURRENT_S, seconds):.0f} s, phases staggered by 1/N of a chunk; cells: "
-        "the worst stream's p95 frame lateness (from its message's arrival to its reply) / how much its lateness "
-        f"grew from the first quarter to the last; sustained: p95 within {LATENESS_BOUND_S * 1e3:.0f} ms and growth "
-        f"within {GROWTH_BOUND_S * 1e3:.0f} ms at every count up to N (counts after the first failure not run)."
+        "that other jobs share. N streams: real WebSocket connections on loopback to a `python -m "
+        "gesture.serve` process per precision (conf/serve.yaml's settings, one torch thread), from N "
+        f"clients in the benchmark's process (on the same cores), each sending {CONCURRENT_S:.0f} s of audio "
+        "as one-chunk messages at real-time pace, phases staggered by 1/N of a chunk, without waiting for "
+        "replies; a frame's lag runs from when its speech was sent (the stream's start plus the frame's "
+        "time) to its arrival at the client (the frames of the end's reply, determined without "
+        "look-ahead, left out). Cells: the largest over the streams of the p95 lag beyond the algorithmic "
+        "latency / of the lag's growth from the first quarter of the frames to the last; sustained: for "
+        f"every stream p95 beyond the latency within a chunk plus {LATENESS_BOUND_S * 1e3:.0f} ms "
+        f"({(chunk_s + LATENESS_BOUND_S) * 1e3:.1f} ms) and growth within {GROWTH_BOUND_S * 1e3:.0f} ms, "
+        "at every count up to N (counts after the first failure not run)."
         "\n\n" + "\n".join(rows)
     )
     return BenchReport(markdown, targets)
@@ -228,5 +387,7 @@ def main(seconds: float = SECONDS) -> BenchReport:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seconds", type=float, default=SECONDS)
+    parser.add_argument(
+        "--seconds", type=float, default=SECONDS, help="seconds of audio per single-stream case"
+    )
     print(main(parser.parse_args().seconds))

@@ -6,7 +6,9 @@ binary PCM chunks in; the BVH hierarchy, then JSON pose frames out. Each connect
 stream in one `StreamScheduler`, freed when it closes (also mid-stream). The streams are stepped
 together in ticks on a cadence (`Ticks`: one batch through the encoder, the decoder and the BVH
 values, each stream's share of audio capped), computed in a worker thread so that the server
-keeps answering meanwhile. Bad input (a malformed header, an unknown format, an oversized message,
+keeps answering meanwhile. A connection's messages are read as they arrive (up to `read_ahead_s`
+seconds of audio ahead of its sent frames) and its frames sent as ticks step them, so that a tick
+takes all the audio that came since the last one. Bad input (a malformed header, an unknown format, an oversized message,
 no message for `idle_timeout_s`) gets an error message and a close, as does a connection beyond
 `max_connections`; other streams go on. One log line per connection says what it streamed and its
 frames' lateness as the client sees it (the WebSocket library's own open and close lines are
@@ -34,6 +36,7 @@ from websockets.exceptions import ConnectionClosed
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
 from gesture.streaming import StreamingModel, StreamScheduler, load_streaming_model
+from gesture.streaming.lateness import fell_behind
 from gesture.streaming.protocol import (
     StreamHeader,
     StreamLimits,
@@ -58,7 +61,7 @@ class ServeSettings:
     error message, over `unread_message_bytes` the library's close), seconds a client may stay
     silent, what a stream may ask for and send, the tick cadence and each stream's share of a tick
     (seconds of audio), the connections served at once, the messages the library holds unread per
-    connection, and the growth of a connection's frame lateness (s) that its log line calls falling
+    connection, the seconds of audio read ahead of a connection's sent frames, and the growth of a connection's frame lateness (s) that its log line calls falling
     behind real time."""
 
     max_message_bytes: int
@@ -69,6 +72,7 @@ class ServeSettings:
     max_tick_audio_s: float
     max_connections: int
     max_queue: int
+    read_ahead_s: float
     behind_s: float
 
     def __post_init__(self) -> None:
@@ -103,8 +107,7 @@ class _Connection:
             lateness = np.array(self.lateness)
             p50, p95, top = np.percentile(lateness * 1e3, [50, 95, 100])
             latency = f"frame lateness p50 {p50:.1f} ms, p95 {p95:.1f} ms, max {top:.1f} ms"
-            quarter = max(1, lateness.shape[0] // 4)
-            if lateness[-quarter:].mean() - lateness[:quarter].mean() > behind_s:
+            if fell_behind(lateness, behind_s):
                 latency += " (fell behind real time)"
         return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
 
@@ -130,12 +133,14 @@ class _Message:
 class Ticks:
     """Runs a `StreamScheduler`'s ticks one at a time in a worker thread, on a cadence.
 
-    `compute(id, chunk)` queues a stream's audio message and waits until ticks have taken all of it.
-    A tick starts `tick_s` after the previous one started (at once if that time has passed) and
-    takes every stream's queued audio, at most `max_tick_audio_s` seconds of each: streams whose
-    chunks arrive out of phase are stepped together, and a stream that sends faster than real time
-    gets its audio stepped a tick's share at a time, the rest left queued, so that it cannot make
-    the others' ticks long. A message's frames are those that came out since the stream's previous
+    `submit(id, chunk)` queues a stream's audio message and gives the future of its frames, done once
+    ticks have taken all of it; a stream may have any number of messages queued. A tick starts
+    `tick_s` after the previous one started (at once if that time has passed) and takes every
+    stream's queued audio, at most `max_tick_audio_s` seconds of each: streams whose chunks arrive
+    out of phase are stepped together, a stream that fell behind catches up at up to
+    `max_tick_audio_s / tick_s` times real time, and a stream that sends faster than real time gets
+    its audio stepped a tick's share at a time, the rest left queued, so that it cannot make the
+    others' ticks long. A message's frames are those that came out since the stream's previous
     message completed. Streams open and close on the event loop, between ticks."""
 
     def __init__(self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float) -> None:
@@ -149,14 +154,15 @@ class Ticks:
         self._running: asyncio.Task | None = None
         self._last_start = -math.inf
 
-    async def compute(self, stream_id: int, chunk: np.ndarray | None) -> np.ndarray:
-        """Stream `stream_id`'s new frames `(n, channels)` once all of `chunk` is stepped (None: its
-        end, after which it is closed)."""
+    def submit(self, stream_id: int, chunk: np.ndarray | None) -> asyncio.Future:
+        """Queue `chunk` (samples; None: the stream's end, after which it is closed) behind the
+        stream's other messages; the future gives the frames `(n, channels)` that came out once all
+        of it was stepped."""
         future = asyncio.get_running_loop().create_future()
         self._queues.setdefault(stream_id, deque()).append(_Message(chunk, future))
         if self._running is None:
             self._running = asyncio.create_task(self._run())
-        return await future
+        return future
 
     def close(self, stream_id: int) -> None:
         """Free a stream's state and queue, now or (its state) after the tick that is computing."""
@@ -236,6 +242,51 @@ class Ticks:
             self._running = None
 
 
+@dataclass
+class _Pending:
+    """A message of a connection read but its frames not yet sent: the future of its frames, when it
+    was read (perf_counter seconds), its audio's seconds, and whether it is the end message."""
+
+    frames: asyncio.Future
+    arrived: float
+    seconds: float
+    end: bool
+
+
+class _Outbox:
+    """A connection's messages between their reading and their frames' sending, in order, and the
+    read-ahead: the reader waits while the messages hold `read_ahead_s` seconds of audio or more."""
+
+    def __init__(self, read_ahead_s: float) -> None:
+        self.read_ahead_s = read_ahead_s
+        self._pending: asyncio.Queue[_Pending] = asyncio.Queue()
+        self._held_s = 0.0
+        self._room = asyncio.Event()
+        self._room.set()
+
+    def put(self, frames: asyncio.Future, arrived: float, seconds: float, end: bool = False) -> None:
+        self._pending.put_nowait(_Pending(frames, arrived, seconds, end))
+        self._hold(seconds)
+
+    def sent(self, pending: _Pending) -> None:
+        self._hold(-pending.seconds)
+
+    async def room(self) -> None:
+        """Return once less than `read_ahead_s` seconds of audio are held."""
+        await self._room.wait()
+
+    async def next(self) -> _Pending:
+        """The oldest message not yet handed out, once there is one."""
+        return await self._pending.get()
+
+    def _hold(self, seconds: float) -> None:
+        self._held_s += seconds
+        if self._held_s < self.read_ahead_s:
+            self._room.set()
+        else:
+            self._room.clear()
+
+
 class StreamingServer:
     """Serves `model` to every client that connects (see the module docstring)."""
 
@@ -272,8 +323,8 @@ class StreamingServer:
         except _Refusal as refusal:
             outcome = f"refused: {refusal}"
             await self._refuse(connection, str(refusal), refusal.code)
-        except ConnectionClosed:
-            outcome = "client disconnected mid-stream"
+        except ConnectionClosed as closed:
+            outcome = _closed(closed)
         except Exception as error:  # a bug: report it to the client and the log, keep serving the others
             log.exception("%s: stream failed", record.peer)
             outcome = f"failed: {error}"
@@ -300,20 +351,43 @@ class StreamingServer:
     async def _frames(
         self, connection: ServerConnection, record: _Connection, header: StreamHeader, stream_id: int
     ) -> str:
-        """The audio messages of an open stream in, its frames out, up to its end message."""
+        """The audio messages of an open stream in, its frames out, up to its end message: one task
+        reads messages into the ticks' queue as they arrive, another sends each message's frames
+        once they are stepped, so that ticks take all the audio that arrived since the last."""
         latency_s = self.model.latency_s(header.sample_rate)
         await connection.send(hierarchy_message(self.model.template, self.model.fps, latency_s))
-        chunk = 0
+        outbox = _Outbox(self.settings.read_ahead_s)
+        tasks = [
+            asyncio.create_task(self._read(connection, record, header, stream_id, outbox)),
+            asyncio.create_task(self._send(connection, record, outbox)),
+        ]
+        try:
+            await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
+        finally:
+            for task in tasks:
+                task.cancel()
+        for task in tasks:  # the reader's failure first: bad input, then a closed connection
+            if task.done() and not task.cancelled() and task.exception() is not None:
+                raise task.exception()
+        return "finished"
+
+    async def _read(
+        self,
+        connection: ServerConnection,
+        record: _Connection,
+        header: StreamHeader,
+        stream_id: int,
+        outbox: _Outbox,
+    ) -> None:
+        """Read a stream's messages up to its end message, each into the ticks' queue and `outbox`
+        at once, while `outbox` holds less than its read-ahead of audio."""
         while True:
+            await outbox.room()
             message = await self._receive(connection)
             if isinstance(message, str):
                 self._check_end(message)
-                arrived = time.perf_counter()
-                values = await self.ticks.compute(stream_id, None)
-                await self._send_frames(connection, record, chunk, values, arrived)
-                await connection.send(json.dumps({"type": "end", "frames": record.frames}))
-                await connection.close()
-                return "finished"
+                outbox.put(self.ticks.submit(stream_id, None), time.perf_counter(), 0.0, end=True)
+                return
             seconds = header.duration_s(message)
             if seconds > self.settings.limits.max_message_s:
                 raise _Refusal(
@@ -326,10 +400,24 @@ class StreamingServer:
             except InputError as error:
                 raise _Refusal(str(error), UNSUPPORTED) from None
             record.samples += samples.shape[0]
-            arrived = time.perf_counter()
-            values = await self.ticks.compute(stream_id, samples)
-            await self._send_frames(connection, record, chunk, values, arrived)
+            outbox.put(self.ticks.submit(stream_id, samples), time.perf_counter(), seconds)
+
+    async def _send(self, connection: ServerConnection, record: _Connection, outbox: _Outbox) -> None:
+        """Send each message's frames in order as ticks step them; after the end message's, the
+        end reply and the close."""
+        chunk = 0
+        while True:
+            pending = await outbox.next()
+            values = await pending.frames
+            await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
+            record.frames += values.shape[0]
+            record.lateness += [time.perf_counter() - pending.arrived] * values.shape[0]
+            outbox.sent(pending)
             chunk += 1
+            if pending.end:
+                await connection.send(json.dumps({"type": "end", "frames": record.frames}))
+                await connection.close()
+                return
 
     async def _receive(self, connection: ServerConnection) -> str | bytes:
         """The next message, within the idle timeout and the size limit."""
@@ -356,15 +444,6 @@ class StreamingServer:
         if not ending:
             raise _Refusal('after the header, text messages must be {"type": "end"}', POLICY)
 
-    async def _send_frames(
-        self, connection: ServerConnection, record: _Connection, chunk: int, values, arrived: float
-    ) -> None:
-        """Send message `chunk`'s frames; each frame's lateness is counted from `arrived`, when that
-        message was read (perf_counter seconds)."""
-        await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
-        record.frames += values.shape[0]
-        record.lateness += [time.perf_counter() - arrived] * values.shape[0]
-
     @staticmethod
     async def _refuse(connection: ServerConnection, message: str, code: int) -> None:
         try:
@@ -372,6 +451,14 @@ class StreamingServer:
             await connection.close(code, message[:120])
         except ConnectionClosed:
             pass
+
+
+def _closed(closed: ConnectionClosed) -> str:
+    """How a connection that closed mid-stream ended, for its log line: the client went away, or
+    the WebSocket library closed it (a message over `unread_message_bytes`: 1009)."""
+    if closed.sent is not None and (closed.rcvd is None or not closed.rcvd_then_sent):
+        return f"closed by the server: {closed.sent.code} {closed.sent.reason}".rstrip()
+    return "client disconnected mid-stream"
 
 
 def settings_from(cfg: DictConfig) -> ServeSettings:
@@ -391,6 +478,7 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
         max_tick_audio_s=float(cfg.max_tick_audio_s),
         max_connections=int(cfg.max_connections),
         max_queue=int(cfg.max_queue),
+        read_ahead_s=float(cfg.read_ahead_s),
         behind_s=float(cfg.behind_s),
     )
 

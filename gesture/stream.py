@@ -4,12 +4,13 @@ Streams a speech file in chunks of `chunk_ms` through a streaming checkpoint, in
 default) or through a running `gesture.serve` (`url`; then `checkpoint` is not needed), as fast as
 it goes or at the pace of the speech (`realtime=true`); writes the motion that comes back as BVH
 and prints the compute latency of the chunks (from a chunk's sending to its frames' arrival) as
-percentiles, with the algorithmic latency of the checkpoint.
+percentiles (through the server, chunks are sent without waiting for the replies), with the algorithmic latency of the checkpoint.
 """
 
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -76,6 +77,9 @@ def in_process(cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator
 def through_server(
     cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator[np.ndarray]
 ) -> StreamResult:
+    """Stream `pieces` through the server at `cfg.url`: a thread sends them (at their pace) without
+    waiting for replies, as a live client does, while this one reads the replies; a chunk's latency
+    runs from its sending to its reply's arrival."""
     from websockets.exceptions import WebSocketException
     from websockets.sync.client import connect
 
@@ -85,21 +89,50 @@ def through_server(
             receive: Callable[[], dict] = lambda: _reply(connection.recv(timeout=cfg.timeout_s), cfg.url)  # noqa: E731
             connection.send(header.to_json())
             hierarchy = receive()
-            frames, latencies = [], []
-            for piece in pieces:
-                began = time.perf_counter()
-                connection.send(piece.astype("<f4").tobytes())
-                frames += receive()["frames"]
-                latencies.append(time.perf_counter() - began)
-            connection.send(json.dumps({"type": "end"}))
-            frames += receive()["frames"]
-            receive()  # {"type": "end"}
+            sender = _Sender(connection, pieces)
+            sender.start()
+            frames, arrivals = [], []
+            while (reply := receive())["type"] != "end":
+                frames += reply["frames"]
+                arrivals.append((reply["chunk"], time.perf_counter()))
+            sender.join()
+            sender.raise_failure()
     except (OSError, TimeoutError, WebSocketException) as error:
         raise InputError(f"{cfg.url}: streaming through the server failed: {error}") from None
     template = parse_bvh(hierarchy["bvh"], source=f"{cfg.url}: hierarchy")
     values = np.array([frame["values"] for frame in frames]).reshape(-1, template.skeleton.num_channels)
     motion = Motion(skeleton=template.skeleton, frame_time=hierarchy["frame_time"], values=values)
+    latencies = [arrived - sender.sent[chunk] for chunk, arrived in arrivals if chunk < len(sender.sent)]
     return StreamResult(motion, np.array(latencies), hierarchy["algorithmic_latency_s"])
+
+
+class _Sender(threading.Thread):
+    """Sends a stream's audio pieces, then its end, on its own thread: `sent` holds each piece's
+    sending time (perf_counter seconds); a closed connection stops it (the reader reports why)."""
+
+    def __init__(self, connection, pieces: Iterator[np.ndarray]) -> None:
+        super().__init__(name="gesture-stream-sender", daemon=True)
+        self.connection = connection
+        self.pieces = pieces
+        self.sent: list[float] = []
+        self.failure: BaseException | None = None
+
+    def run(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        try:
+            for piece in self.pieces:
+                self.sent.append(time.perf_counter())
+                self.connection.send(piece.astype("<f4").tobytes())
+            self.connection.send(json.dumps({"type": "end"}))
+        except ConnectionClosed:
+            pass
+        except BaseException as error:  # reported by the reading thread
+            self.failure = error
+
+    def raise_failure(self) -> None:
+        if self.failure is not None:
+            raise self.failure
 
 
 def _reply(message: str | bytes, url: str) -> dict:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gesture.errors import InputError
 from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
 from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
 
@@ -90,3 +91,16 @@ def test_a_closed_or_unknown_stream_cannot_step(checkpoint):
     scheduler.close(stream)
     with pytest.raises(KeyError, match="not open"):
         scheduler.step({stream: np.zeros(HOP, dtype=np.float32)})
+
+
+def test_a_bad_chunk_is_refused_naming_its_stream_and_no_stream_is_stepped(checkpoint):
+    model = load_streaming_model(checkpoint)
+    scheduler = StreamScheduler(model)
+    good, bad = scheduler.open(), scheduler.open()
+    audio = speech_like(0.5, 3)
+    with pytest.raises(InputError, match=f"stream {bad}: audio samples hold NaN"):
+        scheduler.step({good: audio[: 3 * HOP], bad: np.full(HOP, np.nan, dtype=np.float32)})
+    frames = scheduler.step({good: audio, bad: audio})
+    assert scheduler.streams[good].samples_in == audio.shape[0]  # the refused tick took nothing
+    np.testing.assert_array_equal(frames[good], frames[bad])
+    np.testing.assert_allclose(frames[good], StreamingGenerator(model).push(audio), atol=1e-5)

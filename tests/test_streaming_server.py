@@ -20,6 +20,7 @@ from websockets.exceptions import ConnectionClosed
 
 import gesture.serve
 from gesture.errors import InputError
+from gesture.motion import parse_bvh
 from gesture.serve import ServeSettings, StreamingServer, serve_until_interrupted
 from gesture.stream import stream
 from gesture.streaming import StreamingGenerator, load_streaming_model
@@ -38,6 +39,7 @@ SETTINGS = ServeSettings(
     max_tick_audio_s=0.06,
     max_connections=8,
     max_queue=4,
+    read_ahead_s=0.3,
     behind_s=0.1,
 )
 CHUNK = RATE // 50  # 20 ms
@@ -185,6 +187,57 @@ def test_a_client_faster_than_real_time_gets_a_ticks_share_and_does_not_delay_th
     assert sum(0 in tick for tick in ticks) >= 3.0 * RATE / share  # the fast stream (id 0) waited its turns
 
 
+async def unpaced_client(url: str, samples: np.ndarray, size: int = CHUNK) -> list[dict]:
+    """Send all of `samples` in messages of `size` samples and the end without waiting for any
+    reply, then read the replies: every frames reply, in order."""
+    async with connect(url) as connection:
+        await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+        for start in range(0, samples.shape[0], size):
+            await connection.send(samples[start : start + size].astype("<f4").tobytes())
+        await connection.send(json.dumps({"type": "end"}))
+        assert json.loads(await connection.recv())["type"] == "hierarchy"
+        replies = [json.loads(await connection.recv()) for _ in range(-(-samples.shape[0] // size) + 1)]
+        assert json.loads(await connection.recv())["type"] == "end"
+        return replies
+
+
+def test_messages_that_arrive_while_a_tick_computes_are_read_ahead_into_the_next(model):
+    audio = speech_like(0.6, 5)
+    share = round(SETTINGS.max_tick_audio_s * RATE)
+
+    async def scenario(server, url):
+        ticks = recording_ticks(server)
+        return await unpaced_client(url, audio), ticks
+
+    replies, ticks = run_with_server(model, scenario)
+    taken = [tick[0] for tick in ticks if tick.get(0, -1) > 0]
+    assert max(taken) == share  # ticks took a share each, several messages of 20 ms at once
+    assert len(taken) == -(-audio.shape[0] // share)  # not one message per tick
+    assert [reply["chunk"] for reply in replies] == list(range(len(replies)))  # a reply per message, in order
+    frames = [frame for reply in replies for frame in reply["frames"]]
+    assert [frame["index"] for frame in frames] == list(range(len(frames)))
+    alone = StreamingGenerator(model)
+    expected = np.concatenate([alone.push(audio), alone.finish()])
+    np.testing.assert_allclose([frame["values"] for frame in frames], expected, atol=1e-4)
+
+
+def test_read_ahead_is_bounded_for_a_client_that_reads_no_reply(model, monkeypatch):
+    held = []
+    hold = gesture.serve._Outbox._hold
+    monkeypatch.setattr(
+        gesture.serve._Outbox, "_hold", lambda self, s: hold(self, s) or held.append(self._held_s)
+    )
+    big = min(round(LIMITS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)
+
+    async def scenario(server, url):
+        return await unpaced_client(url, speech_like(3.0, 8), size=big)
+
+    replies = run_with_server(model, scenario)
+    assert sum(len(reply["frames"]) for reply in replies) == 90
+    assert max(held) <= SETTINGS.read_ahead_s + LIMITS.max_message_s
+    assert max(held) >= SETTINGS.read_ahead_s  # the client did get ahead, and was held there
+
+
 def test_a_connection_beyond_max_connections_is_refused(model):
     settings = ServeSettings(**{**SETTINGS.__dict__, "max_connections": 1})
 
@@ -280,12 +333,17 @@ def test_stream_command_writes_the_motion_through_the_server_and_in_process(mode
         return await asyncio.to_thread(stream, cfg)
 
     served = run_with_server(model, scenario)
-    assert Path(tmp_path / "served.bvh").read_text() == Path(tmp_path / "local.bvh").read_text()
+    # the server's ticks take what arrived, not the client's chunks: equal within float rounding
+    written = {name: parse_bvh(Path(tmp_path / f"{name}.bvh").read_text()) for name in ("served", "local")}
+    assert written["served"].skeleton.names == written["local"].skeleton.names
+    np.testing.assert_allclose(written["served"].values, written["local"].values, atol=1e-5)
     assert local.motion.num_frames == served.motion.num_frames == 18
     assert served.latencies.shape == (-(-audio.shape[0] // CHUNK),)
 
 
-def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model):
+def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model, caplog):
+    caplog.set_level(logging.INFO)
+
     async def scenario(server, url):
         async with connect(url, max_size=None) as connection:
             await connection.send(HEADER)
@@ -297,6 +355,8 @@ def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model):
 
     code, reason, active = run_with_server(model, scenario)
     assert code == 1009 and str(SETTINGS.unread_message_bytes) in reason and active == 0
+    lines = [r.getMessage() for r in caplog.records if r.name == "gesture.serve"]
+    assert len(lines) == 1 and "closed by the server: 1009" in lines[0], lines
 
 
 def test_the_hierarchy_gives_the_latency_at_the_clients_rate(model):

@@ -24,7 +24,7 @@ import numpy as np
 
 from gesture.errors import InputError
 from gesture.streaming.model import StreamingModel, read_streaming_model
-from gesture.streaming.scheduler import StreamScheduler
+from gesture.streaming.scheduler import StreamScheduler, mono_samples
 
 
 def load_streaming_model(
@@ -61,7 +61,7 @@ class StreamingGenerator:
 
     def push(self, chunk: np.ndarray) -> np.ndarray:
         self._check_open("push")
-        return self.scheduler.step({self._id: chunk})[self._id]
+        return self.scheduler.step({self._id: mono_samples(chunk)})[self._id]
 
     def finish(self) -> np.ndarray:
         """The frames after the last chunk, up to `feature_frame_count(samples, sample_rate, fps)` in all."""

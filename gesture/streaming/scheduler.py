@@ -114,13 +114,18 @@ class StreamScheduler:
     def step(self, chunks: Mapping[int, np.ndarray | None]) -> dict[int, np.ndarray]:
         """One tick: `chunks[id]` the new samples of open stream `id` (any length) or None for its end
         -> `id` -> its newly determined frames `(n, channels)` float64 in the skeleton's BVH channel
-        order (after None: all its remaining frames, and the stream is closed)."""
+        order (after None: all its remaining frames, and the stream is closed). Every chunk is
+        checked before any stream is stepped: a bad one is an InputError that names its stream, and
+        leaves every stream as it was."""
         samples = {}
         for stream_id, chunk in chunks.items():
             if stream_id not in self.streams:
                 raise KeyError(f"stream {stream_id} is not open")
             if chunk is not None:
-                samples[stream_id] = mono_samples(chunk)
+                try:
+                    samples[stream_id] = mono_samples(chunk)
+                except InputError as error:
+                    raise InputError(f"stream {stream_id}: {error}") from None
         ids = list(chunks)
         streams = [self.streams[i] for i in ids]
         pushed = [i for i in ids if chunks[i] is not None]
