@@ -27,19 +27,22 @@ max_message_s: 1.0
 # A connection's messages are read as they arrive while the server holds less than this many
 # seconds of its audio whose frames are not sent yet; then the next is read once frames go out, so
 # a client that sends faster than real time is throttled through its socket and has at most
-# read_ahead_s + max_message_s of audio held.
+# read_ahead_s + max_message_s of audio held. At least max_tick_audio_s.
 read_ahead_s: 1.0
+# Seconds a closing handshake may take before the connection is dropped (a refusal, Ctrl-C).
+close_timeout_s: 2.0
 # The streams are stepped together in ticks, one every tick_ms (at once when behind): a tick takes
 # every stream's queued audio, at most max_tick_audio_s seconds of each (the rest waits for its next
 # ticks), so out-of-phase clients share ticks and a fast client cannot make the others late.
 tick_ms: 33.333
 max_tick_audio_s: 0.1
 # Connections served at once; one more gets an error message and a close (1013). Memory per
-# connection is bounded by max_queue messages of unread_message_bytes that the library holds unread.
+# connection is bounded by max_queue messages of unread_message_bytes that the library holds unread,
+# plus read_ahead_s + max_message_s of audio read.
 max_connections: 64
 max_queue: 4
-# A connection's log line says it fell behind real time when its frames' lateness grew by more than
-# this many seconds from its first quarter of frames to its last.
+# A connection's log line says it fell behind real time when its frames' lag behind the speech they
+# depict grew by more than this many seconds from its first quarter of frames to its last.
 behind_s: 0.1
 # A client that sends nothing for this long is told so and closed: send silence while muted.
 idle_timeout_s: 10.0

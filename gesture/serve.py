@@ -8,11 +8,12 @@ together in ticks on a cadence (`Ticks`: one batch through the encoder, the deco
 values, each stream's share of audio capped), computed in a worker thread so that the server
 keeps answering meanwhile. A connection's messages are read as they arrive (up to `read_ahead_s`
 seconds of audio ahead of its sent frames) and its frames sent as ticks step them, so that a tick
-takes all the audio that came since the last one. Bad input (a malformed header, an unknown format, an oversized message,
-no message for `idle_timeout_s`) gets an error message and a close, as does a connection beyond
-`max_connections`; other streams go on. One log line per connection says what it streamed and its
-frames' lateness as the client sees it (the WebSocket library's own open and close lines are
-silenced); Ctrl-C stops the server. docs/streaming.md describes the protocol and its limits.
+takes all the audio that came since the last one. Bad input (a malformed header, an unknown
+format, an oversized message, no message for `idle_timeout_s`) gets an error message, after the
+frames of the messages before it, and a close, as does a connection beyond `max_connections`;
+other streams go on. One log line per connection says what it streamed, its frames' lateness and
+whether it fell behind real time (the WebSocket library's own open and close lines are silenced);
+Ctrl-C stops the server. docs/streaming.md describes the protocol and its limits.
 """
 
 from __future__ import annotations
@@ -61,8 +62,9 @@ class ServeSettings:
     error message, over `unread_message_bytes` the library's close), seconds a client may stay
     silent, what a stream may ask for and send, the tick cadence and each stream's share of a tick
     (seconds of audio), the connections served at once, the messages the library holds unread per
-    connection, the seconds of audio read ahead of a connection's sent frames, and the growth of a connection's frame lateness (s) that its log line calls falling
-    behind real time."""
+    connection, the seconds of a connection's audio read ahead of its sent frames, the seconds a
+    closing handshake may take, and the growth of a connection's lag behind its speech (s) that
+    its log line calls falling behind real time."""
 
     max_message_bytes: int
     unread_message_bytes: int
@@ -73,6 +75,7 @@ class ServeSettings:
     max_connections: int
     max_queue: int
     read_ahead_s: float
+    close_timeout_s: float
     behind_s: float
 
     def __post_init__(self) -> None:
@@ -81,22 +84,39 @@ class ServeSettings:
                 f"unread_message_bytes ({self.unread_message_bytes}) must be at least max_message_bytes "
                 f"({self.max_message_bytes})"
             )
+        if not self.read_ahead_s >= self.max_tick_audio_s > 0:
+            raise InputError(
+                f"read_ahead_s ({self.read_ahead_s:g}) must be at least max_tick_audio_s "
+                f"({self.max_tick_audio_s:g}), and that above 0: with less read ahead a tick cannot take "
+                "its share and a real-time client falls behind"
+            )
+        if not (self.tick_s > 0 and self.close_timeout_s > 0):
+            raise InputError(
+                f"tick_ms and close_timeout_s must be above 0, got {self.tick_s * 1e3:g} and "
+                f"{self.close_timeout_s:g}"
+            )
 
 
 @dataclass
 class _Connection:
-    """What one connection's log line reports."""
+    """What one connection's log line reports: the audio read, the frames sent, each frame's lateness
+    (seconds from the reading of the message whose reply carries it to that reply's sending) and its
+    lag behind the speech it depicts (its sending minus `speech_start_s` plus its time; the end
+    reply's frames, determined without look-ahead, are left out)."""
 
     peer: str
     samples: int = 0
     sample_rate: int = 0
     frames: int = 0
     lateness: list[float] = field(default_factory=list)
+    lag: list[float] = field(default_factory=list)
+    speech_start_s: float | None = None  # perf_counter when the first message's speech began
 
     def summary(self, outcome: str, behind_s: float) -> str:
-        """The log line: what was streamed, each frame's lateness (seconds from its audio message's
-        arrival to its sending) as p50 / p95 / max, whether lateness grew by over `behind_s` from
-        the first quarter of the frames to the last, and how the connection ended."""
+        """The log line: what was streamed, the frames' lateness as p50 / p95 / max, whether their
+        lag behind the speech grew by over `behind_s` from the first quarter of the frames to the
+        last (the stream fell behind real time: the server stepped it, or the client sent it, slower
+        than it was spoken), and how the connection ended."""
         audio = (
             f"{self.samples / self.sample_rate:.2f} s of audio at {self.sample_rate} Hz"
             if self.sample_rate
@@ -104,12 +124,26 @@ class _Connection:
         )
         latency = "no frames"
         if self.lateness:
-            lateness = np.array(self.lateness)
-            p50, p95, top = np.percentile(lateness * 1e3, [50, 95, 100])
+            p50, p95, top = np.percentile(np.array(self.lateness) * 1e3, [50, 95, 100])
             latency = f"frame lateness p50 {p50:.1f} ms, p95 {p95:.1f} ms, max {top:.1f} ms"
-            if fell_behind(lateness, behind_s):
+            if fell_behind(np.array(self.lag), behind_s):
                 latency += " (fell behind real time)"
         return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
+
+    def read(self, samples: int, seconds: float, arrived: float) -> None:
+        """Count an audio message of `samples` (`seconds` long) read at `arrived` (perf_counter s)."""
+        if self.speech_start_s is None:
+            self.speech_start_s = arrived - seconds
+        self.samples += samples
+
+    def sent(self, frames: int, arrived: float, fps: int, final: bool) -> None:
+        """Count `frames` sent now, in the reply to a message read at `arrived` (`final`: the end's)."""
+        now = time.perf_counter()
+        self.lateness += [now - arrived] * frames
+        if not final and self.speech_start_s is not None:
+            times = (self.frames + np.arange(frames)) / fps
+            self.lag += list(now - (self.speech_start_s + times))
+        self.frames += frames
 
 
 class _Refusal(Exception):
@@ -141,7 +175,8 @@ class Ticks:
     `max_tick_audio_s / tick_s` times real time, and a stream that sends faster than real time gets
     its audio stepped a tick's share at a time, the rest left queued, so that it cannot make the
     others' ticks long. A message's frames are those that came out since the stream's previous
-    message completed. Streams open and close on the event loop, between ticks."""
+    message completed. Streams open (`open`) and close (`close`) on the event loop; a stream closed
+    while a tick computes is freed once it has."""
 
     def __init__(self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float) -> None:
         self.scheduler = scheduler
@@ -153,6 +188,14 @@ class Ticks:
         self._closing: list[int] = []
         self._running: asyncio.Task | None = None
         self._last_start = -math.inf
+        self._idle = asyncio.Event()  # set while no tick computes
+        self._idle.set()
+
+    async def open(self, sample_rate: int) -> int:
+        """A new stream of the scheduler (InputError for a bad rate), opened between ticks."""
+        while not self._idle.is_set():
+            await self._idle.wait()
+        return self.scheduler.open(sample_rate)
 
     def submit(self, stream_id: int, chunk: np.ndarray | None) -> asyncio.Future:
         """Queue `chunk` (samples; None: the stream's end, after which it is closed) behind the
@@ -168,7 +211,7 @@ class Ticks:
         """Free a stream's state and queue, now or (its state) after the tick that is computing."""
         self._queues.pop(stream_id, None)
         self._frames.pop(stream_id, None)
-        if self._running is None:
+        if self._idle.is_set():
             self.scheduler.close(stream_id)
         else:
             self._closing.append(stream_id)
@@ -226,6 +269,7 @@ class Ticks:
                 chunks, completed = self._take()
                 if not chunks:
                     continue
+                self._idle.clear()
                 try:
                     frames = await loop.run_in_executor(self.pool, self.scheduler.step, chunks)
                 except Exception as error:  # a bug: every stream of the tick reports it
@@ -235,22 +279,26 @@ class Ticks:
                                 message.future.set_exception(error)
                 else:
                     self._deliver(frames, completed)
-                for stream_id in self._closing:
-                    self.scheduler.close(stream_id)
-                self._closing.clear()
+                finally:
+                    self._idle.set()
+                    for stream_id in self._closing:
+                        self.scheduler.close(stream_id)
+                    self._closing.clear()
         finally:
             self._running = None
 
 
 @dataclass
 class _Pending:
-    """A message of a connection read but its frames not yet sent: the future of its frames, when it
-    was read (perf_counter seconds), its audio's seconds, and whether it is the end message."""
+    """A connection's message read but not answered yet: the future of its frames, when it was read
+    (perf_counter seconds), its audio's seconds and whether it is the end message; or, in its
+    place, the refusal of a bad message (sent once the frames of the messages before it are)."""
 
-    frames: asyncio.Future
+    frames: asyncio.Future | None
     arrived: float
     seconds: float
-    end: bool
+    end: bool = False
+    refusal: _Refusal | None = None
 
 
 class _Outbox:
@@ -264,16 +312,17 @@ class _Outbox:
         self._room = asyncio.Event()
         self._room.set()
 
-    def put(self, frames: asyncio.Future, arrived: float, seconds: float, end: bool = False) -> None:
-        self._pending.put_nowait(_Pending(frames, arrived, seconds, end))
-        self._hold(seconds)
+    def put(self, pending: _Pending) -> None:
+        self._pending.put_nowait(pending)
+        self._hold(pending.seconds)
 
     def sent(self, pending: _Pending) -> None:
         self._hold(-pending.seconds)
 
     async def room(self) -> None:
         """Return once less than `read_ahead_s` seconds of audio are held."""
-        await self._room.wait()
+        while not self._room.is_set():
+            await self._room.wait()
 
     async def next(self) -> _Pending:
         """The oldest message not yet handed out, once there is one."""
@@ -305,6 +354,7 @@ class StreamingServer:
             max_size=self.settings.unread_message_bytes,
             max_queue=self.settings.max_queue,
             ping_interval=None,
+            close_timeout=self.settings.close_timeout_s,
             logger=LIBRARY_LOG,
         )
 
@@ -340,7 +390,7 @@ class StreamingServer:
             raise _Refusal(str(error), POLICY) from None
         record.sample_rate = header.sample_rate
         try:
-            stream_id = self.ticks.scheduler.open(header.sample_rate)
+            stream_id = await self.ticks.open(header.sample_rate)
         except InputError as error:
             raise _Refusal(str(error), POLICY) from None
         try:
@@ -366,7 +416,7 @@ class StreamingServer:
         finally:
             for task in tasks:
                 task.cancel()
-        for task in tasks:  # the reader's failure first: bad input, then a closed connection
+        for task in tasks:  # a closed connection (either task) or a refusal (the sender's, in order)
             if task.done() and not task.cancelled() and task.exception() is not None:
                 raise task.exception()
         return "finished"
@@ -380,38 +430,48 @@ class StreamingServer:
         outbox: _Outbox,
     ) -> None:
         """Read a stream's messages up to its end message, each into the ticks' queue and `outbox`
-        at once, while `outbox` holds less than its read-ahead of audio."""
-        while True:
-            await outbox.room()
-            message = await self._receive(connection)
-            if isinstance(message, str):
-                self._check_end(message)
-                outbox.put(self.ticks.submit(stream_id, None), time.perf_counter(), 0.0, end=True)
-                return
-            seconds = header.duration_s(message)
-            if seconds > self.settings.limits.max_message_s:
-                raise _Refusal(
-                    f"an audio message of {seconds:.3g} s is over the limit of "
-                    f"{self.settings.limits.max_message_s:g} s (max_message_s); send smaller chunks",
-                    TOO_BIG,
-                )
-            try:
-                samples = header.samples(message, self.settings.limits.max_amplitude)
-            except InputError as error:
-                raise _Refusal(str(error), UNSUPPORTED) from None
-            record.samples += samples.shape[0]
-            outbox.put(self.ticks.submit(stream_id, samples), time.perf_counter(), seconds)
+        at once, while `outbox` holds less than its read-ahead of audio. A bad message goes into
+        `outbox` as its refusal, and reading stops."""
+        try:
+            while True:
+                await outbox.room()
+                message = await self._receive(connection)
+                arrived = time.perf_counter()
+                if isinstance(message, str):
+                    self._check_end(message)
+                    outbox.put(_Pending(self.ticks.submit(stream_id, None), arrived, 0.0, end=True))
+                    return
+                samples, seconds = self._samples(header, message)
+                record.read(samples.shape[0], seconds, arrived)
+                outbox.put(_Pending(self.ticks.submit(stream_id, samples), arrived, seconds))
+        except _Refusal as refusal:
+            outbox.put(_Pending(None, time.perf_counter(), 0.0, refusal=refusal))
+
+    def _samples(self, header: StreamHeader, message: bytes) -> tuple[np.ndarray, float]:
+        """An audio message's mono float32 samples and its seconds; _Refusal when it is bad."""
+        seconds = header.duration_s(message)
+        if seconds > self.settings.limits.max_message_s:
+            raise _Refusal(
+                f"an audio message of {seconds:.3g} s is over the limit of "
+                f"{self.settings.limits.max_message_s:g} s (max_message_s); send smaller chunks",
+                TOO_BIG,
+            )
+        try:
+            return header.samples(message, self.settings.limits.max_amplitude), seconds
+        except InputError as error:
+            raise _Refusal(str(error), UNSUPPORTED) from None
 
     async def _send(self, connection: ServerConnection, record: _Connection, outbox: _Outbox) -> None:
         """Send each message's frames in order as ticks step them; after the end message's, the
-        end reply and the close."""
+        end reply and the close; at a refusal, raise it."""
         chunk = 0
         while True:
             pending = await outbox.next()
+            if pending.refusal is not None:
+                raise pending.refusal
             values = await pending.frames
             await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
-            record.frames += values.shape[0]
-            record.lateness += [time.perf_counter() - pending.arrived] * values.shape[0]
+            record.sent(values.shape[0], pending.arrived, self.model.fps, pending.end)
             outbox.sent(pending)
             chunk += 1
             if pending.end:
@@ -446,11 +506,20 @@ class StreamingServer:
 
     @staticmethod
     async def _refuse(connection: ServerConnection, message: str, code: int) -> None:
+        """Send `message` as an error, then close with `code`, reading (and dropping) what the client
+        still sends meanwhile, so that its close frame, behind audio that nobody reads any more,
+        arrives within the closing handshake."""
         try:
             await connection.send(error_message(message))
-            await connection.close(code, message[:120])
+        except ConnectionClosed:
+            return
+        closing = asyncio.create_task(connection.close(code, message[:120]))
+        try:
+            async for _ in connection:
+                pass
         except ConnectionClosed:
             pass
+        await closing
 
 
 def _closed(closed: ConnectionClosed) -> str:
@@ -461,25 +530,38 @@ def _closed(closed: ConnectionClosed) -> str:
     return "client disconnected mid-stream"
 
 
+def _setting(cfg: DictConfig, key: str, kind: type[int] | type[float]) -> int | float:
+    """`cfg[key]` as `kind`; InputError naming the key when it is missing or not such a number."""
+    value = cfg.get(key)
+    if value is None:
+        raise InputError(f"{key} is not set: conf/serve.yaml has every setting of the server")
+    try:
+        return kind(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{key}={value!r} is not a number") from None
+
+
 def settings_from(cfg: DictConfig) -> ServeSettings:
+    """The server's settings from its config (conf/serve.yaml); InputError naming a bad one."""
     limits = StreamLimits(
-        min_sample_rate=int(cfg.min_sample_rate),
-        max_sample_rate=int(cfg.max_sample_rate),
-        max_channels=int(cfg.max_channels),
-        max_message_s=float(cfg.max_message_s),
-        max_amplitude=float(cfg.max_amplitude),
+        min_sample_rate=_setting(cfg, "min_sample_rate", int),
+        max_sample_rate=_setting(cfg, "max_sample_rate", int),
+        max_channels=_setting(cfg, "max_channels", int),
+        max_message_s=_setting(cfg, "max_message_s", float),
+        max_amplitude=_setting(cfg, "max_amplitude", float),
     )
     return ServeSettings(
-        max_message_bytes=int(cfg.max_message_bytes),
-        unread_message_bytes=int(cfg.unread_message_bytes),
-        idle_timeout_s=float(cfg.idle_timeout_s),
+        max_message_bytes=_setting(cfg, "max_message_bytes", int),
+        unread_message_bytes=_setting(cfg, "unread_message_bytes", int),
+        idle_timeout_s=_setting(cfg, "idle_timeout_s", float),
         limits=limits,
-        tick_s=float(cfg.tick_ms) / 1000,
-        max_tick_audio_s=float(cfg.max_tick_audio_s),
-        max_connections=int(cfg.max_connections),
-        max_queue=int(cfg.max_queue),
-        read_ahead_s=float(cfg.read_ahead_s),
-        behind_s=float(cfg.behind_s),
+        tick_s=_setting(cfg, "tick_ms", float) / 1000,
+        max_tick_audio_s=_setting(cfg, "max_tick_audio_s", float),
+        max_connections=_setting(cfg, "max_connections", int),
+        max_queue=_setting(cfg, "max_queue", int),
+        read_ahead_s=_setting(cfg, "read_ahead_s", float),
+        close_timeout_s=_setting(cfg, "close_timeout_s", float),
+        behind_s=_setting(cfg, "behind_s", float),
     )
 
 

@@ -3,8 +3,10 @@
 Streams a speech file in chunks of `chunk_ms` through a streaming checkpoint, in process (the
 default) or through a running `gesture.serve` (`url`; then `checkpoint` is not needed), as fast as
 it goes or at the pace of the speech (`realtime=true`); writes the motion that comes back as BVH
-and prints the compute latency of the chunks (from a chunk's sending to its frames' arrival) as
-percentiles (through the server, chunks are sent without waiting for the replies), with the algorithmic latency of the checkpoint.
+and prints the chunks' latency as percentiles, with the algorithmic latency of the checkpoint. In
+process it is the compute latency of each `push`; through the server, chunks are sent without
+waiting for the replies (as a live client does), and a chunk's latency runs from its sending to its
+reply, so as fast as it goes it includes its wait behind the earlier chunks.
 """
 
 from __future__ import annotations
@@ -34,16 +36,18 @@ from gesture.streaming.protocol import StreamHeader
 
 @dataclass
 class StreamResult:
-    """What a stream gave back: the motion, each chunk's latency in seconds, the algorithmic latency."""
+    """What a stream gave back: the motion, each chunk's latency in seconds, what that latency
+    measures, the algorithmic latency."""
 
     motion: Motion
     latencies: np.ndarray
+    latency_kind: str
     algorithmic_latency_s: float
 
     def report(self) -> str:
         p50, p95, p99 = np.percentile(self.latencies * 1e3, [50, 95, 99])
         return (
-            f"{self.motion.num_frames} frames; chunk latency p50 {p50:.1f} ms, p95 {p95:.1f} ms, "
+            f"{self.motion.num_frames} frames; {self.latency_kind} p50 {p50:.1f} ms, p95 {p95:.1f} ms, "
             f"p99 {p99:.1f} ms over {self.latencies.shape[0]} chunks; algorithmic latency "
             f"{self.algorithmic_latency_s:.3f} s"
         )
@@ -71,7 +75,8 @@ def in_process(cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator
     motion = Motion(
         skeleton=model.template.skeleton, frame_time=1.0 / model.fps, values=np.concatenate(frames)
     )
-    return StreamResult(motion, np.array(latencies), generator.algorithmic_latency_s)
+    kind = "compute latency per chunk"
+    return StreamResult(motion, np.array(latencies), kind, generator.algorithmic_latency_s)
 
 
 def through_server(
@@ -103,7 +108,10 @@ def through_server(
     values = np.array([frame["values"] for frame in frames]).reshape(-1, template.skeleton.num_channels)
     motion = Motion(skeleton=template.skeleton, frame_time=hierarchy["frame_time"], values=values)
     latencies = [arrived - sender.sent[chunk] for chunk, arrived in arrivals if chunk < len(sender.sent)]
-    return StreamResult(motion, np.array(latencies), hierarchy["algorithmic_latency_s"])
+    kind = "latency from a chunk's sending to its reply" + (
+        "" if cfg.realtime else " (sent as fast as they go: a chunk's wait behind the earlier ones counts)"
+    )
+    return StreamResult(motion, np.array(latencies), kind, hierarchy["algorithmic_latency_s"])
 
 
 class _Sender(threading.Thread):

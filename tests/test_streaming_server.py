@@ -7,6 +7,7 @@ timeouts, so that every test stops by itself.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 from pathlib import Path
@@ -40,6 +41,7 @@ SETTINGS = ServeSettings(
     max_connections=8,
     max_queue=4,
     read_ahead_s=0.3,
+    close_timeout_s=1.0,
     behind_s=0.1,
 )
 CHUNK = RATE // 50  # 20 ms
@@ -221,7 +223,7 @@ def test_messages_that_arrive_while_a_tick_computes_are_read_ahead_into_the_next
     np.testing.assert_allclose([frame["values"] for frame in frames], expected, atol=1e-4)
 
 
-def test_read_ahead_is_bounded_for_a_client_that_reads_no_reply(model, monkeypatch):
+def test_read_ahead_is_bounded_for_a_client_that_sends_everything_before_reading(model, monkeypatch):
     held = []
     hold = gesture.serve._Outbox._hold
     monkeypatch.setattr(
@@ -272,6 +274,111 @@ def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
     active_after, freed, frames = run_with_server(model, scenario)
     assert active_after == 0 and freed and len(frames) == 15
     assert any("disconnected mid-stream" in r.getMessage() for r in caplog.records)
+
+
+def test_a_client_that_vanishes_with_messages_queued_is_freed_at_once(model):
+    async def scenario(server, url):
+        connection = await connect(url)
+        await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+        await connection.recv()
+        audio = speech_like(0.3)
+        for start in range(0, audio.shape[0], CHUNK):  # queued faster than ticks take them
+            await connection.send(audio[start : start + CHUNK].astype("<f4").tobytes())
+        await asyncio.sleep(0.01)
+        connection.transport.abort()
+        active_after = await settled(server)
+        return active_after, dict(server.ticks.scheduler.streams), list(server.ticks._closing)
+
+    active_after, streams, closing = run_with_server(model, scenario)
+    assert active_after == 0 and streams == {} and closing == []  # not left for another stream's tick
+
+
+def test_frames_of_the_messages_before_a_refused_one_are_sent_first(model):
+    audio = speech_like(0.4, 2)
+
+    async def scenario(server, url):
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+            for start in range(0, audio.shape[0], CHUNK):
+                await connection.send(audio[start : start + CHUNK].astype("<f4").tobytes())
+            await connection.send(np.full(CHUNK, np.nan, "<f4").tobytes())
+            replies = []
+            with contextlib.suppress(ConnectionClosed):
+                while True:
+                    replies.append(json.loads(await connection.recv()))
+            return replies, connection.close_code
+
+    replies, code = run_with_server(model, scenario)
+    good = -(-audio.shape[0] // CHUNK)
+    assert [reply["type"] for reply in replies] == ["hierarchy"] + ["frames"] * good + ["error"]
+    assert [reply["chunk"] for reply in replies[1:-1]] == list(range(good)) and code == 1003
+    assert "NaN" in replies[-1]["message"]
+
+
+def test_a_stream_sent_slower_than_spoken_is_logged_behind_and_one_sent_faster_is_not(model, caplog):
+    settings = ServeSettings(**{**SETTINGS.__dict__, "tick_s": 0.05})  # a reply every 50 ms at best
+
+    async def scenario(server, url):
+        await client(url, speech_like(1.0, 4))  # waits for each 20 ms reply: 20 ms of speech per 50 ms
+        await unpaced_client(url, speech_like(1.0, 5))  # all at once: ahead of its speech
+        return await settled(server)
+
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    assert run_with_server(model, scenario, settings) == 0
+    lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
+    assert len(lines) == 2
+    assert "(fell behind real time)" in lines[0] and "(fell behind real time)" not in lines[1], lines
+
+
+def test_a_refused_client_that_keeps_sending_is_closed_within_the_handshake(model):
+    settings = ServeSettings(**{**SETTINGS.__dict__, "close_timeout_s": 5.0})
+    big = np.zeros(SETTINGS.max_message_bytes // 4, "<f4").tobytes()
+
+    async def scenario(server, url):
+        async with connect(url) as connection:
+            await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+            await connection.send(np.full(CHUNK, np.nan, "<f4").tobytes())
+
+            async def flood():
+                with contextlib.suppress(ConnectionClosed):
+                    for _ in range(400):  # far more than the server reads or the sockets buffer
+                        await connection.send(big)
+
+            flooding = asyncio.create_task(flood())
+            began = asyncio.get_running_loop().time()
+            with contextlib.suppress(ConnectionClosed):
+                while True:
+                    await connection.recv()
+            took = asyncio.get_running_loop().time() - began
+            await flooding
+            return took, connection.close_code
+
+    took, code = run_with_server(model, scenario, settings)
+    assert code == 1003 and took < 0.8 * settings.close_timeout_s  # the handshake completed, no timeout
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        ({"read_ahead_s": 0.0}, "read_ahead_s \\(0\\) must be at least max_tick_audio_s"),
+        ({"read_ahead_s": 0.01}, "read_ahead_s \\(0.01\\) must be at least max_tick_audio_s"),
+        ({"close_timeout_s": 0.0}, "close_timeout_s must be above 0"),
+    ],
+    ids=["no-read-ahead", "read-ahead-under-a-share", "no-close-timeout"],
+)
+def test_settings_that_would_stall_or_drift_are_refused(change, problem):
+    with pytest.raises(InputError, match=problem):
+        ServeSettings(**{**SETTINGS.__dict__, **change})
+
+
+def test_a_server_config_without_a_setting_or_with_a_word_names_the_key():
+    cfg = OmegaConf.load(Path(gesture.serve.__file__).parents[1] / "conf" / "serve.yaml")
+    cfg.checkpoint = "unused"
+    with pytest.raises(InputError, match="read_ahead_s is not set"):
+        gesture.serve.settings_from(OmegaConf.create({k: v for k, v in cfg.items() if k != "read_ahead_s"}))
+    cfg.read_ahead_s = "abc"
+    with pytest.raises(InputError, match="read_ahead_s='abc' is not a number"):
+        gesture.serve.settings_from(cfg)
 
 
 HEADER = StreamHeader(RATE, 1, "s16le").to_json()
