@@ -3,13 +3,16 @@
 Streams a speech file in chunks of `chunk_ms` through a streaming checkpoint, in process (the
 default) or through a running `gesture.serve` (`url`; then `checkpoint` is not needed), as fast as
 it goes or at the pace of the speech (`realtime=true`); writes the motion that comes back as BVH
-and prints the compute latency of the chunks (from a chunk's sending to its frames' arrival) as
-percentiles, with the algorithmic latency of the checkpoint.
+and prints the chunks' latency as percentiles, with the algorithmic latency of the checkpoint. In
+process it is the compute latency of each `push`; through the server, chunks are sent without
+waiting for the replies (as a live client does), and a chunk's latency runs from its sending to its
+reply, so as fast as it goes it includes its wait behind the earlier chunks.
 """
 
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -33,16 +36,18 @@ from gesture.streaming.protocol import StreamHeader
 
 @dataclass
 class StreamResult:
-    """What a stream gave back: the motion, each chunk's latency in seconds, the algorithmic latency."""
+    """What a stream gave back: the motion, each chunk's latency in seconds, what that latency
+    measures, the algorithmic latency."""
 
     motion: Motion
     latencies: np.ndarray
+    latency_kind: str
     algorithmic_latency_s: float
 
     def report(self) -> str:
         p50, p95, p99 = np.percentile(self.latencies * 1e3, [50, 95, 99])
         return (
-            f"{self.motion.num_frames} frames; chunk latency p50 {p50:.1f} ms, p95 {p95:.1f} ms, "
+            f"{self.motion.num_frames} frames; {self.latency_kind} p50 {p50:.1f} ms, p95 {p95:.1f} ms, "
             f"p99 {p99:.1f} ms over {self.latencies.shape[0]} chunks; algorithmic latency "
             f"{self.algorithmic_latency_s:.3f} s"
         )
@@ -70,12 +75,16 @@ def in_process(cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator
     motion = Motion(
         skeleton=model.template.skeleton, frame_time=1.0 / model.fps, values=np.concatenate(frames)
     )
-    return StreamResult(motion, np.array(latencies), generator.algorithmic_latency_s)
+    kind = "compute latency per chunk"
+    return StreamResult(motion, np.array(latencies), kind, generator.algorithmic_latency_s)
 
 
 def through_server(
     cfg: DictConfig, samples: np.ndarray, rate: int, pieces: Iterator[np.ndarray]
 ) -> StreamResult:
+    """Stream `pieces` through the server at `cfg.url`: a thread sends them (at their pace) without
+    waiting for replies, as a live client does, while this one reads the replies; a chunk's latency
+    runs from its sending to its reply's arrival."""
     from websockets.exceptions import WebSocketException
     from websockets.sync.client import connect
 
@@ -85,21 +94,53 @@ def through_server(
             receive: Callable[[], dict] = lambda: _reply(connection.recv(timeout=cfg.timeout_s), cfg.url)  # noqa: E731
             connection.send(header.to_json())
             hierarchy = receive()
-            frames, latencies = [], []
-            for piece in pieces:
-                began = time.perf_counter()
-                connection.send(piece.astype("<f4").tobytes())
-                frames += receive()["frames"]
-                latencies.append(time.perf_counter() - began)
-            connection.send(json.dumps({"type": "end"}))
-            frames += receive()["frames"]
-            receive()  # {"type": "end"}
+            sender = _Sender(connection, pieces)
+            sender.start()
+            frames, arrivals = [], []
+            while (reply := receive())["type"] != "end":
+                frames += reply["frames"]
+                arrivals.append((reply["chunk"], time.perf_counter()))
+            sender.join()
+            sender.raise_failure()
     except (OSError, TimeoutError, WebSocketException) as error:
         raise InputError(f"{cfg.url}: streaming through the server failed: {error}") from None
     template = parse_bvh(hierarchy["bvh"], source=f"{cfg.url}: hierarchy")
     values = np.array([frame["values"] for frame in frames]).reshape(-1, template.skeleton.num_channels)
     motion = Motion(skeleton=template.skeleton, frame_time=hierarchy["frame_time"], values=values)
-    return StreamResult(motion, np.array(latencies), hierarchy["algorithmic_latency_s"])
+    latencies = [arrived - sender.sent[chunk] for chunk, arrived in arrivals if chunk < len(sender.sent)]
+    kind = "latency from a chunk's sending to its reply" + (
+        "" if cfg.realtime else " (sent as fast as they go: a chunk's wait behind the earlier ones counts)"
+    )
+    return StreamResult(motion, np.array(latencies), kind, hierarchy["algorithmic_latency_s"])
+
+
+class _Sender(threading.Thread):
+    """Sends a stream's audio pieces, then its end, on its own thread: `sent` holds each piece's
+    sending time (perf_counter seconds); a closed connection stops it (the reader reports why)."""
+
+    def __init__(self, connection, pieces: Iterator[np.ndarray]) -> None:
+        super().__init__(name="gesture-stream-sender", daemon=True)
+        self.connection = connection
+        self.pieces = pieces
+        self.sent: list[float] = []
+        self.failure: BaseException | None = None
+
+    def run(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        try:
+            for piece in self.pieces:
+                self.sent.append(time.perf_counter())
+                self.connection.send(piece.astype("<f4").tobytes())
+            self.connection.send(json.dumps({"type": "end"}))
+        except ConnectionClosed:
+            pass
+        except BaseException as error:  # reported by the reading thread
+            self.failure = error
+
+    def raise_failure(self) -> None:
+        if self.failure is not None:
+            raise self.failure
 
 
 def _reply(message: str | bytes, url: str) -> dict:
