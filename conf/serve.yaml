@@ -29,7 +29,10 @@ max_message_s: 1.0
 # a client that sends faster than real time is throttled through its socket and has at most
 # read_ahead_s + max_message_s of audio held. At least max_tick_audio_s.
 read_ahead_s: 1.0
-# Seconds a closing handshake may take before the connection is dropped (a refusal, Ctrl-C).
+# A message counts as at least this many seconds of audio against the read-ahead and a tick's share,
+# so that a flood of tiny (or empty) messages is held back as audio is.
+min_message_s: 0.005
+# Seconds a closing handshake may take before the connection is aborted (a refusal, the end, Ctrl-C).
 close_timeout_s: 2.0
 # The streams are stepped together in ticks, one every tick_ms (at once when behind): a tick takes
 # every stream's queued audio, at most max_tick_audio_s seconds of each (the rest waits for its next
@@ -44,7 +47,8 @@ max_queue: 4
 # A connection's log line says it fell behind real time when its frames' lag behind the speech they
 # depict grew by more than this many seconds from its first quarter of frames to its last.
 behind_s: 0.1
-# A client that sends nothing for this long is told so and closed: send silence while muted.
+# A client that sends nothing for this long is told so and closed: send silence while muted. One that
+# reads no reply for this long (its socket full) is dropped.
 idle_timeout_s: 10.0
 # Header sample rates (Hz) and channel counts a client may ask for.
 min_sample_rate: 8000

@@ -19,6 +19,7 @@ Ctrl-C stops the server. docs/streaming.md describes the protocol and its limits
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 import math
@@ -32,7 +33,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 from websockets.asyncio.server import Server, ServerConnection, serve
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, WebSocketException
 
 from gesture.cli import run_reporting_input_errors
 from gesture.errors import InputError
@@ -54,6 +55,8 @@ LIBRARY_LOG.setLevel(logging.WARNING)
 
 # WebSocket close codes (RFC 6455): unsupported data, policy violation, message too big, try again later.
 UNSUPPORTED, POLICY, TOO_BIG, TRY_LATER = 1003, 1008, 1009, 1013
+CLOSE_REASON_BYTES = 123
+"""The most UTF-8 bytes of a close frame's reason (RFC 6455: 125 bytes of payload, 2 of them the code)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,7 @@ class ServeSettings:
     max_connections: int
     max_queue: int
     read_ahead_s: float
+    min_message_s: float
     close_timeout_s: float
     behind_s: float
 
@@ -84,16 +88,19 @@ class ServeSettings:
                 f"unread_message_bytes ({self.unread_message_bytes}) must be at least max_message_bytes "
                 f"({self.max_message_bytes})"
             )
-        if not self.read_ahead_s >= self.max_tick_audio_s > 0:
+        for key, value in (("tick_ms", self.tick_s * 1e3), ("max_tick_audio_s", self.max_tick_audio_s),
+                           ("min_message_s", self.min_message_s), ("idle_timeout_s", self.idle_timeout_s),
+                           ("close_timeout_s", self.close_timeout_s), ("max_connections", self.max_connections),
+                           ("max_queue", self.max_queue)):  # fmt: skip
+            if not value > 0:
+                raise InputError(f"{key} must be above 0, got {value:g}")
+        if not self.behind_s >= 0:
+            raise InputError(f"behind_s must be at least 0, got {self.behind_s:g}")
+        if not self.read_ahead_s >= self.max_tick_audio_s:
             raise InputError(
                 f"read_ahead_s ({self.read_ahead_s:g}) must be at least max_tick_audio_s "
-                f"({self.max_tick_audio_s:g}), and that above 0: with less read ahead a tick cannot take "
-                "its share and a real-time client falls behind"
-            )
-        if not (self.tick_s > 0 and self.close_timeout_s > 0):
-            raise InputError(
-                f"tick_ms and close_timeout_s must be above 0, got {self.tick_s * 1e3:g} and "
-                f"{self.close_timeout_s:g}"
+                f"({self.max_tick_audio_s:g}): with less read ahead a tick cannot take its share and a "
+                "real-time client falls behind"
             )
 
 
@@ -146,6 +153,10 @@ class _Connection:
         self.frames += frames
 
 
+class _Dropped(Exception):
+    """A client that stopped reading: its connection is aborted, without an error message."""
+
+
 class _Refusal(Exception):
     """Bad input from a client: `message` is sent, then the connection closes with `code`."""
 
@@ -174,17 +185,21 @@ class Ticks:
     out of phase are stepped together, a stream that fell behind catches up at up to
     `max_tick_audio_s / tick_s` times real time, and a stream that sends faster than real time gets
     its audio stepped a tick's share at a time, the rest left queued, so that it cannot make the
-    others' ticks long. A message's frames are those that came out since the stream's previous
+    others' ticks long; a message counts as at least `min_message_s` of audio against that share,
+    so that a flood of tiny (or empty) messages is held back as audio is. A message's frames are those that came out since the stream's previous
     message completed. Streams open (`open`) and close (`close`) on the event loop; a stream closed
     while a tick computes is freed once it has."""
 
-    def __init__(self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float) -> None:
+    def __init__(
+        self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float, min_message_s: float
+    ) -> None:
         self.scheduler = scheduler
         self.tick_s = tick_s
         self.max_tick_audio_s = max_tick_audio_s
+        self.min_message_s = min_message_s
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="gesture-ticks")
         self._queues: dict[int, deque[_Message]] = {}
-        self._frames: dict[int, list[np.ndarray]] = {}
+        self._kept: dict[int, list[np.ndarray]] = {}
         self._closing: list[int] = []
         self._running: asyncio.Task | None = None
         self._last_start = -math.inf
@@ -210,7 +225,7 @@ class Ticks:
     def close(self, stream_id: int) -> None:
         """Free a stream's state and queue, now or (its state) after the tick that is computing."""
         self._queues.pop(stream_id, None)
-        self._frames.pop(stream_id, None)
+        self._kept.pop(stream_id, None)
         if self._idle.is_set():
             self.scheduler.close(stream_id)
         else:
@@ -226,10 +241,12 @@ class Ticks:
             if queue[0].samples is None:
                 chunks[stream_id], completed[stream_id] = None, 1
                 continue
-            budget = max(1, round(self.max_tick_audio_s * self.scheduler.streams[stream_id].sample_rate))
+            rate = self.scheduler.streams[stream_id].sample_rate
+            budget = max(1, round(self.max_tick_audio_s * rate))
+            floor = round(self.min_message_s * rate)
             pieces, done = [], 0
             for message in queue:
-                if message.samples is None or budget == 0:
+                if message.samples is None or budget <= 0:
                     break
                 take = min(message.samples.shape[0] - message.taken, budget)
                 pieces.append(message.samples[message.taken : message.taken + take])
@@ -237,6 +254,7 @@ class Ticks:
                 budget -= take
                 if message.taken < message.samples.shape[0]:
                     break
+                budget -= max(0, floor - message.samples.shape[0])  # a short message costs the floor
                 done += 1
             chunks[stream_id], completed[stream_id] = np.concatenate(pieces), done
         return chunks, completed
@@ -247,7 +265,7 @@ class Ticks:
             queue = self._queues.get(stream_id)
             if queue is None:  # closed while the tick computed
                 continue
-            kept = self._frames.setdefault(stream_id, [])
+            kept = self._kept.setdefault(stream_id, [])
             kept.append(values)
             for _ in range(completed[stream_id]):
                 message = queue.popleft()
@@ -256,15 +274,14 @@ class Ticks:
                 kept[:] = [values[:0]]
             if not queue and stream_id not in self.scheduler.streams:
                 self._queues.pop(stream_id)
-                self._frames.pop(stream_id, None)
+                self._kept.pop(stream_id, None)
 
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         try:
             while any(self._queues.values()):
-                wait = self._last_start + self.tick_s - time.perf_counter()
-                if wait > 0:
-                    await asyncio.sleep(wait)
+                # sleep(0) when behind still lets `open` in between back-to-back ticks
+                await asyncio.sleep(max(0.0, self._last_start + self.tick_s - time.perf_counter()))
                 self._last_start = time.perf_counter()
                 chunks, completed = self._take()
                 if not chunks:
@@ -303,10 +320,12 @@ class _Pending:
 
 class _Outbox:
     """A connection's messages between their reading and their frames' sending, in order, and the
-    read-ahead: the reader waits while the messages hold `read_ahead_s` seconds of audio or more."""
+    read-ahead: the reader waits while the messages hold `read_ahead_s` seconds of audio or more,
+    each counting at least `min_message_s`."""
 
-    def __init__(self, read_ahead_s: float) -> None:
+    def __init__(self, read_ahead_s: float, min_message_s: float) -> None:
         self.read_ahead_s = read_ahead_s
+        self.min_message_s = min_message_s
         self._pending: asyncio.Queue[_Pending] = asyncio.Queue()
         self._held_s = 0.0
         self._room = asyncio.Event()
@@ -314,10 +333,14 @@ class _Outbox:
 
     def put(self, pending: _Pending) -> None:
         self._pending.put_nowait(pending)
-        self._hold(pending.seconds)
+        self._hold(self._cost(pending))
 
     def sent(self, pending: _Pending) -> None:
-        self._hold(-pending.seconds)
+        self._hold(-self._cost(pending))
+
+    def _cost(self, pending: _Pending) -> float:
+        """Seconds a message holds of the read-ahead: its audio's, at least `min_message_s`."""
+        return max(pending.seconds, self.min_message_s)
 
     async def room(self) -> None:
         """Return once less than `read_ahead_s` seconds of audio are held."""
@@ -342,8 +365,11 @@ class StreamingServer:
     def __init__(self, model: StreamingModel, settings: ServeSettings) -> None:
         self.model = model
         self.settings = settings
-        self.ticks = Ticks(StreamScheduler(model), settings.tick_s, settings.max_tick_audio_s)
+        self.ticks = Ticks(
+            StreamScheduler(model), settings.tick_s, settings.max_tick_audio_s, settings.min_message_s
+        )
         self.active = 0
+        self.connections: set[ServerConnection] = set()
 
     async def start(self, host: str, port: int) -> Server:
         """Listen on `host:port` (port 0: any free port; `Server.sockets` says which)."""
@@ -358,21 +384,38 @@ class StreamingServer:
             logger=LIBRARY_LOG,
         )
 
+    async def shut_down(self, listening: Server) -> None:
+        """Stop listening and close every connection (1001); those still open after
+        `close_timeout_s` (a client that reads nothing) are aborted."""
+        listening.close()
+        try:
+            async with asyncio.timeout(self.settings.close_timeout_s):
+                await listening.wait_closed()
+        except TimeoutError:
+            for connection in list(self.connections):
+                connection.transport.abort()
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(self.settings.close_timeout_s):
+                    await listening.wait_closed()
+
     async def handle(self, connection: ServerConnection) -> None:
         """One client, from its header to its close."""
         host, port = connection.remote_address[:2]
         record = _Connection(f"{host}:{port}")
         if self.active >= self.settings.max_connections:
-            message = f"the server is full ({self.settings.max_connections} connections, max_connections); try later"
+            message = f"the server is full (max_connections={self.settings.max_connections}); try later"
             await self._refuse(connection, message, TRY_LATER)
             log.info("%s: refused: %s", record.peer, message)
             return
         self.active += 1
+        self.connections.add(connection)
         try:
             outcome = await self._stream(connection, record)
         except _Refusal as refusal:
             outcome = f"refused: {refusal}"
             await self._refuse(connection, str(refusal), refusal.code)
+        except _Dropped as dropped:
+            outcome = f"dropped: {dropped}"
         except ConnectionClosed as closed:
             outcome = _closed(closed)
         except Exception as error:  # a bug: report it to the client and the log, keep serving the others
@@ -381,6 +424,7 @@ class StreamingServer:
             await self._refuse(connection, f"internal error: {error}", 1011)
         finally:
             self.active -= 1
+            self.connections.discard(connection)
         log.info("%s", record.summary(outcome, self.settings.behind_s))
 
     async def _stream(self, connection: ServerConnection, record: _Connection) -> str:
@@ -405,8 +449,8 @@ class StreamingServer:
         reads messages into the ticks' queue as they arrive, another sends each message's frames
         once they are stepped, so that ticks take all the audio that arrived since the last."""
         latency_s = self.model.latency_s(header.sample_rate)
-        await connection.send(hierarchy_message(self.model.template, self.model.fps, latency_s))
-        outbox = _Outbox(self.settings.read_ahead_s)
+        await self._send_within(connection, hierarchy_message(self.model.template, self.model.fps, latency_s))
+        outbox = _Outbox(self.settings.read_ahead_s, self.settings.min_message_s)
         tasks = [
             asyncio.create_task(self._read(connection, record, header, stream_id, outbox)),
             asyncio.create_task(self._send(connection, record, outbox)),
@@ -416,9 +460,10 @@ class StreamingServer:
         finally:
             for task in tasks:
                 task.cancel()
-        for task in tasks:  # a closed connection (either task) or a refusal (the sender's, in order)
-            if task.done() and not task.cancelled() and task.exception() is not None:
-                raise task.exception()
+            ended = await asyncio.gather(*tasks, return_exceptions=True)
+        for result in ended:  # a closed connection (either task) or a refusal (the sender's, in order)
+            if isinstance(result, Exception):
+                raise result
         return "finished"
 
     async def _read(
@@ -470,14 +515,26 @@ class StreamingServer:
             if pending.refusal is not None:
                 raise pending.refusal
             values = await pending.frames
-            await connection.send(frames_message(chunk, record.frames, self.model.fps, values))
+            await self._send_within(connection, frames_message(chunk, record.frames, self.model.fps, values))
             record.sent(values.shape[0], pending.arrived, self.model.fps, pending.end)
             outbox.sent(pending)
             chunk += 1
             if pending.end:
-                await connection.send(json.dumps({"type": "end", "frames": record.frames}))
-                await connection.close()
+                await self._send_within(connection, json.dumps({"type": "end", "frames": record.frames}))
+                await self._close(connection, 1000, "")
                 return
+
+    async def _send_within(self, connection: ServerConnection, message: str) -> None:
+        """Send `message`; a client that reads nothing for `idle_timeout_s` (its socket full) is
+        dropped: its connection is aborted, and _Dropped says so."""
+        try:
+            async with asyncio.timeout(self.settings.idle_timeout_s):
+                await connection.send(message)
+        except TimeoutError:
+            connection.transport.abort()
+            raise _Dropped(
+                f"the client read no reply for {self.settings.idle_timeout_s:g} s (idle_timeout_s)"
+            ) from None
 
     async def _receive(self, connection: ServerConnection) -> str | bytes:
         """The next message, within the idle timeout and the size limit."""
@@ -504,22 +561,37 @@ class StreamingServer:
         if not ending:
             raise _Refusal('after the header, text messages must be {"type": "end"}', POLICY)
 
-    @staticmethod
-    async def _refuse(connection: ServerConnection, message: str, code: int) -> None:
-        """Send `message` as an error, then close with `code`, reading (and dropping) what the client
-        still sends meanwhile, so that its close frame, behind audio that nobody reads any more,
-        arrives within the closing handshake."""
+    async def _refuse(self, connection: ServerConnection, message: str, code: int) -> None:
+        """Send `message` as an error, then close with `code` (`_close`)."""
         try:
-            await connection.send(error_message(message))
-        except ConnectionClosed:
+            await self._send_within(connection, error_message(message))
+        except (ConnectionClosed, _Dropped):
             return
-        closing = asyncio.create_task(connection.close(code, message[:120]))
+        await self._close(connection, code, message)
+
+    async def _close(self, connection: ServerConnection, code: int, reason: str) -> None:
+        """Close with `code` and `reason` (cut to what a close frame holds), reading and dropping
+        what the client still sends meanwhile, so that its close frame, behind audio that nobody
+        reads any more, arrives; after `close_timeout_s` the connection is aborted."""
+
+        async def drain() -> None:
+            with contextlib.suppress(ConnectionClosed):
+                async for _ in connection:
+                    pass
+
+        draining = asyncio.create_task(drain())
         try:
-            async for _ in connection:
-                pass
-        except ConnectionClosed:
-            pass
-        await closing
+            async with asyncio.timeout(self.settings.close_timeout_s):
+                await connection.close(code, close_reason(reason))
+        except (TimeoutError, WebSocketException):
+            connection.transport.abort()
+        finally:
+            draining.cancel()
+
+
+def close_reason(reason: str) -> str:
+    """`reason` cut to the 123 UTF-8 bytes a close frame holds, at a character boundary."""
+    return reason.encode()[:CLOSE_REASON_BYTES].decode("utf-8", "ignore")
 
 
 def _closed(closed: ConnectionClosed) -> str:
@@ -535,10 +607,15 @@ def _setting(cfg: DictConfig, key: str, kind: type[int] | type[float]) -> int | 
     value = cfg.get(key)
     if value is None:
         raise InputError(f"{key} is not set: conf/serve.yaml has every setting of the server")
+    if isinstance(value, bool):
+        raise InputError(f"{key}={value!r} is not a number")
     try:
-        return kind(value)
+        number = float(value)
     except (TypeError, ValueError):
         raise InputError(f"{key}={value!r} is not a number") from None
+    if kind is int and not number.is_integer():
+        raise InputError(f"{key}={value!r} must be a whole number")
+    return kind(number)
 
 
 def settings_from(cfg: DictConfig) -> ServeSettings:
@@ -560,6 +637,7 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
         max_connections=_setting(cfg, "max_connections", int),
         max_queue=_setting(cfg, "max_queue", int),
         read_ahead_s=_setting(cfg, "read_ahead_s", float),
+        min_message_s=_setting(cfg, "min_message_s", float),
         close_timeout_s=_setting(cfg, "close_timeout_s", float),
         behind_s=_setting(cfg, "behind_s", float),
     )
@@ -576,7 +654,10 @@ async def serve_until_stopped(cfg: DictConfig) -> None:
             "serving %s on ws://%s:%d (algorithmic latency %.3f s at %d Hz, more at other rates)",
             cfg.checkpoint, cfg.host, port, model.algorithmic_latency_s, model.sample_rate,
         )  # fmt: skip
-        await listening.serve_forever()
+        try:
+            await listening.serve_forever()
+        finally:
+            await server.shut_down(listening)
 
 
 def serve_until_interrupted(cfg: DictConfig) -> None:

@@ -10,6 +10,9 @@ import asyncio
 import contextlib
 import json
 import logging
+import socket
+import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +44,7 @@ SETTINGS = ServeSettings(
     max_connections=8,
     max_queue=4,
     read_ahead_s=0.3,
+    min_message_s=0.005,
     close_timeout_s=1.0,
     behind_s=0.1,
 )
@@ -363,8 +367,20 @@ def test_a_refused_client_that_keeps_sending_is_closed_within_the_handshake(mode
         ({"read_ahead_s": 0.0}, "read_ahead_s \\(0\\) must be at least max_tick_audio_s"),
         ({"read_ahead_s": 0.01}, "read_ahead_s \\(0.01\\) must be at least max_tick_audio_s"),
         ({"close_timeout_s": 0.0}, "close_timeout_s must be above 0"),
+        ({"idle_timeout_s": 0.0}, "idle_timeout_s must be above 0"),
+        ({"max_connections": 0}, "max_connections must be above 0"),
+        ({"max_tick_audio_s": 0.0}, "max_tick_audio_s must be above 0"),
+        ({"behind_s": -1.0}, "behind_s must be at least 0"),
     ],
-    ids=["no-read-ahead", "read-ahead-under-a-share", "no-close-timeout"],
+    ids=[
+        "no-read-ahead",
+        "read-ahead-under-a-share",
+        "no-close-timeout",
+        "no-idle-timeout",
+        "no-connections",
+        "no-share",
+        "negative-behind",
+    ],  # fmt: skip
 )
 def test_settings_that_would_stall_or_drift_are_refused(change, problem):
     with pytest.raises(InputError, match=problem):
@@ -379,6 +395,55 @@ def test_a_server_config_without_a_setting_or_with_a_word_names_the_key():
     cfg.read_ahead_s = "abc"
     with pytest.raises(InputError, match="read_ahead_s='abc' is not a number"):
         gesture.serve.settings_from(cfg)
+    cfg.read_ahead_s, cfg.max_connections = 1.0, 1.5
+    with pytest.raises(InputError, match="max_connections=1.5 must be a whole number"):
+        gesture.serve.settings_from(cfg)
+    cfg.max_connections = True
+    with pytest.raises(InputError, match="max_connections=True is not a number"):
+        gesture.serve.settings_from(cfg)
+
+
+def test_a_flood_of_empty_messages_is_held_back_as_audio_is(model):
+    share, floor = SETTINGS.max_tick_audio_s, SETTINGS.min_message_s
+
+    async def scenario():
+        ticks = gesture.serve.Ticks(gesture.serve.StreamScheduler(model), 1.0, share, floor)
+        stream_id = ticks.scheduler.open()
+        loop = asyncio.get_running_loop()
+        empty = np.zeros(0, dtype=np.float32)
+        ticks._queues[stream_id] = deque(
+            gesture.serve._Message(empty, loop.create_future()) for _ in range(1000)
+        )
+        _, completed = ticks._take()
+        outbox = gesture.serve._Outbox(SETTINGS.read_ahead_s, floor)
+        held = 0
+        while outbox._room.is_set():
+            outbox.put(gesture.serve._Pending(loop.create_future(), 0.0, 0.0))
+            held += 1
+        return completed[stream_id], held
+
+    completed, held = asyncio.run(scenario())
+    assert completed == round(share / floor)  # a tick takes a share's worth of them, not all 1000
+    assert held == round(SETTINGS.read_ahead_s / floor)  # and reading stops as for that much audio
+
+
+def test_a_stream_opens_between_ticks_that_run_back_to_back(model):
+    async def scenario():
+        ticks = gesture.serve.Ticks(gesture.serve.StreamScheduler(model), 0.001, 0.001, 0.0005)
+        step = ticks.scheduler.step
+        ticks.scheduler.step = lambda chunks: time.sleep(0.01) or step(chunks)  # every tick behind
+        busy = ticks.scheduler.open()
+        futures = [ticks.submit(busy, speech_like(0.05, 1)[:CHUNK]) for _ in range(100)]  # 2 s of ticks
+        await asyncio.sleep(0.05)
+        began = time.perf_counter()
+        await ticks.open(RATE)
+        waited = time.perf_counter() - began
+        ticks.close(busy)
+        for future in futures:
+            future.cancel()
+        return waited
+
+    assert asyncio.run(scenario()) < 0.5  # not once the busy stream's 100 queued ticks are done
 
 
 HEADER = StreamHeader(RATE, 1, "s16le").to_json()
@@ -399,6 +464,7 @@ F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
         ([HEADER, b"\x00\x01\x02"], "not whole s16le samples", 1003),
         ([HEADER, bytes(20000)], "over the limit of 16384", 1009),
         ([HEADER, "hello"], '{"type": "end"}', 1008),
+        (['{"sample_rate": 24000, "format": "' + "中" * 60 + '"}'], "format must be one of", 1008),
         ([HEADER], "no message for 0.5 s", 1008),
     ],
     ids=[
@@ -413,6 +479,7 @@ F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
         "torn-sample",
         "oversized",
         "bad-text",
+        "long-non-ascii-reason",
         "silence",
     ],
 )
@@ -499,3 +566,32 @@ def test_stream_command_refuses_audio_without_a_frame_and_empty_chunks(
     with pytest.raises(InputError, match=problem):
         stream(OmegaConf.create(cfg))
     assert not (tmp_path / "out.bvh").exists()
+
+
+def test_a_client_that_reads_nothing_is_dropped(model, caplog):
+    settings = ServeSettings(**{**SETTINGS.__dict__, "close_timeout_s": 0.5})
+    message = speech_like(0.15, 6).astype("<f4").tobytes()
+
+    async def scenario(server, url):
+        host, port = url.removeprefix("ws://").split(":")
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # full after a few replies
+        sock.connect((host, int(port)))
+        connection = await connect(url, sock=sock, max_queue=1)
+        await connection.send(StreamHeader(RATE, 1, "f32le").to_json())
+        await asyncio.sleep(0.05)
+        for served in server.connections:  # and the server's send buffer small: full sooner
+            served.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+        with contextlib.suppress(ConnectionClosed, TimeoutError):
+            async with asyncio.timeout(20):
+                while True:  # never reads a reply
+                    await connection.send(message)
+                    await asyncio.sleep(0.01)
+        return await settled(server)
+
+    caplog.set_level(logging.INFO, logger="gesture.serve")
+    assert run_with_server(model, scenario, settings) == 0
+    lines = [r.getMessage() for r in caplog.records if r.name == "gesture.serve"]
+    assert any("dropped: the client read no reply for 0.5 s (idle_timeout_s)" in line for line in lines), (
+        lines
+    )
