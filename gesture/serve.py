@@ -88,12 +88,28 @@ class ServeSettings:
                 f"unread_message_bytes ({self.unread_message_bytes}) must be at least max_message_bytes "
                 f"({self.max_message_bytes})"
             )
-        for key, value in (("tick_ms", self.tick_s * 1e3), ("max_tick_audio_s", self.max_tick_audio_s),
-                           ("min_message_s", self.min_message_s), ("idle_timeout_s", self.idle_timeout_s),
-                           ("close_timeout_s", self.close_timeout_s), ("max_connections", self.max_connections),
-                           ("max_queue", self.max_queue)):  # fmt: skip
-            if not value > 0:
-                raise InputError(f"{key} must be above 0, got {value:g}")
+        limits = self.limits
+        positive = {
+            "tick_ms": self.tick_s * 1e3, "max_tick_audio_s": self.max_tick_audio_s,
+            "min_message_s": self.min_message_s, "idle_timeout_s": self.idle_timeout_s,
+            "close_timeout_s": self.close_timeout_s, "max_connections": self.max_connections,
+            "max_queue": self.max_queue, "max_message_bytes": self.max_message_bytes,
+            "max_message_s": limits.max_message_s, "max_amplitude": limits.max_amplitude,
+            "min_sample_rate": limits.min_sample_rate, "max_channels": limits.max_channels,
+        }  # fmt: skip
+        for key, value in positive.items():
+            if not (value > 0 and math.isfinite(value)):
+                raise InputError(f"{key} must be a number above 0, got {value:g}")
+        if limits.max_sample_rate < limits.min_sample_rate:
+            raise InputError(
+                f"max_sample_rate ({limits.max_sample_rate}) must be at least min_sample_rate "
+                f"({limits.min_sample_rate})"
+            )
+        if self.min_message_s > self.max_tick_audio_s:
+            raise InputError(
+                f"min_message_s ({self.min_message_s:g}) must be at most max_tick_audio_s "
+                f"({self.max_tick_audio_s:g}): a tick must take more than one message"
+            )
         if not self.behind_s >= 0:
             raise InputError(f"behind_s must be at least 0, got {self.behind_s:g}")
         if not self.read_ahead_s >= self.max_tick_audio_s:
@@ -644,7 +660,10 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
 
 
 async def serve_until_stopped(cfg: DictConfig) -> None:
-    torch.set_num_threads(int(cfg.threads))
+    threads = _setting(cfg, "threads", int)
+    if threads < 1:
+        raise InputError(f"threads must be at least 1, got {threads}")
+    torch.set_num_threads(threads)
     settings = settings_from(cfg)
     model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
     server = StreamingServer(model, settings)

@@ -366,11 +366,17 @@ def test_a_refused_client_that_keeps_sending_is_closed_within_the_handshake(mode
     [
         ({"read_ahead_s": 0.0}, "read_ahead_s \\(0\\) must be at least max_tick_audio_s"),
         ({"read_ahead_s": 0.01}, "read_ahead_s \\(0.01\\) must be at least max_tick_audio_s"),
-        ({"close_timeout_s": 0.0}, "close_timeout_s must be above 0"),
-        ({"idle_timeout_s": 0.0}, "idle_timeout_s must be above 0"),
-        ({"max_connections": 0}, "max_connections must be above 0"),
-        ({"max_tick_audio_s": 0.0}, "max_tick_audio_s must be above 0"),
+        ({"close_timeout_s": 0.0}, "close_timeout_s must be a number above 0"),
+        ({"idle_timeout_s": 0.0}, "idle_timeout_s must be a number above 0"),
+        ({"max_connections": 0}, "max_connections must be a number above 0"),
+        ({"max_tick_audio_s": 0.0}, "max_tick_audio_s must be a number above 0"),
         ({"behind_s": -1.0}, "behind_s must be at least 0"),
+        ({"min_message_s": 0.1}, "min_message_s \\(0.1\\) must be at most max_tick_audio_s"),
+        ({"limits": LIMITS.__class__(**{**LIMITS.__dict__, "max_message_s": 0.0})}, "max_message_s must be"),
+        (
+            {"limits": LIMITS.__class__(**{**LIMITS.__dict__, "max_message_s": float("inf")})},
+            "max_message_s must",
+        ),
     ],
     ids=[
         "no-read-ahead",
@@ -380,6 +386,9 @@ def test_a_refused_client_that_keeps_sending_is_closed_within_the_handshake(mode
         "no-connections",
         "no-share",
         "negative-behind",
+        "message-floor-over-a-share",
+        "no-message-length",
+        "infinite-message",
     ],  # fmt: skip
 )
 def test_settings_that_would_stall_or_drift_are_refused(change, problem):
