@@ -202,9 +202,9 @@ class Ticks:
     `max_tick_audio_s / tick_s` times real time, and a stream that sends faster than real time gets
     its audio stepped a tick's share at a time, the rest left queued, so that it cannot make the
     others' ticks long; a message counts as at least `min_message_s` of audio against that share,
-    so that a flood of tiny (or empty) messages is held back as audio is. A message's frames are those that came out since the stream's previous
-    message completed. Streams open (`open`) and close (`close`) on the event loop; a stream closed
-    while a tick computes is freed once it has."""
+    so that a flood of tiny (or empty) messages is held back as audio is. A message's frames are
+    those that came out since the stream's previous message completed. Streams open (`open`) and
+    close (`close`) on the event loop; a stream closed while a tick computes is freed once it has."""
 
     def __init__(
         self, scheduler: StreamScheduler, tick_s: float, max_tick_audio_s: float, min_message_s: float

@@ -208,8 +208,8 @@ def evaluate_folders(
     when `drop_last_frame`, as the organisers' pipeline does); npy_positions: the convention of
     `.npy` files that no export record describes. paper_joints: `joints` are the paper's
     (full-body tier), for the report's `beside_paper` (which also says no when positions in the
-    organisers' convention keep their BVH files' last frame, also when read from an export). Raw-space FGD with the `raw_fgd`
-    chunking (skipped when None); both FGDs normalise chunks by the organisers' statistics file
+    organisers' convention keep their BVH files' last frame, also when read from an export).
+    Raw-space FGD with the `raw_fgd` chunking (skipped when None); both FGDs normalise chunks by the organisers' statistics file
     `fgd_statistics` for positions in their convention when it has these joints (InputError when
     it is missing), else by natural motion's own (logged, and said in `beside_paper`).
     Feature-space FGD uses `fgd_model` (it must match the convention and joints), else one trained
