@@ -22,7 +22,8 @@ test: false
 # the sweep named by hydra.sweep.dir).
 ckpt_path: null
 # The metric the best checkpoint and sweeps (hparams_search) go by; train() returns its best value.
-# val/free_run_l1: L1 of free-running generation on data.val_free_run_sentences val sentences.
-optimized_metric: val/free_run_l1
+# val/recording_l1: L1 of data.val_recordings whole val recordings generated as gesture.generate
+# generates them; val/free_run_l1: each of data.val_free_run_sentences val sentences decoded alone.
+optimized_metric: val/recording_l1
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

@@ -3,8 +3,8 @@
 `load_generator(checkpoint)` gives a `Generator` (the net in eval mode, the training statistics,
 the skeleton template and the feature settings, all read from the checkpoint by
 `gesture.checkpoint`). It generates fully autoregressively from the training mean pose over audio
-of any length: one decoder state runs through the whole file, so long inputs come out as one
-continuous motion.
+of any length: one decoder state runs through the whole file (after the net's pre-roll,
+`HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion.
 
 Speed: the per-frame loop is the cost (`gesture.decoding`: one-frame steps on a snapshot of
 the decoder's weights, built once per Generator); at batch 1 it is bounded by reading every decoder
@@ -80,15 +80,16 @@ class Generator:
         audio_dim)` -> `(frames_i, pose_dim)` float32 (file units and rotation-matrix entries)."""
         if not audio_features:
             return []
+        preroll = self.net.preroll_frames
         with torch.inference_mode():
-            encodings = [self._encode(features) for features in audio_features]
+            encodings = [self.net.with_preroll(self.encode(features)[None])[0] for features in audio_features]
             padded = torch.nn.utils.rnn.pad_sequence(encodings, batch_first=True)
             start = padded.new_zeros(len(encodings), self.net.decoder.pose_dim)
             decode = self.net.decode if self.decoding is None else self.decoding
             poses = decode(padded, start) * self.pose_std + self.pose_mean
-        return [poses[i, : len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
+        return [poses[i, preroll : preroll + len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
 
-    def _encode(self, audio_features: np.ndarray) -> torch.Tensor:
+    def encode(self, audio_features: np.ndarray) -> torch.Tensor:
         """Raw `(frames, audio_dim)` features -> the encoder's z `(frames, model_dim)`, on their own."""
         audio = torch.from_numpy(audio_features).to(self.audio_mean.device)
         return self.net.encode(((audio - self.audio_mean) / self.audio_std)[None])[0]

@@ -178,3 +178,19 @@ def test_a_checkpoint_floored_per_recording_is_refused_with_a_working_override(t
     assert load_generator(path).audio_settings["top_db"] == OLD_TOP_DB
     with pytest.raises(InputError, match="data.audio.top_db"):
         StreamingGenerator(path)
+
+
+@pytest.mark.parametrize("sizes", [lambda: repeat(1), lambda: random_sizes(3)], ids=["1sample", "random3"])
+def test_a_pre_rolled_checkpoint_streams_what_it_generates_offline(tmp_path, speech, checkpoint, sizes):
+    prerolled = checkpoint_for(tmp_path, speech[1], *STREAMING, "model.preroll_frames=7")
+    samples = speech[1][: int(1.2 * RATE)]
+    offline = load_generator(prerolled)
+    reference = offline.to_motion(
+        offline.generate_features([features_of(samples, offline.audio_settings)])[0]
+    ).values
+    streamed = stream(StreamingGenerator(load_streaming_model(prerolled)), samples, sizes())
+    assert streamed.shape == reference.shape
+    np.testing.assert_allclose(streamed, reference, atol=1e-5, rtol=0)
+    plain = load_generator(checkpoint)
+    without = plain.to_motion(plain.generate_features([features_of(samples, plain.audio_settings)])[0]).values
+    assert np.abs(without - reference).max() > 1e-3  # the pre-roll changes the motion

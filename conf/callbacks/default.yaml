@@ -36,6 +36,10 @@ curriculum:
   teacher_frames: 10
   rate: 0.01
   max_self_fed: 10
+  # null: p = floor(epoch x rate), as above; at 500 epochs p ends at 4, never at max_self_fed.
+  # A fraction f of trainer.max_epochs: p grows linearly to max_self_fed at epoch f x max_epochs
+  # (rate is then ignored), so the schedule scales with the run's length.
+  reach_cap_at: null
 
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor

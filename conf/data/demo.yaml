@@ -16,3 +16,4 @@ bucket_factor: 4
 num_workers: 0
 # Every demo validation sentence is generated free-running (the split is small).
 val_free_run_sentences: 1000
+val_recordings: null

@@ -37,11 +37,20 @@ cache_workers: null
 # Audio may end a little before the motion; more than this is an error.
 max_audio_shortfall_s: 1.0
 min_sentence_frames: 10
+# What one training sample is: `sentences` (the paper: one transcript sentence, positions from 0 at
+# its first word) or `crops` (crop_frames-frame crops of whole recordings, pauses included, cut
+# anew every epoch: gesture/data/crops.py; no transcript needed).
+training_samples: sentences
+crop_frames: ${gesture.frames:${data.segmentation.max_duration_s},${data.fps}}
 batch_size: 16
 # Batches are drawn from buckets of similar length (bucket = batch_size x bucket_factor sentences).
 bucket_factor: 8
 num_workers: 2
 pin_memory: false
 val_free_run_sentences: 16
+# Whole val recordings (spread over the split) that each validation generates as gesture.generate
+# does, scored as val/recording_l1 and val/recording_joint_cm; null: all of them. How often:
+# trainer.check_val_every_n_epoch.
+val_recordings: 8
 # Control experiment: train on audio shuffled across sentences (the audio then carries no information).
 shuffle_train_audio: false

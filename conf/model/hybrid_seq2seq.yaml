@@ -31,6 +31,10 @@ decoder:
 # longer inputs are encoded in windows of that many frames, overlapping by encoder_overlap.
 encoder_window: ${gesture.frames:${data.segmentation.max_duration_s},${data.fps}}
 encoder_overlap: 150
+# Free-running decoding (generation, streaming, validation) first steps this many frames on the
+# first frame's encoding and drops their poses, so that the decoder's zero state has settled when
+# frame 0 is decoded. 0: start from the zero state (checkpoints written before this key).
+preroll_frames: 0
 
 optimizer:
   _target_: torch.optim.Adam

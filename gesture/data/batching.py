@@ -72,16 +72,22 @@ class SentenceDataset(Dataset):
         return [s.length for s in self.samples]
 
     def __getitem__(self, index: int) -> dict:
-        s = self.samples[index]
-        item = {
-            "name": f"{s.recording}:{s.start}-{s.end}",
-            "audio": torch.from_numpy((s.audio - self.norm.audio_mean) / self.norm.audio_std),
-        }
-        if s.poses is not None:
-            item["poses"] = torch.from_numpy((s.poses - self.norm.pose_mean) / self.norm.pose_std)
-            previous = self.norm.pose_mean if s.previous_pose is None else s.previous_pose
-            item["start_pose"] = torch.from_numpy((previous - self.norm.pose_mean) / self.norm.pose_std)
-        return item
+        return standardised_item(self.samples[index], self.norm)
+
+
+def standardised_item(sample: SentenceSample, norm: Normalisation) -> dict:
+    """A sample as a dataset item: `audio` (T, audio_dim), `poses` (T, pose_dim) and `start_pose`
+    (pose_dim,) float32 tensors standardised by `norm` (the last two absent for audio-only samples;
+    `start_pose` zero, the mean pose, at a recording's first frame), and `name`."""
+    item = {
+        "name": f"{sample.recording}:{sample.start}-{sample.end}",
+        "audio": torch.from_numpy((sample.audio - norm.audio_mean) / norm.audio_std),
+    }
+    if sample.poses is not None:
+        item["poses"] = torch.from_numpy((sample.poses - norm.pose_mean) / norm.pose_std)
+        previous = norm.pose_mean if sample.previous_pose is None else sample.previous_pose
+        item["start_pose"] = torch.from_numpy((previous - norm.pose_mean) / norm.pose_std)
+    return item
 
 
 def collate_sentences(items: list[dict]) -> dict:
@@ -110,6 +116,28 @@ def _pad(tensors: list[torch.Tensor], length: int) -> torch.Tensor:
     for i, t in enumerate(tensors):
         out[i, : len(t)] = t
     return out
+
+
+def bucketed_batches(
+    lengths: np.ndarray, batch_size: int, bucket_factor: int, rng: np.random.Generator
+) -> list[list[int]]:
+    """Indices 0..len(lengths)-1 in batches of similar length, in shuffled order: shuffle them, cut
+    them into buckets of `batch_size * bucket_factor`, sort each bucket by length, cut it into
+    batches of `batch_size` (the bucket's last may be smaller), and shuffle the batches."""
+    order = rng.permutation(len(lengths))
+    bucket = batch_size * bucket_factor
+    batches = []
+    for b in range(0, len(order), bucket):
+        chunk = order[b : b + bucket]
+        chunk = chunk[np.argsort(lengths[chunk], kind="stable")]
+        batches += [chunk[i : i + batch_size].tolist() for i in range(0, len(chunk), batch_size)]
+    return [batches[i] for i in rng.permutation(len(batches))]
+
+
+def shuffled_batch_count(items: int, batch_size: int, bucket_factor: int) -> int:
+    """How many batches `bucketed_batches` makes of `items` indices: full buckets, then the last one."""
+    full, rest = divmod(items, batch_size * bucket_factor)
+    return full * bucket_factor + math.ceil(rest / batch_size)
 
 
 class BucketBatchSampler(Sampler[list[int]]):
@@ -170,24 +198,13 @@ class BucketBatchSampler(Sampler[list[int]]):
         return self
 
     def _shuffled_batch_count(self) -> int:
-        """Batches per epoch before the DDP rounding: full buckets, then the last partial one."""
-        bucket = self.batch_size * self.bucket_factor
-        full, rest = divmod(len(self.lengths), bucket)
-        return full * self.bucket_factor + math.ceil(rest / self.batch_size)
+        """Batches per epoch before the DDP rounding."""
+        return shuffled_batch_count(len(self.lengths), self.batch_size, self.bucket_factor)
 
     def _shuffled_batches(self) -> list[list[int]]:
         """This epoch's batches of all ranks, in their shuffled order."""
         rng = np.random.default_rng((self.seed, self.epoch))
-        order = rng.permutation(len(self.lengths))
-        bucket = self.batch_size * self.bucket_factor
-        batches = []
-        for b in range(0, len(order), bucket):
-            chunk = order[b : b + bucket]
-            chunk = chunk[np.argsort(self.lengths[chunk], kind="stable")]
-            batches += [
-                chunk[i : i + self.batch_size].tolist() for i in range(0, len(chunk), self.batch_size)
-            ]
-        return [batches[i] for i in rng.permutation(len(batches))]
+        return bucketed_batches(self.lengths, self.batch_size, self.bucket_factor, rng)
 
     def _evaluation_share(self) -> np.ndarray:
         """This rank's indices, shortest first."""

@@ -2,8 +2,10 @@
 
 `prepare_data` makes sure the dataset exists (building the demo dataset when a builder is
 configured) and fills the feature cache; `setup` reads the cache, segments the transcripts into
-sentences, and standardises with statistics of the training split, which are saved next to the
-cache and travel in the checkpoint.
+sentences, and standardises with statistics of the training samples, which are saved next to the
+cache and travel in the checkpoint. The training samples are the sentences (the paper) or crops of
+whole recordings (`training_samples="crops"`, `gesture.data.crops`); the whole val and test
+recordings with motion are kept for the whole-recording metrics (`evaluation_recordings`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from gesture.data.cache import (
     release_pages,
     settings_digest,
 )
+from gesture.data.crops import CropBatchSampler, CropDataset
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording, scan_split
 from gesture.data.ranks import build_then_wait, several_processes
@@ -64,6 +67,12 @@ class GestureDataModule(L.LightningDataModule):
         batch_size, bucket_factor: see `BucketBatchSampler`.
         num_workers, pin_memory: DataLoader settings.
         val_free_run_sentences: how many fixed val sentences the model generates free-running.
+        val_recordings: how many val recordings (spread over the split) the whole-recording
+            metric decodes at each validation; None: all of them.
+        training_samples: "sentences" (the paper: each training sample is one sentence of the
+            transcript) or "crops" (crops of `crop_frames` frames of whole recordings, pauses
+            included, cut anew every epoch; `gesture.data.crops`).
+        crop_frames: the length of a crop (the encoder window's, by default in conf).
         builder: called as `builder(root)` to create the dataset when root is missing (the demo).
         missing_hint: the message when root is missing and there is no builder.
         shuffle_train_audio: a control experiment: pair each training sentence's poses with the audio
@@ -94,6 +103,9 @@ class GestureDataModule(L.LightningDataModule):
         shuffle_train_audio: bool = False,
         seed: int = 0,
         cache_workers: int | None = None,
+        val_recordings: int | None = None,
+        training_samples: str = "sentences",
+        crop_frames: int | None = None,
     ):
         super().__init__()
         self.root = Path(root)
@@ -116,10 +128,18 @@ class GestureDataModule(L.LightningDataModule):
         self.shuffle_train_audio = bool(shuffle_train_audio)
         self.seed = int(seed)
         self.cache_workers = int(cache_workers) if cache_workers is not None else available_cores()
+        self.val_recordings = None if val_recordings is None else int(val_recordings)
+        self.training_samples = check_training_samples(training_samples, crop_frames)
+        if self.training_samples == "crops" and self.shuffle_train_audio:
+            raise InputError(
+                "data.shuffle_train_audio shuffles sentences: use it with data.training_samples=sentences"
+            )
+        self.crop_frames = None if crop_frames is None else int(crop_frames)
+        self.recordings: dict[str, list[SentenceSample]] = {}
         self.datasets: dict[str, SentenceDataset] = {}
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
-        self._samples: dict[str, list[SentenceSample]] | None = None
+        self._samples: dict[str, dict[str, list[SentenceSample]]] | None = None
         self._prepare_error: Exception | None = None
 
     # ----- files -> cache ---------------------------------------------------------------------
@@ -196,11 +216,17 @@ class GestureDataModule(L.LightningDataModule):
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 
     def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
-        """Sentence samples of the given recordings, in recording order."""
+        """Sentence samples of the given recordings, in recording order. A recording whose
+        transcript holds no words (silence only) gives none, with a warning naming it."""
         samples = []
         max_duration_s = self.segmentation["max_duration_s"]
         for entry in entries:
             frames = len(entry.audio)
+            if not entry.words:
+                log.warning(
+                    "%s: its transcript holds no words (silence only): no sentences from it", entry.name
+                )
+                continue
             sentences = segment_sentences(list(entry.words), **self.segmentation)
             for start, end in sentence_frame_spans(sentences, self.fps, max_duration_s):
                 end = min(end, frames)
@@ -224,15 +250,25 @@ class GestureDataModule(L.LightningDataModule):
         build_then_wait(self._prepare_once, builds=first)
         samples = self._samples if first else self._read_samples(build=False)
         self._samples = None
-        self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in samples.items() if s}
+        self.recordings = samples["recordings"]
+        self.datasets = {
+            split: SentenceDataset(s, self.normalisation) for split, s in samples["sentences"].items() if s
+        }
+        if self.training_samples == "crops":
+            self.datasets["train"] = CropDataset(
+                self.recordings["train"], self.crop_frames, self.normalisation
+            )
         for split, dataset in self.datasets.items():
-            log.info("%s: %d sentences, %.1f min", split, len(dataset), sum(dataset.lengths) / self.fps / 60)
+            kind = "crops" if isinstance(dataset, CropDataset) else "sentences"
+            log.info("%s: %d %s, %.1f min", split, len(dataset), kind, sum(dataset.lengths) / self.fps / 60)
 
-    def _read_samples(self, build: bool) -> dict[str, list[SentenceSample]]:
-        """Every split's sentence samples (views into the cache) and the training statistics
+    def _read_samples(self, build: bool) -> dict[str, dict[str, list[SentenceSample]]]:
+        """Every split's sentence samples and whole recordings with motion (views into the cache),
+        as `{"sentences": {split: ...}, "recordings": {split: ...}}`, and the training statistics
         (`self.normalisation`, `self.template_bvh`); `build`: compute what the cache lacks."""
         entries = self._load_splits(build)
         samples = {split: self.sentences(entries[split]) for split in self.splits}
+        recordings = {split: whole_recordings(entries[split]) for split in self.splits}
         for split in ("train", "val"):
             if not samples.get(split):
                 folder = self.root / self.splits[split]
@@ -242,8 +278,9 @@ class GestureDataModule(L.LightningDataModule):
                 )
         if self.shuffle_train_audio:
             samples["train"] = self._shuffled_audio(samples["train"])
-        self.normalisation, self.template_bvh = self._normalisation(entries["train"], samples["train"], build)
-        return samples
+        statistics_of = recordings["train"] if self.training_samples == "crops" else samples["train"]
+        self.normalisation, self.template_bvh = self._normalisation(entries["train"], statistics_of, build)
+        return {"sentences": samples, "recordings": recordings}
 
     def _shuffled_audio(self, samples: list[SentenceSample]) -> list[SentenceSample]:
         """Each sample's poses with another sample's audio, both cut to the shorter length."""
@@ -276,6 +313,8 @@ class GestureDataModule(L.LightningDataModule):
                 "seg": self.segmentation,
                 "min_frames": self.min_sentence_frames,
                 "shuffled_audio_seed": self.seed if self.shuffle_train_audio else None,
+                # Sentence statistics keep the key they had before crops existed.
+                **({"samples": "crops"} if self.training_samples == "crops" else {}),
             }
         )
         path = self.cache_dir / f"normalisation-{key}.npz"
@@ -356,15 +395,26 @@ class GestureDataModule(L.LightningDataModule):
         if self.trainer is not None:
             world, rank = self.trainer.world_size, self.trainer.global_rank
         try:
-            sampler = BucketBatchSampler(
-                dataset.lengths,
-                self.batch_size,
-                self.bucket_factor,
-                shuffle=shuffle,
-                seed=self.seed,
-                num_replicas=world,
-                rank=rank,
-            )
+            if isinstance(dataset, CropDataset):
+                sampler = CropBatchSampler(
+                    [r.length for r in dataset.recordings],
+                    dataset.crop_frames,
+                    self.batch_size,
+                    self.bucket_factor,
+                    seed=self.seed,
+                    num_replicas=world,
+                    rank=rank,
+                )
+            else:
+                sampler = BucketBatchSampler(
+                    dataset.lengths,
+                    self.batch_size,
+                    self.bucket_factor,
+                    shuffle=shuffle,
+                    seed=self.seed,
+                    num_replicas=world,
+                    rank=rank,
+                )
         except ValueError as error:
             raise InputError(
                 f"{self.root / self.splits[split]}: {error} (data.batch_size, trainer.devices)"
@@ -410,6 +460,17 @@ class GestureDataModule(L.LightningDataModule):
         picks = np.linspace(0, len(dataset) - 1, count).round().astype(int)
         return collate_sentences([dataset[int(i)] for i in picks])
 
+    def evaluation_recordings(self, split: str) -> list[SentenceSample]:
+        """The whole recordings with motion that the whole-recording metric of `split` decodes:
+        for "val", `val_recordings` of them spread over the split (all when None), else all."""
+        recordings = self.recordings.get(split, [])
+        if split != "val" or self.val_recordings is None or self.val_recordings >= len(recordings):
+            return list(recordings)
+        if self.val_recordings <= 0:
+            return []
+        picks = np.linspace(0, len(recordings) - 1, self.val_recordings).round().astype(int)
+        return [recordings[int(i)] for i in picks]
+
     @property
     def audio_dim(self) -> int:
         return 2 * int(self.audio_settings["n_mfcc"])
@@ -417,3 +478,29 @@ class GestureDataModule(L.LightningDataModule):
     @property
     def pose_dim(self) -> int:
         return FEATURES_PER_JOINT * len(self.pose_joints)
+
+
+TRAINING_SAMPLES = ("sentences", "crops")
+
+
+def check_training_samples(kind: str, crop_frames: int | None) -> str:
+    """`data.training_samples`, checked: InputError unless it is one of `TRAINING_SAMPLES`, and for
+    crops unless `data.crop_frames` is a whole number >= 1."""
+    if kind not in TRAINING_SAMPLES:
+        raise InputError(f"data.training_samples must be one of {list(TRAINING_SAMPLES)}, got {kind!r}")
+    if kind == "crops" and (
+        isinstance(crop_frames, bool) or not isinstance(crop_frames, int) or crop_frames < 1
+    ):
+        raise InputError(
+            f"data.training_samples=crops needs data.crop_frames, a whole number >= 1, got {crop_frames!r}"
+        )
+    return kind
+
+
+def whole_recordings(entries: list[CachedRecording]) -> list[SentenceSample]:
+    """Every recording with motion as one sample of all its frames (views into the cache)."""
+    return [
+        SentenceSample(entry.name, 0, len(entry.audio), entry.audio, entry.poses, None)
+        for entry in entries
+        if entry.poses is not None and len(entry.audio) > 0
+    ]

@@ -38,7 +38,7 @@ class RecordingFeatures:
         duration_s = len(audio) / self.fps
         words: tuple = ()
         if recording.tsv is not None:
-            words = tuple(read_transcript(recording.tsv))
+            words = tuple(read_transcript(recording.tsv, allow_empty=True))
             check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
         poses = None
         if recording.bvh is not None:

@@ -38,12 +38,13 @@ class Word:
     text: str
 
 
-def read_transcript(path: Path | str) -> list[Word]:
+def read_transcript(path: Path | str, allow_empty: bool = False) -> list[Word]:
     """Read a word transcript (GENEA TSV, space-separated text, or Google speech JSON).
 
     Returns the words sorted by start time (stable, so equal starts keep file order). Raises
     InputError (a ValueError) naming the file (and line) for a malformed row, a time that is not a
-    finite number, ``end < start``, a negative time, or a transcript with no words.
+    finite number, ``end < start``, a negative time, or (unless `allow_empty`: a silent recording's
+    transcript) a transcript with no words.
     """
     path = Path(path)
     try:
@@ -54,7 +55,7 @@ def read_transcript(path: Path | str) -> list[Word]:
         words = _parse_google_json(text, path)
     else:
         words = _parse_delimited(text, path)
-    if not words:
+    if not words and not allow_empty:
         raise InputError(f"{path}: transcript holds no words (expected rows of 'start<TAB>end<TAB>word')")
     return sorted(words, key=lambda word: word.start)
 

@@ -94,7 +94,9 @@ class HybridSeq2Seq(nn.Module):
     frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
     in standardised feature space. With `cuda_graph_look_ahead`, on CUDA the curriculum's runs of
     self-fed steps replay CUDA graphs, at most `cuda_graph_cache` of them (None: no bound); the
-    engine's `LookAheadSteps` (`look_ahead`) holds them.
+    engine's `LookAheadSteps` (`look_ahead`) holds them. Free-running decoding first runs
+    `preroll_frames` steps fed the first frame's encoding and throws their poses away
+    (`with_preroll`), so that the decoder state has settled when frame 0 is decoded.
     """
 
     def __init__(
@@ -105,8 +107,11 @@ class HybridSeq2Seq(nn.Module):
         encoder_overlap: int,
         cuda_graph_look_ahead: bool = True,
         cuda_graph_cache: int | None = None,
+        preroll_frames: int = 0,
     ) -> None:
         super().__init__()
+        if isinstance(preroll_frames, bool) or not isinstance(preroll_frames, int) or preroll_frames < 0:
+            raise ValueError(f"model.preroll_frames must be a whole number >= 0, got {preroll_frames!r}")
         if encoder.model_dim != decoder.encoding_dim:
             raise ValueError(
                 f"model.encoder.model_dim ({encoder.model_dim}) must equal model.decoder.encoding_dim "
@@ -124,6 +129,7 @@ class HybridSeq2Seq(nn.Module):
         self.decoder = decoder
         self.encoder_window = encoder_window
         self.encoder_overlap = encoder_overlap
+        self.preroll_frames = preroll_frames
         self.look_ahead = LookAheadSteps(cuda_graph_look_ahead, cuda_graph_cache, "model.cuda_graph_cache")
 
     def forward(
@@ -235,12 +241,22 @@ class HybridSeq2Seq(nn.Module):
         """Fully autoregressive inference: `audio (B, T, audio_dim)` of any T, `start_pose
         (B, pose_dim)`, `padding_mask (B, T)` bool or None -> poses `(B, T, pose_dim)`.
 
-        One decoder state runs across the whole input (no resets at encoder windows). Dropout acts
-        unless the caller puts the net in eval mode.
+        One decoder state runs across the whole input (no resets at encoder windows), after the
+        pre-roll (`with_preroll`). Dropout acts unless the caller puts the net in eval mode.
         """
         self._check_audio(audio, "generate")
         self._check_pose(start_pose, audio.shape[0], "start_pose", "generate")
-        return self.decode(self.encode(audio, padding_mask), start_pose)
+        poses = self.decode(self.with_preroll(self.encode(audio, padding_mask)), start_pose)
+        return poses[:, self.preroll_frames :]
+
+    def with_preroll(self, encoding: torch.Tensor) -> torch.Tensor:
+        """`encoding (B, T, model_dim)`, T >= 1 -> `(B, preroll_frames + T, model_dim)`: the first
+        frame's encoding `preroll_frames` times, then the encoding. Decoded free-running, the first
+        `preroll_frames` poses are the pre-roll's, to be dropped."""
+        if self.preroll_frames == 0:
+            return encoding
+        first = encoding[:, :1].expand(-1, self.preroll_frames, -1)
+        return torch.cat([first, encoding], dim=1)
 
     @torch.no_grad()
     def decode(

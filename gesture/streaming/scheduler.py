@@ -181,12 +181,25 @@ class StreamScheduler:
         audio = torch.from_numpy(np.concatenate(features)).to(generator.audio_mean.device)
         audio = ((audio - generator.audio_mean) / generator.audio_std).split([f.shape[0] for f in features])
         encodings = self.encoder.push([s.encoder for s in streams], audio, final)
-        poses = self._decode(streams, encodings) * generator.pose_std + generator.pose_mean
+        prerolls = [self._preroll(s, e) for s, e in zip(streams, encodings, strict=True)]
+        decoded = self._decode(streams, [e for e, _ in prerolls])
         counts = [e.shape[0] for e in encodings]
+        poses = pad_sequence(
+            [decoded[b, skip : skip + counts[b]] for b, (_, skip) in enumerate(prerolls)], batch_first=True
+        )
+        poses = poses * generator.pose_std + generator.pose_mean
         values = self.motion.convert([s.motion for s in streams], poses.cpu().numpy(), counts)
         for stream, frames in zip(streams, counts, strict=True):
             stream.frames_out += frames
         return values
+
+    def _preroll(self, stream: StreamState, encoding: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """A stream's new encodings `(m, model_dim)` with the net's pre-roll before its first frame
+        (`HybridSeq2Seq.with_preroll`, as offline), and how many leading poses to drop."""
+        net = self.model.generator.net
+        if stream.frames_out > 0 or encoding.shape[0] == 0 or net.preroll_frames == 0:
+            return encoding, 0
+        return net.with_preroll(encoding[None])[0], net.preroll_frames
 
     def _decode(self, streams: list[StreamState], encodings: list[torch.Tensor]) -> torch.Tensor:
         """One decoder step per new frame of every stream, batched across streams: `encodings[b]

@@ -22,11 +22,21 @@ from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import check_float32_precision, set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.training.curriculum import curriculum_teacher_mask
+from gesture.training.whole_recordings import live_generator, score_recordings
 
 log = logging.getLogger(__name__)
 
-LOGGED_LOSSES = ("train/loss", "val/loss", "val/free_run_l1", "test/free_run_l1")
-"""The L1 losses logged as frame-weighted epoch means (`GestureModule._log_loss`)."""
+LOGGED_LOSSES = (
+    "train/loss",
+    "val/loss",
+    "val/free_run_l1",
+    "test/free_run_l1",
+    "val/recording_l1",
+    "val/recording_joint_cm",
+    "test/recording_l1",
+    "test/recording_joint_cm",
+)
+"""The losses and scores logged as frame-weighted epoch means (`GestureModule._log_loss`)."""
 
 
 def masked_l1(prediction: torch.Tensor, target: torch.Tensor, padding_mask: torch.Tensor) -> torch.Tensor:
@@ -59,6 +69,8 @@ class GestureModule(L.LightningModule):
         float32_precision: "ieee" or "tf32" (`gesture.model.precision`), set for the process when
             the module is set up (training) or loaded for inference, for the fused LSTM and the
             stepper alike.
+        preroll_frames: decoder steps on the first frame's encoding before free-running decoding
+            starts (`HybridSeq2Seq.with_preroll`); 0 in checkpoints written before it existed.
     """
 
     def __init__(
@@ -73,10 +85,17 @@ class GestureModule(L.LightningModule):
         cuda_graph_look_ahead: bool = True,
         cuda_graph_cache: int | None = None,
         float32_precision: str = "ieee",
+        preroll_frames: int = 0,
     ):
         super().__init__()
         self.net = HybridSeq2Seq(
-            encoder, decoder, encoder_window, encoder_overlap, cuda_graph_look_ahead, cuda_graph_cache
+            encoder,
+            decoder,
+            encoder_window,
+            encoder_overlap,
+            cuda_graph_look_ahead,
+            cuda_graph_cache,
+            preroll_frames,
         )
         self.float32_precision = check_float32_precision(float32_precision)
         self.optimizer_factory = optimizer
@@ -192,6 +211,31 @@ class GestureModule(L.LightningModule):
         self._log_loss("test/free_run_l1", loss, batch["padding_mask"])
         return loss
 
+    def on_test_epoch_end(self) -> None:
+        """The whole-recording scores of every test recording with motion (`test/recording_l1`,
+        `test/recording_joint_cm`)."""
+        self._log_recording_scores("test")
+
+    def _log_recording_scores(self, split: str) -> None:
+        """`{split}/recording_l1` and `{split}/recording_joint_cm`: the datamodule's evaluation
+        recordings of `split` generated as `gesture.generate` generates them, by the module as it
+        is now (`gesture.training.whole_recordings`), weighted by their frames. Every process
+        scores the same recordings."""
+        datamodule = getattr(self.trainer, "datamodule", None)
+        recordings = [] if datamodule is None else datamodule.evaluation_recordings(split)
+        if not recordings:
+            return
+        generator = live_generator(self, datamodule.fps, datamodule.audio_settings)
+        l1, joints = (
+            self.epoch_losses[_metric_key(f"{split}/{n}")] for n in ("recording_l1", "recording_joint_cm")
+        )
+        for score in score_recordings(generator, recordings, datamodule.batch_size):
+            weight = torch.tensor(float(score.frames), device=l1.device)
+            l1.update(torch.tensor(score.l1, device=l1.device), weight=weight)
+            joints.update(torch.tensor(score.joint_cm, device=joints.device), weight=weight)
+        self.log(f"{split}/recording_l1", l1, on_step=False, on_epoch=True)
+        self.log(f"{split}/recording_joint_cm", joints, on_step=False, on_epoch=True)
+
     def _log_loss(
         self,
         name: str,
@@ -219,9 +263,14 @@ class GestureModule(L.LightningModule):
         return self.net.generate(audio, start, padding_mask)
 
     def on_validation_epoch_end(self) -> None:
-        """Free-running L1 (and a figure) on the datamodule's `val_free_run_sentences` fixed val sentences."""
+        """The whole-recording scores (`val/recording_l1`, `val/recording_joint_cm`) of the
+        datamodule's evaluation recordings, and the free-running L1 (and a figure) of its
+        `val_free_run_sentences` fixed val sentences, each decoded alone (`val/free_run_l1`)."""
+        if self.trainer.sanity_checking:
+            return
+        self._log_recording_scores("val")
         datamodule = getattr(self.trainer, "datamodule", None)
-        if datamodule is None or datamodule.val_free_run_sentences <= 0 or self.trainer.sanity_checking:
+        if datamodule is None or datamodule.val_free_run_sentences <= 0:
             return
         # As Lightning's loops treat their batches: floats in the precision of a true-precision run
         # (`64-true`, `bf16-true`: the net's dtype; unchanged otherwise), then onto the device.

@@ -1,0 +1,99 @@
+"""Whole-recording scores: recordings decoded as `gesture.generate` decodes them, against natural motion.
+
+`score_recordings(generator, recordings)` runs a `Generator` over the raw audio features of whole
+recordings (`Generator.generate_features`: each encoded on its own, in windows, decoded in one
+batch from the mean pose after the pre-roll), projects the poses onto BVH values
+(`Generator.to_motion`) and reads them back as pose features, as a written BVH file gives them;
+then scores every frame that has natural motion. `live_generator(module)` is the `Generator` of a
+training module as it stands, so that validation scores what a checkpoint written now generates.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from gesture.checkpoint import STATISTICS
+from gesture.data.batching import SentenceSample
+from gesture.decoding import build_decoding
+from gesture.generator import Generator
+from gesture.motion import from_pose_features, joint_positions, parse_bvh, to_pose_features
+
+
+@dataclass(frozen=True)
+class RecordingScore:
+    """One recording's score over its `frames` frames with natural motion: `l1`, the mean absolute
+    difference of the pose features in standardised units (divided by the training std), and
+    `joint_cm`, the mean distance between generated and natural positions of the pose joints in
+    file units (cm for GENEA)."""
+
+    name: str
+    frames: int
+    l1: float
+    joint_cm: float
+
+
+def live_generator(module: torch.nn.Module, fps: int, audio_settings: dict) -> Generator:
+    """The `Generator` of a `GestureModule` (its net as it is now, in float32: a float32 copy when
+    a true-precision run holds it in another dtype), decoding with float32 decoder weights and no
+    CUDA graphs. The module must carry its statistics, pose joints and template (set up by a
+    Trainer with a DataModule)."""
+    net = module.net
+    if any(parameter.dtype != torch.float32 for parameter in net.parameters()):
+        net = copy.deepcopy(net).float()
+    statistics = {name: getattr(module, name).float() for name in STATISTICS}
+    template = parse_bvh(module.template_bvh, source="the module's skeleton template")
+    return Generator(
+        net=net,
+        pose_joints=tuple(module.pose_joints),
+        template=template,
+        fps=fps,
+        audio_settings=audio_settings,
+        decoding=build_decoding(net, "float32"),
+        **statistics,
+    )
+
+
+def score_recordings(
+    generator: Generator, recordings: Sequence[SentenceSample], batch_size: int
+) -> list[RecordingScore]:
+    """Scores of whole recordings (samples of all their frames with `poses`, raw features),
+    decoded `batch_size` at a time; in the order given. ValueError for a recording without motion."""
+    scores = []
+    for first in range(0, len(recordings), batch_size):
+        batch = recordings[first : first + batch_size]
+        generated = generator.generate_features([np.array(recording.audio) for recording in batch])
+        scores += [score_generated(generator, r, g) for r, g in zip(batch, generated, strict=True)]
+    return scores
+
+
+def mean_scores(scores: Sequence[RecordingScore]) -> tuple[float, float]:
+    """`(l1, joint_cm)` over all frames of `scores` (each recording weighted by its frames)."""
+    frames = np.array([s.frames for s in scores], dtype=np.float64)
+    l1 = np.array([s.l1 for s in scores])
+    joints = np.array([s.joint_cm for s in scores])
+    return float((l1 * frames).sum() / frames.sum()), float((joints * frames).sum() / frames.sum())
+
+
+def score_generated(generator: Generator, recording: SentenceSample, generated: np.ndarray) -> RecordingScore:
+    """One recording's score of its raw generated pose features `(frames, pose_dim)` (see `RecordingScore`);
+    ValueError for a recording without motion."""
+    if recording.poses is None:
+        raise ValueError(f"{recording.recording}: no natural motion to score against")
+    frames = min(len(generated), len(recording.poses))
+    motion = generator.to_motion(generated[:frames])
+    features = to_pose_features(motion, joints=generator.pose_joints)
+    natural = np.asarray(recording.poses[:frames], dtype=np.float32)
+    std = generator.pose_std.cpu().numpy()
+    l1 = float(np.mean(np.abs(features - natural) / std, dtype=np.float64))
+    natural_motion = from_pose_features(natural, generator.template, joints=generator.pose_joints)
+    distance = np.linalg.norm(
+        joint_positions(motion, joints=generator.pose_joints)
+        - joint_positions(natural_motion, joints=generator.pose_joints),
+        axis=-1,
+    )
+    return RecordingScore(recording.recording, frames, l1, float(distance.mean()))
