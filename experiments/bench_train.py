@@ -10,6 +10,11 @@ Each round also times the fast path's two parts apart (the no-grad look-ahead al
 teacher-forced step right after it), so that the targets table accounts for the curriculum's extra cost.
 As in training, the teacher pattern stays on the host, float32 products follow the config's
 `model.float32_precision`, and on CUDA every timer starts and stops on a synchronised device.
+Last, the cost of the whole-recording validation metric (`val/recording_l1`): the genea22 default
+`data.val_recordings` recordings of one minute (GENEA's val recordings last about a minute), decoded
+and scored as validation does it (`score_recordings` on a generator of a paper-size checkpoint),
+against a GENEA training epoch of teacher-forced steps of this size (18 h of training audio, every
+frame in a sentence: an upper bound on the epoch's frames).
 Run as `python -m experiments.bench_train [--device cuda] [--steps N]`; torch's default thread count.
 """
 
@@ -17,22 +22,33 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
+import numpy as np
 import torch
 
+from experiments.bench_streaming import paper_checkpoint
 from experiments.configs import paper_net
 from experiments.profiling import operator_summary, operator_table, profile_operators
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
+from gesture.data.batching import SentenceSample
+from gesture.generator import load_generator
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq, prediction_segments
 from gesture.training.curriculum import curriculum_teacher_mask
+from gesture.training.whole_recordings import score_recordings
 
 BATCH, FRAMES, SELF_FED, TEACHER = 8, 300, 10, 10
 CURRICULUM_TARGET = 1.5
 """A curriculum step should cost at most this many teacher-forced steps (issue 4)."""
+RECORDING_SECONDS = 60.0
+GENEA_TRAIN_HOURS = 18.0
+VALIDATION_TARGET = 0.1
+"""The whole-recording validation should cost at most this fraction of a training epoch."""
 
 
 def naive_curriculum_forward(
@@ -110,6 +126,34 @@ def look_ahead_seconds(
         net._with_self_fed_poses(previous, encoding, pattern)
         synchronize(audio.device)
     return time.perf_counter() - start
+
+
+def validation_seconds(device: str) -> tuple[float, int, int]:
+    """`(seconds, recordings, batch size)` of one whole-recording validation as the genea22 config
+    runs it (its `data.val_recordings` recordings of RECORDING_SECONDS each, decoded
+    `data.batch_size` at a time), by a paper-size checkpoint with random weights."""
+    cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"])
+    recordings, batch_size = int(cfg.data.val_recordings), int(cfg.data.batch_size)
+    with tempfile.TemporaryDirectory() as folder:
+        generator = load_generator(paper_checkpoint(Path(folder) / "paper.ckpt", "genea22"), device)
+    frames = int(RECORDING_SECONDS * cfg.data.fps)
+    rng = np.random.default_rng(0)
+    poses = np.tile(generator.pose_mean.cpu().numpy(), (frames, 1))
+    samples = [
+        SentenceSample(
+            f"r{i}",
+            0,
+            frames,
+            rng.normal(0, 50, (frames, generator.net.encoder.audio_dim)).astype(np.float32),
+            poses,
+        )
+        for i in range(recordings)
+    ]
+    synchronize(torch.device(device))
+    started = time.perf_counter()
+    score_recordings(generator, samples, batch_size)
+    synchronize(torch.device(device))
+    return time.perf_counter() - started, recordings, batch_size
 
 
 def main(device: str = "cpu", steps: int = 5) -> BenchReport:
@@ -200,7 +244,25 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
     # Each round's curriculum step against that round's teacher-forced step.
     rounds = tuple(c / t for c, t in zip(times[modes[1][0]], times[modes[0][0]], strict=True))
     target = Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit, rounds=rounds)
-    return BenchReport("\n".join(lines), [target])
+    seconds, recordings, batch_size = validation_seconds(device)
+    epoch_steps = GENEA_TRAIN_HOURS * 3600 * 30 / (BATCH * FRAMES)
+    share = seconds / (epoch_steps * baseline)
+    lines += [
+        "",
+        f"Whole-recording validation (val/recording_l1), genea22 defaults: {recordings} recordings of "
+        f"{RECORDING_SECONDS:.0f} s decoded {batch_size} at a time: {seconds:.1f} s = {seconds / baseline:.1f} "
+        f"teacher-forced steps; a GENEA training epoch holds at most {epoch_steps:.0f} such steps, so "
+        f"validating every epoch costs at most {share:.1%} of its training time (fewer recordings: "
+        "data.val_recordings; less often: trainer.check_val_every_n_epoch).",
+    ]
+    validation = Target(
+        f"whole-recording validation / a GENEA training epoch ({device})",
+        share,
+        VALIDATION_TARGET,
+        "{:.3f}",
+        limit=f"{recordings} x {RECORDING_SECONDS:.0f} s decoded frame by frame, {seconds:.1f} s",
+    )
+    return BenchReport("\n".join(lines), [target, validation])
 
 
 if __name__ == "__main__":

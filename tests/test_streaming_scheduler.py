@@ -102,5 +102,7 @@ def test_a_bad_chunk_is_refused_naming_its_stream_and_no_stream_is_stepped(check
         scheduler.step({good: audio[: 3 * HOP], bad: np.full(HOP, np.nan, dtype=np.float32)})
     frames = scheduler.step({good: audio, bad: audio})
     assert scheduler.streams[good].samples_in == audio.shape[0]  # the refused tick took nothing
-    np.testing.assert_array_equal(frames[good], frames[bad])
+    # Batch rows agree up to float rounding (bit equality fails on AVX2 EPYC kernels); a stream
+    # stepped by the refused tick would be 3 hops ahead, far beyond it.
+    np.testing.assert_allclose(frames[good], frames[bad], atol=1e-5, rtol=0)
     np.testing.assert_allclose(frames[good], StreamingGenerator(model).push(audio), atol=1e-5)
