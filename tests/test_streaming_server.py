@@ -18,28 +18,34 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 import gesture.serve
 from gesture.errors import InputError
 from gesture.motion import parse_bvh
-from gesture.serve import ServeSettings, StreamingServer, serve_until_interrupted
+from gesture.serve import serve_until_interrupted
 from gesture.stream import stream
-from gesture.streaming import StreamingGenerator, load_streaming_model
-from gesture.streaming.protocol import StreamHeader, StreamLimits
+from gesture.streaming import StreamingGenerator, StreamScheduler, load_streaming_model
+from gesture.streaming.outbox import Outbox, Pending
+from gesture.streaming.protocol import StreamHeader
+from gesture.streaming.server import StreamingServer
+from gesture.streaming.settings import ServeSettings, settings_from
+from gesture.streaming.ticks import QueuedMessage, Ticks
 from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_like
 
-LIMITS = StreamLimits(
-    min_sample_rate=8000, max_sample_rate=48000, max_channels=2, max_message_s=0.25, max_amplitude=16.0
-)
 SETTINGS = ServeSettings(
+    threads=1,
     max_message_bytes=16384,
     unread_message_bytes=32768,
     idle_timeout_s=0.5,
-    limits=LIMITS,
-    tick_s=0.02,
+    min_sample_rate=8000,
+    max_sample_rate=48000,
+    max_channels=2,
+    max_message_s=0.25,
+    max_amplitude=16.0,
+    tick_ms=20.0,
     max_tick_audio_s=0.06,
     max_connections=8,
     max_queue=4,
@@ -50,6 +56,7 @@ SETTINGS = ServeSettings(
 )
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
+SERVER_LOG = "gesture.streaming.server"  # the logger of the connection lines
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +146,7 @@ def test_four_concurrent_clients_each_get_their_own_stream(model, caplog):
     lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
     assert len(lines) == 4 and all("p95" in line and "30 frames" in line for line in lines)
     # one line per connection: none of the WebSocket library's own open and close lines
-    assert not [r for r in caplog.records if "connection" in r.getMessage() and r.name != "gesture.serve"]
+    assert not [r for r in caplog.records if "connection" in r.getMessage() and r.name != SERVER_LOG]
 
 
 def recording_ticks(server: StreamingServer) -> list[dict[int, int]]:
@@ -168,7 +175,7 @@ def test_out_of_phase_real_time_clients_are_stepped_together(model):
 
 
 def test_a_client_faster_than_real_time_gets_a_ticks_share_and_does_not_delay_the_others(model):
-    big = min(round(LIMITS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)  # largest message allowed
+    big = min(round(SETTINGS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)  # the largest allowed
     share = round(SETTINGS.max_tick_audio_s * RATE)
 
     async def scenario(server, url):
@@ -229,18 +236,16 @@ def test_messages_that_arrive_while_a_tick_computes_are_read_ahead_into_the_next
 
 def test_read_ahead_is_bounded_for_a_client_that_sends_everything_before_reading(model, monkeypatch):
     held = []
-    hold = gesture.serve._Outbox._hold
-    monkeypatch.setattr(
-        gesture.serve._Outbox, "_hold", lambda self, s: hold(self, s) or held.append(self._held_s)
-    )
-    big = min(round(LIMITS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)
+    hold = Outbox._hold
+    monkeypatch.setattr(Outbox, "_hold", lambda self, s: hold(self, s) or held.append(self._held_s))
+    big = min(round(SETTINGS.max_message_s * RATE), SETTINGS.max_message_bytes // 4)
 
     async def scenario(server, url):
         return await unpaced_client(url, speech_like(3.0, 8), size=big)
 
     replies = run_with_server(model, scenario)
     assert sum(len(reply["frames"]) for reply in replies) == 90
-    assert max(held) <= SETTINGS.read_ahead_s + LIMITS.max_message_s
+    assert max(held) <= SETTINGS.read_ahead_s + SETTINGS.max_message_s
     assert max(held) >= SETTINGS.read_ahead_s  # the client did get ahead, and was held there
 
 
@@ -274,7 +279,7 @@ def test_a_client_that_disconnects_mid_stream_frees_its_state(model, caplog):
         _, frames = await client(url, speech_like(0.5))
         return active_after, freed, frames
 
-    caplog.set_level(logging.INFO, logger="gesture.serve")
+    caplog.set_level(logging.INFO, logger=SERVER_LOG)
     active_after, freed, frames = run_with_server(model, scenario)
     assert active_after == 0 and freed and len(frames) == 15
     assert any("disconnected mid-stream" in r.getMessage() for r in caplog.records)
@@ -320,14 +325,14 @@ def test_frames_of_the_messages_before_a_refused_one_are_sent_first(model):
 
 
 def test_a_stream_sent_slower_than_spoken_is_logged_behind_and_one_sent_faster_is_not(model, caplog):
-    settings = ServeSettings(**{**SETTINGS.__dict__, "tick_s": 0.05})  # a reply every 50 ms at best
+    settings = ServeSettings(**{**SETTINGS.__dict__, "tick_ms": 50.0})  # a reply every 50 ms at best
 
     async def scenario(server, url):
         await client(url, speech_like(1.0, 4))  # waits for each 20 ms reply: 20 ms of speech per 50 ms
         await unpaced_client(url, speech_like(1.0, 5))  # all at once: ahead of its speech
         return await settled(server)
 
-    caplog.set_level(logging.INFO, logger="gesture.serve")
+    caplog.set_level(logging.INFO, logger=SERVER_LOG)
     assert run_with_server(model, scenario, settings) == 0
     lines = [r.getMessage() for r in caplog.records if "finished" in r.getMessage()]
     assert len(lines) == 2
@@ -372,11 +377,8 @@ def test_a_refused_client_that_keeps_sending_is_closed_within_the_handshake(mode
         ({"max_tick_audio_s": 0.0}, "max_tick_audio_s must be a number above 0"),
         ({"behind_s": -1.0}, "behind_s must be at least 0"),
         ({"min_message_s": 0.1}, "min_message_s \\(0.1\\) must be at most max_tick_audio_s"),
-        ({"limits": LIMITS.__class__(**{**LIMITS.__dict__, "max_message_s": 0.0})}, "max_message_s must be"),
-        (
-            {"limits": LIMITS.__class__(**{**LIMITS.__dict__, "max_message_s": float("inf")})},
-            "max_message_s must",
-        ),
+        ({"max_message_s": 0.0}, "max_message_s must be"),
+        ({"max_message_s": float("inf")}, "max_message_s must"),
     ],
     ids=[
         "no-read-ahead",
@@ -396,38 +398,50 @@ def test_settings_that_would_stall_or_drift_are_refused(change, problem):
         ServeSettings(**{**SETTINGS.__dict__, **change})
 
 
+def serve_config() -> DictConfig:
+    """conf/serve.yaml as it stands, without Hydra's composition."""
+    return OmegaConf.load(Path(gesture.serve.__file__).parents[1] / "conf" / "serve.yaml")
+
+
+def test_the_server_config_gives_every_setting_typed():
+    cfg = serve_config()
+    cfg.idle_timeout_s = 10  # a whole number for a setting in seconds
+    settings = settings_from(cfg)
+    assert settings.idle_timeout_s == 10.0 and isinstance(settings.idle_timeout_s, float)
+    assert settings.max_connections == cfg.max_connections and settings.tick_s == cfg.tick_ms / 1000
+    assert settings.max_sample_rate == cfg.max_sample_rate
+
+
 def test_a_server_config_without_a_setting_or_with_a_word_names_the_key():
-    cfg = OmegaConf.load(Path(gesture.serve.__file__).parents[1] / "conf" / "serve.yaml")
+    cfg = serve_config()
     cfg.checkpoint = "unused"
     with pytest.raises(InputError, match="read_ahead_s is not set"):
-        gesture.serve.settings_from(OmegaConf.create({k: v for k, v in cfg.items() if k != "read_ahead_s"}))
+        settings_from(OmegaConf.create({k: v for k, v in cfg.items() if k != "read_ahead_s"}))
     cfg.read_ahead_s = "abc"
     with pytest.raises(InputError, match="read_ahead_s='abc' is not a number"):
-        gesture.serve.settings_from(cfg)
+        settings_from(cfg)
     cfg.read_ahead_s, cfg.max_connections = 1.0, 1.5
     with pytest.raises(InputError, match="max_connections=1.5 must be a whole number"):
-        gesture.serve.settings_from(cfg)
+        settings_from(cfg)
     cfg.max_connections = True
     with pytest.raises(InputError, match="max_connections=True is not a number"):
-        gesture.serve.settings_from(cfg)
+        settings_from(cfg)
 
 
 def test_a_flood_of_empty_messages_is_held_back_as_audio_is(model):
     share, floor = SETTINGS.max_tick_audio_s, SETTINGS.min_message_s
 
     async def scenario():
-        ticks = gesture.serve.Ticks(gesture.serve.StreamScheduler(model), 1.0, share, floor)
+        ticks = Ticks(StreamScheduler(model), 1.0, share, floor)
         stream_id = ticks.scheduler.open()
         loop = asyncio.get_running_loop()
         empty = np.zeros(0, dtype=np.float32)
-        ticks._queues[stream_id] = deque(
-            gesture.serve._Message(empty, loop.create_future()) for _ in range(1000)
-        )
+        ticks._queues[stream_id] = deque(QueuedMessage(empty, loop.create_future()) for _ in range(1000))
         _, completed = ticks._take()
-        outbox = gesture.serve._Outbox(SETTINGS.read_ahead_s, floor)
+        outbox = Outbox(SETTINGS.read_ahead_s, floor)
         held = 0
         while outbox._room.is_set():
-            outbox.put(gesture.serve._Pending(loop.create_future(), 0.0, 0.0))
+            outbox.put(Pending(loop.create_future(), 0.0, 0.0))
             held += 1
         return completed[stream_id], held
 
@@ -438,7 +452,7 @@ def test_a_flood_of_empty_messages_is_held_back_as_audio_is(model):
 
 def test_a_stream_opens_between_ticks_that_run_back_to_back(model):
     async def scenario():
-        ticks = gesture.serve.Ticks(gesture.serve.StreamScheduler(model), 0.001, 0.001, 0.0005)
+        ticks = Ticks(StreamScheduler(model), 0.001, 0.001, 0.0005)
         step = ticks.scheduler.step
         ticks.scheduler.step = lambda chunks: time.sleep(0.01) or step(chunks)  # every tick behind
         busy = ticks.scheduler.open()
@@ -538,7 +552,7 @@ def test_a_message_over_the_unread_limit_is_closed_by_the_library_unread(model, 
 
     code, reason, active = run_with_server(model, scenario)
     assert code == 1009 and str(SETTINGS.unread_message_bytes) in reason and active == 0
-    lines = [r.getMessage() for r in caplog.records if r.name == "gesture.serve"]
+    lines = [r.getMessage() for r in caplog.records if r.name == SERVER_LOG]
     assert len(lines) == 1 and "closed by the server: 1009" in lines[0], lines
 
 
@@ -598,9 +612,9 @@ def test_a_client_that_reads_nothing_is_dropped(model, caplog):
                     await asyncio.sleep(0.01)
         return await settled(server)
 
-    caplog.set_level(logging.INFO, logger="gesture.serve")
+    caplog.set_level(logging.INFO, logger=SERVER_LOG)
     assert run_with_server(model, scenario, settings) == 0
-    lines = [r.getMessage() for r in caplog.records if r.name == "gesture.serve"]
+    lines = [r.getMessage() for r in caplog.records if r.name == SERVER_LOG]
     assert any("dropped: the client read no reply for 0.5 s (idle_timeout_s)" in line for line in lines), (
         lines
     )

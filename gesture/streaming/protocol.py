@@ -19,6 +19,19 @@ SAMPLE_FORMATS: dict[str, np.dtype] = {"s16le": np.dtype("<i2"), "f32le": np.dty
 """PCM sample formats a stream may use, and their little-endian numpy types."""
 FULL_SCALE = {"s16le": 32768.0, "f32le": 1.0}
 
+# WebSocket close codes (RFC 6455) of a refusal: unsupported data, policy violation, message too big,
+# internal error, try again later.
+UNSUPPORTED, POLICY, TOO_BIG, INTERNAL_ERROR, TRY_LATER = 1003, 1008, 1009, 1011, 1013
+
+
+class Refusal(Exception):
+    """Bad input from a client: `message` goes to it as an error message, then the connection closes
+    with `code`."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
 
 @dataclass(frozen=True)
 class StreamLimits:

@@ -1,0 +1,92 @@
+"""The streaming server's settings (conf/serve.yaml): typed by OmegaConf, their ranges checked here."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue, ValidationError
+
+from gesture.errors import InputError
+from gesture.streaming.protocol import StreamLimits
+
+POSITIVE = (
+    "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "close_timeout_s", "max_connections",
+    "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "min_sample_rate", "max_channels",
+)  # fmt: skip
+"""The settings that must be finite and above 0."""
+
+
+@dataclass(frozen=True)
+class ServeSettings(StreamLimits):
+    """The server's settings: what a client may ask for and send, and the server's own limits, named
+    and in the units of conf/serve.yaml, which says what each does (bytes, seconds, Hz; `tick_ms` in
+    milliseconds); InputError naming one out of range."""
+
+    threads: int
+    max_message_bytes: int
+    unread_message_bytes: int
+    read_ahead_s: float
+    min_message_s: float
+    close_timeout_s: float
+    tick_ms: float
+    max_tick_audio_s: float
+    max_connections: int
+    max_queue: int
+    behind_s: float
+    idle_timeout_s: float
+
+    def __post_init__(self) -> None:
+        if self.threads < 1:
+            raise InputError(f"threads must be at least 1, got {self.threads}")
+        if self.unread_message_bytes < self.max_message_bytes:
+            raise InputError(
+                f"unread_message_bytes ({self.unread_message_bytes}) must be at least max_message_bytes "
+                f"({self.max_message_bytes})"
+            )
+        for name in POSITIVE:
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise InputError(f"{name} must be a number above 0, got {value:g}")
+        if self.max_sample_rate < self.min_sample_rate:
+            raise InputError(
+                f"max_sample_rate ({self.max_sample_rate}) must be at least min_sample_rate "
+                f"({self.min_sample_rate})"
+            )
+        if self.min_message_s > self.max_tick_audio_s:
+            raise InputError(
+                f"min_message_s ({self.min_message_s:g}) must be at most max_tick_audio_s "
+                f"({self.max_tick_audio_s:g}): a tick must take more than one message"
+            )
+        if not self.behind_s >= 0:
+            raise InputError(f"behind_s must be at least 0, got {self.behind_s:g}")
+        if not self.read_ahead_s >= self.max_tick_audio_s:
+            raise InputError(
+                f"read_ahead_s ({self.read_ahead_s:g}) must be at least max_tick_audio_s "
+                f"({self.max_tick_audio_s:g}): with less read ahead a tick cannot take its share and a "
+                "real-time client falls behind"
+            )
+
+    @property
+    def tick_s(self) -> float:
+        """Seconds from one tick's start to the next's."""
+        return self.tick_ms / 1000
+
+
+def settings_from(cfg: DictConfig) -> ServeSettings:
+    """The server's settings from its config (conf/serve.yaml; other keys are left out), typed by
+    OmegaConf; InputError naming a setting that is missing, not a number of its type, or out of range."""
+    given = {setting.name: cfg[setting.name] for setting in fields(ServeSettings) if setting.name in cfg}
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ServeSettings), given))
+    except MissingMandatoryValue as error:
+        raise InputError(f"{error.key} is not set: conf/serve.yaml has every setting of the server") from None
+    except ValidationError as error:
+        # a float fails only a whole-number setting; any other value is not a number at all
+        problem = (
+            "must be a whole number (no decimal point)"
+            if isinstance(error.value, float)
+            else "is not a number"
+        )
+        raise InputError(f"{error.key}={error.value!r} {problem}") from None
