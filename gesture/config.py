@@ -11,8 +11,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from gesture.errors import InputError
 
-CHECKOUT_DIR = Path(__file__).resolve().parents[1]
-CONF_DIR = CHECKOUT_DIR / "conf"
+PACKAGE_DIR = Path(__file__).resolve().parent
+CHECKOUT_DIR = PACKAGE_DIR.parent
+
+
+def find_conf_dir(package_dir: Path = PACKAGE_DIR) -> Path:
+    """The folder of the project's Hydra configs for the `gesture` package at `package_dir`: its own
+    `conf/` in an installed copy (the wheel carries the repository's `conf/` as `gesture/conf`,
+    pyproject.toml), else `conf/` beside it (a checkout, installed editable or not)."""
+    inside = package_dir / "conf"
+    return inside if inside.is_dir() else package_dir.parent / "conf"
+
+
+CONF_DIR = find_conf_dir()
 
 # Config keys that moved: old key -> the key that holds the setting now.
 MOVED_KEYS = {"model.free_run_sentences": "data.val_free_run_sentences"}
@@ -34,8 +45,9 @@ def joint_list(name: str) -> list[str]:
     return list(JOINT_SETS[name])
 
 
-# The resolvers of conf/: `${gesture.checkout:}` is the folder that holds the `gesture` package and
-# `conf/` (the repository checkout for a source install), whatever folder the command is run in.
+# The resolvers of conf/: `${gesture.checkout:}` is the folder that holds the `gesture` package (the
+# repository checkout for a source install, site-packages for an installed copy), whatever folder
+# the command is run in.
 RESOLVERS = {
     "gesture.checkout": lambda: str(CHECKOUT_DIR),
     "gesture.frames": frame_count,

@@ -21,6 +21,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.evaluation.compare import evaluate_folders
 from gesture.evaluation.report import markdown_report, write_report
@@ -77,7 +78,7 @@ def run(cfg: DictConfig) -> dict:
     return results
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: run(cfg), debug=cfg.debug)
 

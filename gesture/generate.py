@@ -17,6 +17,7 @@ import torch
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
 from gesture.generator import load_generator
 
@@ -121,7 +122,7 @@ def render_outputs(cfg: DictConfig, written: list[Path], inputs: list[Path]) -> 
         log.info("rendered %s", bvh.with_suffix(".mp4"))
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="generate")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="generate")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: generate(cfg), debug=cfg.debug)
 

@@ -36,6 +36,7 @@ from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed, WebSocketException
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.streaming import StreamingModel, StreamScheduler, load_streaming_model
 from gesture.streaming.lateness import fell_behind
@@ -687,7 +688,7 @@ def serve_until_interrupted(cfg: DictConfig) -> None:
         log.info("stopped (Ctrl-C)")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="serve")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="serve")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: serve_until_interrupted(cfg), debug=cfg.debug)
 

@@ -25,6 +25,7 @@ from omegaconf import DictConfig
 
 from gesture.audio import read_audio
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.files import ensure_dir
 from gesture.generation_files import write_motion
@@ -173,7 +174,7 @@ def stream(cfg: DictConfig) -> StreamResult:
     return result
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="stream")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="stream")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: stream(cfg), debug=cfg.debug)
 

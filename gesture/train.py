@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gesture.checkpoint import check_checkpoint_fits
 from gesture.cli import debug_requested, run_reporting_input_errors
-from gesture.config import check_config_moved_keys, check_moved_keys
+from gesture.config import CONF_DIR, check_config_moved_keys, check_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
 from gesture.hydra_extras import exit_if_plugin_missing
@@ -181,7 +181,7 @@ def report_outputs(
     print(f"watch: tensorboard --logdir {cfg.paths.log_dir}")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
 def main(cfg: DictConfig) -> float | None:
     metrics = run_reporting_input_errors(lambda: train(cfg, is_multirun()), debug=cfg.debug)
     return metrics.get(cfg.optimized_metric)

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from omegaconf import DictConfig
 
+import gesture.config
 from gesture.evaluate import generated_folders, run
 from gesture.evaluation.compare import evaluate_folders
 from gesture.evaluation.export import ExportLayout
@@ -25,13 +26,12 @@ from gesture.motion import Motion, Skeleton, joint_positions, parse_bvh, write_b
 from gesture.synthetic.skeleton import demo_skeleton
 
 ROOT = Path(__file__).resolve().parents[1]
-CONF = ROOT / "conf"
 FAST_FGD = ["fgd.epochs=3", "fgd.chunk_lengths=[30,60]"]
 
 
-def compose_config(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="evaluate", overrides=overrides)
+def compose_config(overrides: list[str]) -> DictConfig:
+    """conf/evaluate.yaml composed with `overrides`."""
+    return gesture.config.compose_config("evaluate", overrides)
 
 
 @pytest.fixture(scope="module")

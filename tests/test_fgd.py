@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from scipy import linalg
 
@@ -17,13 +16,10 @@ from gesture.config import compose_config
 from gesture.evaluation import fgd, frechet
 from gesture.evaluation.positions import PositionSet
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-
 
 @pytest.fixture(scope="module")
 def cfg():
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="evaluate", overrides=["natural=unused"])
+    return compose_config("evaluate", ["natural=unused"])
 
 
 @pytest.fixture(scope="module")

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from gesture.config import compose_config
 from gesture.evaluation import metrics as m
 
 FPS = 30.0
@@ -17,10 +15,7 @@ FPS = 30.0
 @pytest.fixture(scope="module")
 def settings() -> m.MetricSettings:
     """The metric settings of the real conf/evaluate.yaml."""
-    conf = Path(__file__).resolve().parents[1] / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose(config_name="evaluate", overrides=["natural=unused"])
-    return instantiate(cfg.metrics)
+    return instantiate(compose_config("evaluate", ["natural=unused"]).metrics)
 
 
 def sine_motion(

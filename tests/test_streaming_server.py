@@ -23,6 +23,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 import gesture.serve
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.motion import parse_bvh
 from gesture.serve import ServeSettings, StreamingServer, serve_until_interrupted
@@ -397,7 +398,7 @@ def test_settings_that_would_stall_or_drift_are_refused(change, problem):
 
 
 def test_a_server_config_without_a_setting_or_with_a_word_names_the_key():
-    cfg = OmegaConf.load(Path(gesture.serve.__file__).parents[1] / "conf" / "serve.yaml")
+    cfg = OmegaConf.load(CONF_DIR / "serve.yaml")
     cfg.checkpoint = "unused"
     with pytest.raises(InputError, match="read_ahead_s is not set"):
         gesture.serve.settings_from(OmegaConf.create({k: v for k, v in cfg.items() if k != "read_ahead_s"}))

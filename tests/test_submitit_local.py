@@ -59,11 +59,7 @@ def sweep_here(monkeypatch):
     from gesture.train import main
 
     def sweep(*overrides: str) -> None:
-        # The configs by path: imported as a module (not run as a file), gesture.train would look for
-        # them as a package.
-        monkeypatch.setattr(
-            sys, "argv", ["gesture.train", "-m", f"--config-path={REPO / 'conf'}", *overrides]
-        )
+        monkeypatch.setattr(sys, "argv", ["gesture.train", "-m", *overrides])
         main()
 
     yield sweep

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from gesture import train as train_command
 from gesture.cli import run_reporting_input_errors
-from gesture.config import CONF_DIR, check_moved_keys, compose_config, updated_run_config
+from gesture.config import check_moved_keys, compose_config, updated_run_config
 from gesture.errors import InputError
 from gesture.synthetic.dataset import ensure_demo_dataset
 from gesture.training.resume import warn_on_changed_settings
@@ -88,7 +88,7 @@ def test_a_moved_key_in_a_config_file_names_its_new_key(tmp_path, monkeypatch, c
     (tmp_path / "experiment" / "mine.yaml").write_text(
         "# @package _global_\ndefaults:\n  - demo\nmodel:\n  free_run_sentences: 3\n"
     )
-    argv = ["--config-path", str(CONF_DIR), "+experiment=mine", f"hydra.searchpath=[file://{tmp_path}]",
+    argv = ["+experiment=mine", f"hydra.searchpath=[file://{tmp_path}]",
             f"hydra.run.dir={tmp_path / 'run'}", f"paths.log_dir={tmp_path / 'logs'}"]  # fmt: skip
     monkeypatch.setattr(sys, "argv", ["gesture.train", *argv])
     handlers = logging.root.handlers[:]

@@ -39,6 +39,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.evaluation.fgd_nets import ChunkAutoencoder, Genea2022Architecture, SmallArchitecture
 from gesture.evaluation.frechet import (
@@ -337,7 +338,7 @@ def train_from_config(cfg: DictConfig) -> Path:
     return path
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="fgd")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="fgd")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: train_from_config(cfg), debug=cfg.debug)
 
