@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: install demo test test-fast bench lint clean
+.PHONY: install demo test test-real test-fast bench lint clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -16,11 +16,16 @@ install: $(PY)
 demo:
 	$(PY) -m gesture.demo
 
+# `make test`: unit tests and one smoke test per real program; `make test-real`: the wheel and the
+# long runs of real programs (pyproject.toml `markers`). CI runs both.
 test:
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -m "not real"
+
+test-real:
+	$(PY) -m pytest -q -m real
 
 test-fast:
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow and not real"
 
 bench:
 	$(PY) -m experiments.run_benchmarks $(BENCH_ARGS)

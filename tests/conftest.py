@@ -1,15 +1,37 @@
-"""Shared test fixtures: where the real sample files live, and a skip when they are absent."""
+"""Shared test fixtures: where the real sample files live, and a skip when they are absent; under
+`GESTURE_REQUIRE_REAL=1`, a failure for a test whose real program is absent."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Generator
 from pathlib import Path
 
 import pytest
 
+from tests.real_programs import PROGRAM_ABSENT, REQUIRE_REAL
+
+# `pytester` runs the hook below on a test file of its own (tests/test_real_programs.py).
+pytest_plugins = ["pytester"]
+
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".numba_cache"))
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(
+    item: pytest.Item, call: pytest.CallInfo
+) -> Generator[None, pytest.TestReport, pytest.TestReport]:
+    """Under `GESTURE_REQUIRE_REAL=1` a test skipped because a real program is absent
+    (tests/real_programs.py `require_program`) fails instead, so that a broken install of one
+    cannot pass by skipping. Other skips (no `../shared/data`, no CUDA) stay skips."""
+    report = yield
+    skip_reason = report.longrepr[2] if report.skipped and isinstance(report.longrepr, tuple) else ""
+    if os.environ.get(REQUIRE_REAL) == "1" and PROGRAM_ABSENT in skip_reason:
+        report.outcome = "failed"
+        report.longrepr = f"{skip_reason} ({REQUIRE_REAL}=1: every real program must be present)"
+    return report
 
 
 @pytest.fixture(scope="session")

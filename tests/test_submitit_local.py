@@ -9,7 +9,6 @@ tiny net, one training batch an epoch, no validation, the features already cache
 from __future__ import annotations
 
 import csv
-import importlib.util
 import logging
 import sys
 from pathlib import Path
@@ -20,13 +19,16 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 
 from gesture.config import compose_config
+from gesture.hydra_extras import plugin_installed
 from tests.demo_training import REPO, TINY_NET, environment
+from tests.real_programs import require_program
 
 pytestmark = [
     pytest.mark.slow,
-    pytest.mark.skipif(
-        importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
-        reason="hydra-submitit-launcher is not installed (pip install -e '.[slurm]')",
+    require_program(
+        "the Hydra submitit launcher",
+        "pip install -e '.[slurm]'",
+        found=plugin_installed("hydra_plugins.hydra_submitit_launcher"),
     ),
 ]
 
