@@ -14,6 +14,7 @@ import torch
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
+from gesture.config import CONF_DIR
 from gesture.streaming import load_streaming_model
 from gesture.streaming.server import StreamingServer
 from gesture.streaming.settings import settings_from
@@ -47,7 +48,7 @@ def serve_until_interrupted(cfg: DictConfig) -> None:
         log.info("stopped (Ctrl-C)")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="serve")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="serve")
 def main(cfg: DictConfig) -> None:
     run_reporting_input_errors(lambda: serve_until_interrupted(cfg), debug=cfg.debug)
 

@@ -23,6 +23,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 import gesture.serve
+from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.motion import parse_bvh
 from gesture.serve import serve_until_interrupted
@@ -400,7 +401,7 @@ def test_settings_that_would_stall_or_drift_are_refused(change, problem):
 
 def serve_config() -> DictConfig:
     """conf/serve.yaml as it stands, without Hydra's composition."""
-    return OmegaConf.load(Path(gesture.serve.__file__).parents[1] / "conf" / "serve.yaml")
+    return OmegaConf.load(CONF_DIR / "serve.yaml")
 
 
 def test_the_server_config_gives_every_setting_typed():
