@@ -43,6 +43,17 @@ def machine_summary() -> str:
     )
 
 
+def kept_sections(results: Path, rewritten: set[str]) -> list[str]:
+    """The `## NAME` sections of an existing results file whose NAME is not in `rewritten` (an
+    experiment's own section, such as experiments/whole_recording.py's), in file order."""
+    if not results.is_file():
+        return []
+    parts = ("\n" + results.read_text()).split("\n## ")[1:]
+    return [
+        f"## {part.rstrip()}\n" for part in parts if part.split("\n", 1)[0].split(" (")[0] not in rewritten
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("names", nargs="*", help="benchmarks to run (default: all), e.g. bvh train")
@@ -66,7 +77,10 @@ def main() -> None:
             f"## {name}\n\n{module.__doc__.strip()}\n\n{report}\n\n(benchmark took {took:.0f} s)\n"
         )
     summary = f"## Targets\n\nWritten from this run's measurements; the sections below hold the tables and profiles.\n\n{targets_table(targets)}\n"
-    args.output.write_text("\n".join([f"# Benchmark results\n\n{machine_summary()}", summary, *sections]))
+    kept = kept_sections(args.output, {"Targets", *names})
+    args.output.write_text(
+        "\n".join([f"# Benchmark results\n\n{machine_summary()}", summary, *sections, *kept])
+    )
     print(f"wrote {args.output}", file=sys.stderr)
 
 

@@ -85,6 +85,11 @@ CANDIDATES = (
 )
 
 
+def slug(candidate: Candidate) -> str:
+    """The candidate's folder name."""
+    return "".join(ch if ch.isalnum() else "_" for ch in candidate.name)
+
+
 def train_candidate(candidate: Candidate, seed: int, epochs: int, folder: Path) -> Path:
     """`last.ckpt` of the candidate's demo training with `seed` under `folder` (trained unless it is there)."""
     checkpoint = folder / "checkpoints" / "last.ckpt"
@@ -228,19 +233,21 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=EPOCHS)
     parser.add_argument("--only", nargs="*", help="candidate names to run (default: all)")
     parser.add_argument("--out", type=Path, default=Path("outputs/whole_recording"))
+    parser.add_argument("--table", action="store_true", help="print the table of DIR/results.json only")
     args = parser.parse_args()
     results_path = args.out / "results.json"
     results = json.loads(results_path.read_text()) if results_path.is_file() else {}
     datamodule = demo_datamodule()
     candidates = [c for c in CANDIDATES if not args.only or c.name in args.only]
-    for candidate in candidates:
+    for candidate in [] if args.table else candidates:
         for seed in args.seeds:
-            slug = "".join(ch if ch.isalnum() else "_" for ch in candidate.name)
-            checkpoint = train_candidate(candidate, seed, args.epochs, args.out / slug / str(seed))
+            checkpoint = train_candidate(candidate, seed, args.epochs, args.out / slug(candidate) / str(seed))
             results.setdefault(candidate.name, {})[str(seed)] = evaluate(checkpoint, candidate, datamodule)
             results_path.parent.mkdir(parents=True, exist_ok=True)
             results_path.write_text(json.dumps(results, indent=1))
-    generator = load_generator(checkpoint)
+    generator = load_generator(
+        args.out / slug(candidates[0]) / str(args.seeds[0]) / "checkpoints" / "last.ckpt"
+    )
     natural = {
         split: natural_reference(generator, datamodule.evaluation_recordings(split)) for split in SPLITS
     }

@@ -64,6 +64,21 @@ def test_results_open_with_the_targets_of_every_benchmark(tmp_path, monkeypatch)
     assert "| slow | <= 1.000 | 2.000 | **missed** |" in text
     assert "table of slow on cuda" in text and "table of fast\n" in text
     assert "torch threads" in text
+    output.write_text(text + "\n## whole_recording (an experiment's own)\n\nits table\n")
+    monkeypatch.setattr(sys, "argv", ["run_benchmarks", "fast", "--output", str(output)])
+    run_benchmarks.main()
+    again = output.read_text()
+    assert again.count("## fast") == 1 and "## slow" in again and "table of slow on cuda" in again
+    assert again.index("## fast") < again.index("## slow") < again.index("## whole_recording")
+    assert "its table" in again
+
+
+def test_training_benchmark_times_the_whole_recording_validation(monkeypatch) -> None:
+    from experiments import bench_train
+
+    monkeypatch.setattr(bench_train, "RECORDING_SECONDS", 0.2)
+    seconds, recordings, batch_size = bench_train.validation_seconds("cpu")
+    assert seconds > 0 and recordings == 8 and batch_size == 16
 
 
 def small_net():
