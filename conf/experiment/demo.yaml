@@ -2,7 +2,7 @@
 # A reduced model on the embedded demo dataset (generated on first use under data/demo):
 #   python -m gesture.train +experiment=demo
 # The whole `make demo` (dataset, this training, generation, evaluation) took about 2 minutes on 2
-# idle CPU cores, far longer on a crowded machine (README, measured 2026-12-16).
+# idle CPU cores, far longer on a crowded machine (docs/training.md, measured 2026-12-16).
 defaults:
   - override /data: demo
   - override /trainer: cpu

@@ -1,6 +1,6 @@
 """Resuming a run: which checkpoint `ckpt_path` means, and whether it fits the configured run.
 
-`ckpt_path=last` is this run's own latest checkpoint (README, "Resume"); a checkpoint whose weights
+`ckpt_path=last` is this run's own latest checkpoint (docs/training.md, "Resume"); a checkpoint whose weights
 do not fit the configured net is refused with one line (`gesture.checkpoint.check_checkpoint_fits`),
 and one whose model settings differ from this run's (a swept learning rate, dropout) is resumed with
 a warning that names them, since the optimizer state, learning rate included, comes from the
