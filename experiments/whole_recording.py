@@ -55,22 +55,31 @@ class Candidate:
 CANDIDATES = (
     Candidate(
         "sentences (today)",
-        (),
+        ("data.training_samples=sentences", "model.encoder_window=900"),
         {
-            "whole file": {},
+            "whole file": {"preroll_frames": 0},
             f"whole file, pre-roll {PREROLL}": {"preroll_frames": PREROLL},
-            "whole file, encoder_window 150": {"encoder_window": 150, "encoder_overlap": 75},
+            "whole file, encoder_window 150": {
+                "encoder_window": 150,
+                "encoder_overlap": 75,
+                "preroll_frames": 0,
+            },
         },
     ),
     Candidate(
         "crops 900, batch 2",
-        ("data.training_samples=crops", "data.batch_size=2"),
-        {"whole file": {}, f"whole file, pre-roll {PREROLL}": {"preroll_frames": PREROLL}},
+        (
+            "data.training_samples=crops",
+            "data.crop_frames=900",
+            "model.encoder_window=900",
+            "data.batch_size=2",
+        ),
+        {"whole file": {"preroll_frames": 0}, f"whole file, pre-roll {PREROLL}": {"preroll_frames": PREROLL}},
     ),
     Candidate(
         "crops 300, window 300",
         ("data.training_samples=crops", "data.crop_frames=300", "model.encoder_window=300"),
-        {"whole file": {}, f"whole file, pre-roll {PREROLL}": {"preroll_frames": PREROLL}},
+        {"whole file": {"preroll_frames": 0}, f"whole file, pre-roll {PREROLL}": {"preroll_frames": PREROLL}},
     ),
     Candidate(
         "crops 300, window 300, curriculum to cap at 0.8 of the epochs",
