@@ -217,7 +217,7 @@ def _template(extra: dict, pose_joints: tuple[str, ...], path: Path) -> Motion:
     template = parse_bvh(text, source=f"{path}: template_bvh")
     try:
         to_pose_features(template, joints=pose_joints)
-    except (KeyError, ValueError) as error:
+    except (KeyError, InputError) as error:
         raise InputError(f"{path}: pose_joints do not fit the template skeleton: {error}") from None
     return template
 

@@ -27,8 +27,9 @@ from gesture.errors import InputError
 T = TypeVar("T")
 log = logging.getLogger("gesture")
 
-# Errors that describe bad input (files, folders, settings). Anything else is a bug and keeps its traceback.
-INPUT_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, PermissionError, IsADirectoryError)
+# Errors that describe bad input: the project's own, and the file system's at input boundaries.
+# Anything else (a ValueError of a broken internal contract too) is a bug and keeps its traceback.
+INPUT_ERRORS = (InputError, FileNotFoundError, NotADirectoryError, PermissionError, IsADirectoryError)
 LOG_FORMAT = "[%(asctime)s][%(name)s][%(levelname)s] - %(message)s"
 """Hydra's own job-logging format, so every command logs alike."""
 # A value that the Hydra override grammar reads as the plain string it is (else it is quoted).

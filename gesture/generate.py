@@ -17,6 +17,7 @@ import torch
 from omegaconf import DictConfig
 
 from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
 from gesture.generator import load_generator
 
@@ -70,7 +71,7 @@ def decoding_threads(threads: int | str | None, sample_s: float) -> int | None:
     if threads is None or isinstance(threads, int):
         return threads
     if threads != "idle":
-        raise ValueError(f"threads: a number, null or idle, got {threads!r}")
+        raise InputError(f"threads: a number, null or idle, got {threads!r}")
     return max(1, round(idle_cores(sample_s)))
 
 

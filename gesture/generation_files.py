@@ -53,7 +53,7 @@ def generate_files(
             for path in batch:
                 try:
                     readable.append((path, generator.audio_features(path)))
-                except ValueError as error:
+                except InputError as error:
                     failures.append(str(error))
             if readable:
                 poses = generator.generate_features([features for _, features in readable])

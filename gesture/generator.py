@@ -68,7 +68,7 @@ class Generator:
 
     def audio_features(self, audio_path: Path | str) -> np.ndarray:
         """Raw (unstandardised) speech features of a file: `(frames, audio_dim)` float32, frames =
-        `feature_frame_count(samples, rate, fps)`. ValueError naming the file when it is unreadable
+        `feature_frame_count(samples, rate, fps)`. InputError naming the file when it is unreadable
         or shorter than one frame."""
         features = extract_audio_features(audio_path, fps=self.fps, **self.audio_settings)
         if features.shape[0] == 0:

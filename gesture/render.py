@@ -230,9 +230,9 @@ def render_contact_sheet(
     motion: Motion, output_png: Path | str, frames: int, style: RenderStyle = RenderStyle()
 ) -> Path:
     """Write a PNG of `frames` evenly spaced frames of `motion` side by side (same framing, time
-    above each). Returns the output path."""
+    above each). Returns the output path; InputError for fewer than 1 frame (a setting)."""
     if frames < 1:
-        raise ValueError(f"frames must be at least 1, got {frames}")
+        raise InputError(f"frames must be at least 1, got {frames}")
     output = Path(output_png)
     view = front_view(motion)
     limits = framing([view], style.margin)

@@ -15,6 +15,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from gesture.errors import InputError
 from gesture.evaluate import generated_folders, run
 from gesture.evaluation.compare import evaluate_folders
 from gesture.evaluation.export import ExportLayout
@@ -411,6 +412,10 @@ def test_exported_positions_evaluate_in_the_convention_they_were_computed_in(tmp
         ValueError, match="npy_positions=pymo: the position convention is one of fk, genea_official"
     ):
         evaluate_folders(plain / "GroundTruth", {}, positions="fk", npy_positions="pymo", **common)
+    with pytest.raises(
+        InputError, match="positions=pymo: the position convention is one of fk, genea_official"
+    ):
+        evaluate_folders(natural, {}, positions="pymo", **common)
     with pytest.raises(
         ValueError, match="Cond_sys: positions in genea_official, but natural motion .* is in fk"
     ):

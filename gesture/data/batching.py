@@ -11,6 +11,7 @@ import torch
 from torch.utils.data import Dataset, Sampler
 
 from gesture.data.cache import shareable, unshared
+from gesture.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,7 @@ class BucketBatchSampler(Sampler[list[int]]):
     `num_replicas`-th one from the r-th, and cuts its share into batches. Every index belongs to
     exactly one batch of one rank; the ranks' batch counts differ by at most one.
 
-    Raises ValueError when a rank would get no batch at all.
+    InputError for a batch size or bucket factor under 1, and when a rank would get no batch at all.
     """
 
     def __init__(
@@ -167,7 +168,7 @@ class BucketBatchSampler(Sampler[list[int]]):
         rank: int = 0,
     ):
         if batch_size < 1 or bucket_factor < 1:
-            raise ValueError(f"batch_size and bucket_factor must be >= 1, got {batch_size}, {bucket_factor}")
+            raise InputError(f"batch_size and bucket_factor must be >= 1, got {batch_size}, {bucket_factor}")
         self.lengths = np.asarray(lengths)
         self.batch_size = batch_size
         self.bucket_factor = bucket_factor
@@ -177,12 +178,12 @@ class BucketBatchSampler(Sampler[list[int]]):
         self.rank = rank
         self.epoch = 0
         if shuffle and self._shuffled_batch_count() < num_replicas:
-            raise ValueError(
+            raise InputError(
                 f"{len(self.lengths)} sentences make {self._shuffled_batch_count()} batches of at most "
                 f"{batch_size}, fewer than the {num_replicas} processes: each needs at least one"
             )
         if not shuffle and len(self.lengths) < num_replicas:
-            raise ValueError(
+            raise InputError(
                 f"{len(self.lengths)} sentences to evaluate, fewer than the {num_replicas} processes: "
                 "each needs at least one"
             )

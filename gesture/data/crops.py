@@ -22,6 +22,7 @@ from gesture.data.batching import (
     shuffled_batch_count,
     standardised_item,
 )
+from gesture.errors import InputError
 
 CropKey = tuple[int, int]
 """`(recording index, first frame)` of one crop: what `CropBatchSampler` yields and `CropDataset` reads."""
@@ -90,7 +91,7 @@ class CropBatchSampler(Sampler[list[CropKey]]):
     """Each epoch's crops (`crop_starts` with the generator of (seed, epoch)) in batches of similar
     length (`bucketed_batches`), as `BucketBatchSampler` shuffles sentences: under DDP each of
     `num_replicas` processes takes every `num_replicas`-th batch, the count rounded down to a
-    multiple. ValueError when a process would get no batch."""
+    multiple. InputError for sizes under 1, and when a process would get no batch."""
 
     def __init__(
         self,
@@ -103,9 +104,9 @@ class CropBatchSampler(Sampler[list[CropKey]]):
         rank: int = 0,
     ):
         if batch_size < 1 or bucket_factor < 1:
-            raise ValueError(f"batch_size and bucket_factor must be >= 1, got {batch_size}, {bucket_factor}")
+            raise InputError(f"batch_size and bucket_factor must be >= 1, got {batch_size}, {bucket_factor}")
         if crop_frames < 1:
-            raise ValueError(f"data.crop_frames must be at least 1, got {crop_frames}")
+            raise InputError(f"data.crop_frames must be at least 1, got {crop_frames}")
         self.recording_lengths = [int(n) for n in recording_lengths]
         self.crop_frames = crop_frames
         self.batch_size = batch_size
@@ -117,7 +118,7 @@ class CropBatchSampler(Sampler[list[CropKey]]):
         crops = sum(crop_count(n, crop_frames) for n in self.recording_lengths)
         self._batches = shuffled_batch_count(crops, batch_size, bucket_factor)
         if self._batches < num_replicas:
-            raise ValueError(
+            raise InputError(
                 f"{crops} crops make {self._batches} batches of at most {batch_size}, fewer than the "
                 f"{num_replicas} processes: each needs at least one"
             )

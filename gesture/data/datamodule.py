@@ -415,7 +415,7 @@ class GestureDataModule(L.LightningDataModule):
                     num_replicas=world,
                     rank=rank,
                 )
-        except ValueError as error:
+        except InputError as error:
             raise InputError(
                 f"{self.root / self.splits[split]}: {error} (data.batch_size, trainer.devices)"
             ) from None

@@ -63,7 +63,7 @@ class RecordingFeatures:
             )
         try:
             poses = to_pose_features(motion, joints=self.pose_joints)
-        except (KeyError, ValueError) as error:
+        except (KeyError, InputError) as error:
             raise InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)") from None
         if not np.isfinite(poses).all():
             raise InputError(f"{bvh}: motion contains NaN or infinite values")

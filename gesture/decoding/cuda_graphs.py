@@ -31,6 +31,7 @@ import torch
 from gesture.decoding.float_step import FrameStepper
 from gesture.decoding.frame_loop import step_frames
 from gesture.decoding.lstm_state import LSTMState, to_lstm_state, to_step_state
+from gesture.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +44,9 @@ misaligned address, invalid address space, invalid PC and launch failure)."""
 
 
 def check_max_graphs(max_graphs: int | None, setting: str = "max_graphs") -> int | None:
-    """`max_graphs` if it is None (no bound) or >= 0; ValueError naming `setting` otherwise."""
+    """`max_graphs` if it is None (no bound) or >= 0; InputError naming `setting` otherwise."""
     if max_graphs is not None and max_graphs < 0:
-        raise ValueError(f"{setting} must be >= 0 or null (no bound), got {max_graphs}")
+        raise InputError(f"{setting} must be >= 0 or null (no bound), got {max_graphs}")
     return max_graphs
 
 

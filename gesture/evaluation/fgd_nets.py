@@ -18,6 +18,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from gesture.errors import InputError
+
 
 class ChunkAutoencoder(nn.Module):
     """An encoder `(batch, frames, dims)` -> `(batch, latent)` and a decoder back to the chunk."""
@@ -86,7 +88,7 @@ class Genea2022Architecture:
         for name in ("conv_channels", "downsample", "encoder_mlp", "decoder_mlp"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if len(self.downsample) != len(self.conv_channels):
-            raise ValueError(
+            raise InputError(
                 f"fgd.genea2022: downsample needs one flag per conv block, got {len(self.downsample)} "
                 f"for {len(self.conv_channels)}"
             )
@@ -107,7 +109,7 @@ class Genea2022Architecture:
         """The autoencoder for `dims` pose columns and `chunk_length`-frame chunks."""
         code_frames = self.code_frames(chunk_length)
         if code_frames < 1:
-            raise ValueError(f"FGD chunks of {chunk_length} frames are too short for the genea2022 encoder")
+            raise InputError(f"FGD chunks of {chunk_length} frames are too short for the genea2022 encoder")
         encoder: list[nn.Module] = []
         width = dims
         for channels, downsampling in zip(self.conv_channels, self.downsample, strict=True):

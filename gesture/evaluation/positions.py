@@ -208,8 +208,10 @@ def load_positions_folder(
     joints, convention, fps and drop_last_frame apply to BVH files; `.npy` files carry their own
     joints and are in `npy_convention` unless an export record says otherwise (module docstring),
     which also says whether they kept their BVH files' last frame (`PositionSet.last_frame_kept`).
-    All files of a folder must have the same joint count (ValueError naming the first that differs).
+    All files of a folder must have the same joint count (InputError naming the first that differs);
+    InputError for a `convention` that is not one of `CONVENTIONS` (the setting `positions`).
     """
+    check_convention(convention, "positions")
     files: dict[str, Path] = {}
     positions: dict[str, np.ndarray] = {}
     paths = motion_files(folder)

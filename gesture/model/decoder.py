@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from gesture.decoding.lstm_state import LSTMState
+from gesture.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +61,7 @@ class LSTMDecoder(nn.Module):
     ) -> None:
         super().__init__()
         if conditioning not in CONDITIONINGS:
-            raise ValueError(
+            raise InputError(
                 f"model.decoder.conditioning must be one of {CONDITIONINGS}, got {conditioning!r}"
             )
         self.pose_dim = pose_dim

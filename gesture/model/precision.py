@@ -11,15 +11,17 @@ from __future__ import annotations
 
 import torch
 
+from gesture.errors import InputError
+
 FLOAT32_PRECISIONS: tuple[str, ...] = ("ieee", "tf32")
 """"ieee": full float32 everywhere; "tf32": TensorFloat-32 (10-bit mantissa) products on GPUs that
 have it (Ampere and later), for both cuBLAS and cuDNN."""
 
 
 def check_float32_precision(policy: str) -> str:
-    """`policy` if it is one of `FLOAT32_PRECISIONS`; ValueError naming the setting otherwise."""
+    """`policy` if it is one of `FLOAT32_PRECISIONS`; InputError naming the setting otherwise."""
     if policy not in FLOAT32_PRECISIONS:
-        raise ValueError(
+        raise InputError(
             f"float32 precision must be one of {FLOAT32_PRECISIONS}, got {policy!r} "
             "(set model.float32_precision)"
         )

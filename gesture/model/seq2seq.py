@@ -23,6 +23,7 @@ from gesture.decoding.cuda_graphs import GraphedSteps
 from gesture.decoding.float_step import FrameStepper
 from gesture.decoding.frame_loop import EagerSteps, decode
 from gesture.decoding.look_ahead import LookAheadSteps
+from gesture.errors import InputError
 from gesture.model.banded import encode_banded
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
@@ -111,14 +112,14 @@ class HybridSeq2Seq(nn.Module):
     ) -> None:
         super().__init__()
         if isinstance(preroll_frames, bool) or not isinstance(preroll_frames, int) or preroll_frames < 0:
-            raise ValueError(f"model.preroll_frames must be a whole number >= 0, got {preroll_frames!r}")
+            raise InputError(f"model.preroll_frames must be a whole number >= 0, got {preroll_frames!r}")
         if encoder.model_dim != decoder.encoding_dim:
-            raise ValueError(
+            raise InputError(
                 f"model.encoder.model_dim ({encoder.model_dim}) must equal model.decoder.encoding_dim "
                 f"({decoder.encoding_dim})"
             )
         if not 0 < encoder_overlap <= encoder_window // 2:
-            raise ValueError(
+            raise InputError(
                 "need 0 < model.encoder_overlap <= model.encoder_window / 2 (each frame in at most two "
                 f"windows), got model.encoder_overlap={encoder_overlap}, model.encoder_window={encoder_window}; "
                 "the window is the longest training sentence (data.segmentation.max_duration_s x data.fps, "

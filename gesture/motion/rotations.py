@@ -12,6 +12,8 @@ import warnings
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gesture.errors import InputError
+
 TAIT_BRYAN_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
 _AXES = "XYZ"
@@ -39,7 +41,7 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
         or set(order) - set(_AXES)
         or any(a == b for a, b in zip(order[:-1], order[1:], strict=True))
     ):
-        raise ValueError(f"rotation order {order!r} must name up to 3 of X, Y, Z, no axis twice in a row")
+        raise InputError(f"rotation order {order!r} must name up to 3 of X, Y, Z, no axis twice in a row")
     half_radians = angles * (np.pi / 180.0) / 2.0
     quaternion = _axis_quaternion(order[0], half_radians[..., 0])
     for position in range(1, len(order)):

@@ -78,9 +78,9 @@ class CurriculumCallback(Callback):
     ) -> None:
         super().__init__()
         if teacher_frames < 1:
-            raise ValueError(f"callbacks.curriculum.teacher_frames must be >= 1, got {teacher_frames}")
+            raise InputError(f"callbacks.curriculum.teacher_frames must be >= 1, got {teacher_frames}")
         if rate < 0 or max_self_fed < 0:
-            raise ValueError(
+            raise InputError(
                 f"callbacks.curriculum.rate and max_self_fed must be >= 0, got {rate}, {max_self_fed}"
             )
         if reach_cap_at is not None and not 0 < reach_cap_at <= 1:
@@ -95,7 +95,7 @@ class CurriculumCallback(Callback):
 
     def self_fed_frames(self, epoch: int, max_epochs: int | None) -> int:
         """p at `epoch` of a run of `max_epochs` epochs (None or -1: unbounded, for `rate` only);
-        ValueError for a relative schedule without a bounded `max_epochs`."""
+        InputError for a relative schedule without a bounded `max_epochs`."""
         if self.reach_cap_at is None:
             return curriculum_self_fed_frames(epoch, self.rate, self.max_self_fed)
         if max_epochs is None or max_epochs < 1:

@@ -124,7 +124,7 @@ class GestureModule(L.LightningModule):
         if datamodule is None or datamodule.normalisation is None:
             return
         if (datamodule.audio_dim, datamodule.pose_dim) != (self.audio_dim, self.pose_dim):
-            raise ValueError(
+            raise InputError(
                 f"the data gives {datamodule.audio_dim}-d audio features and {datamodule.pose_dim}-d poses, "
                 f"but the net expects {self.audio_dim} and {self.pose_dim} "
                 "(set model.encoder.audio_dim / model.decoder.pose_dim to match data.audio.n_mfcc and data.pose_joints)"
