@@ -121,6 +121,7 @@ hydra:
     dir: ${output}
   job:
     chdir: false
+    name: ${task_name}
   # An output folder that cannot be made is a one-line error (exit 2), not a traceback.
   callbacks:
     run_folder:

@@ -3,8 +3,10 @@
 #   python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
 defaults:
   - common/contact_sheet@_here_  # frames: on the contact sheet
+  - hydra: in_place
   - _self_
 
+task_name: render
 # BVH file to render.
 motion: ???
 # Speech muxed into the video (cut or padded to the motion's duration); null: a silent video.

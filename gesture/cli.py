@@ -1,50 +1,48 @@
-"""What every command-line entry point shares: one command-line style and input errors as one line.
+"""What every command-line entry point shares: one way to launch, and input errors as one line.
 
-Every command takes Hydra `key=value` settings (`python -m gesture.render motion=MOTION.bvh`) and
-`debug=true` for a traceback. The Hydra apps (train, generate, evaluate, evaluation.fgd) get them
-from `@hydra.main`; the commands that make no run folder of their own (render, demo, synthetic)
-compose their config with `run_command`, which also reads the `--option VALUE` form they took
-before (`python -m gesture.data.demo data/demo --minutes 4 --seed 0`) and refuses a setting whose
-key is not in the command's config.
+Every command is a Hydra app made by `command`: its settings are `key=value` overrides of its
+`conf/<config>.yaml` (paths too: `python -m gesture.render motion=MOTION.bvh`), `-m` runs a sweep
+and `debug=true` shows the traceback of an input error. Bad input ends in one `error:` line and
+exit status 2; anything else, a bug, keeps its traceback and exits with status 1.
 """
 
 from __future__ import annotations
 
 import difflib
-import logging
-import re
+import functools
 import sys
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Sequence
 from typing import TypeVar
 
+import hydra
+from hydra._internal.utils import get_args_parser
 from hydra.errors import HydraException, InstantiationException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
-from gesture.config import compose_config  # also registers the configs' resolvers
+from gesture.config import CONF_DIR, check_moved_keys, compose_config
 from gesture.errors import InputError
+from gesture.hydra_extras import check_plugins
 
 T = TypeVar("T")
-log = logging.getLogger("gesture")
 
-# Errors that describe bad input: the project's own, and the file system's at input boundaries.
-# Anything else (a ValueError of a broken internal contract too) is a bug and keeps its traceback.
-INPUT_ERRORS = (InputError, FileNotFoundError, NotADirectoryError, PermissionError, IsADirectoryError)
-LOG_FORMAT = "[%(asctime)s][%(name)s][%(levelname)s] - %(message)s"
-"""Hydra's own job-logging format, so every command logs alike."""
-# A value that the Hydra override grammar reads as the plain string it is (else it is quoted).
-_PLAIN_VALUE = re.compile(r"[\w./+-]+", re.ASCII)
-# Backslashes the grammar reads as escapes in a quoted value: those before a quote or the closing one.
-_ESCAPING = re.compile(r"(\\*)('|$)")
+INPUT_ERRORS: tuple[type[Exception], ...] = (
+    InputError,
+    FileNotFoundError,
+    NotADirectoryError,
+    PermissionError,
+    IsADirectoryError,
+)
+"""Errors that describe bad input: the project's own, and the file system's at input boundaries."""
+# Hydra command-line flags after which Hydra, not the command, composes or shows the config.
+_NOT_A_SINGLE_RUN = ("multirun", "cfg", "info", "help", "hydra_help", "shell_completion",
+                     "experimental_rerun", "config_path", "config_name", "config_dir")  # fmt: skip
 
 
 def run_reporting_input_errors(job: Callable[[], T], debug: bool) -> T:
-    """Run `job`; on an input error print `error: <message>` on one line and exit with status 2.
-    An input error raised while Hydra instantiates a config node (a model setting refused when the
-    model is built) counts as one, reported without Hydra's wrapping.
-
-    With `debug` the exception propagates with its full traceback.
-    """
+    """`job()`; on an input error (`INPUT_ERRORS`, also as the cause of Hydra's
+    InstantiationException) print `error: <message>` on one line and exit with status 2. Any other
+    exception, and with `debug` an input error too, propagates with its traceback."""
     try:
         return job()
     except (*INPUT_ERRORS, InstantiationException) as raised:
@@ -61,126 +59,103 @@ def debug_requested(settings: Sequence[str]) -> bool:
     return any(setting.lower() == "debug=true" for setting in settings)
 
 
-@dataclass(frozen=True)
-class OptionForm:
-    """The `--option VALUE` command line a command took before `key=value` settings: its bare
-    arguments set the `positional` keys in order, `--name VALUE` (or `--name=VALUE`) sets
-    `options["--name"]`, and `--debug` is `debug=true`."""
+def command(config: str) -> Callable[[Callable[[DictConfig], T]], Callable[[], None]]:
+    """Decorator: `job(cfg)` as the `python -m` entry point of `conf/<config>.yaml`. The entry
+    point checks `sys.argv` (`check_command_line`), then runs `job` as a Hydra app (`hydra.main`:
+    `-m` sweeps, `--cfg job`, `--help`) with its input errors reported by
+    `run_reporting_input_errors`; `job`'s return value is the Hydra job's (a sweep's score)."""
 
-    positional: tuple[str, ...] = ()
-    options: Mapping[str, str] = field(default_factory=dict)
+    def decorate(job: Callable[[DictConfig], T]) -> Callable[[], None]:
+        @functools.wraps(job)
+        def hydra_job(cfg: DictConfig) -> T:
+            return run_reporting_input_errors(lambda: job(cfg), debug=bool(cfg.debug))
 
+        app = hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=config)(hydra_job)
 
-def as_settings(argv: Sequence[str], form: OptionForm) -> list[str]:
-    """The command line `argv` as Hydra `key=value` settings: those already in that form (and
-    `+key=`, `~key`) as they are, the rest translated by `form`. InputError for an argument that
-    is neither."""
-    settings: list[str] = []
-    positional = list(form.positional)
-    arguments = list(argv)
-    while arguments:
-        argument = arguments.pop(0)
-        if argument == "--debug":
-            settings.append("debug=true")
-        elif argument.startswith("--"):
-            name, has_value, value = argument.partition("=")
-            if name not in form.options:
-                raise InputError(f"unknown option {name}; settings are key=value, e.g. debug=true")
-            if not has_value:
-                if not arguments:
-                    raise InputError(f"{name} needs a value")
-                value = arguments.pop(0)
-            settings.append(f"{form.options[name]}={override_value(value)}")
-        elif "=" in argument or argument.startswith("~"):
-            settings.append(argument)
-        elif positional:
-            settings.append(f"{positional.pop(0)}={override_value(argument)}")
-        else:
-            raise InputError(f"unexpected argument {argument!r}; settings are key=value")
-    return settings
+        def main() -> None:
+            """`python -m` of the command: its command line checked, then the Hydra app."""
+            arguments = sys.argv[1:]
+            run_reporting_input_errors(
+                lambda: check_command_line(config, arguments), debug=debug_requested(arguments)
+            )
+            app()
+
+        return main
+
+    return decorate
 
 
-def override_value(value: object) -> str:
-    """`value` (a path, a number, any text) written so that a Hydra override reads it back as the
-    same string: bare when plain, else single-quoted."""
-    value = str(value)
-    if _PLAIN_VALUE.fullmatch(value):
-        return value
-    escaped = _ESCAPING.sub(lambda m: m.group(1) * 2 + ("\\'" if m.group(2) else ""), value)
-    return f"'{escaped}'"
-
-
-def compose_or_exit(config: str, settings: list[str], debug: bool) -> DictConfig:
-    """`conf/<config>.yaml` composed with `settings`; a Hydra error (an unknown key, a malformed
-    setting) is printed as one `error:` line and exits with status 1, as the Hydra apps exit. With
-    `debug` it propagates with its traceback."""
+def check_command_line(config: str, arguments: Sequence[str]) -> None:
+    """InputError for the first problem of the command line `arguments` of the command configured
+    by `conf/<config>.yaml`: an earlier form (`--output DIR`, `--debug`, a bare path), a key that
+    moved, a choice whose Hydra plugin is missing, and for a single run (no `-m`, `--cfg`, ...) a
+    setting Hydra refuses (an unknown key) or a required setting left out."""
+    parsed, unknown = get_args_parser().parse_known_args(list(arguments))
+    check_key_value_form(config, arguments, [*parsed.overrides, *unknown])
+    check_moved_keys(parsed.overrides)
+    check_plugins(parsed.overrides)
+    if any(getattr(parsed, flag) for flag in _NOT_A_SINGLE_RUN):
+        return
     try:
-        return compose_config(config, settings)
+        cfg = compose_config(config, parsed.overrides)
     except HydraException as error:
-        if debug:
-            raise
-        message = " ".join(str(error).split())
-        print(f"error: {message}  (debug=true shows the traceback)", file=sys.stderr)
-        sys.exit(1)
-
-
-def run_command(
-    config: str,
-    job: Callable[[DictConfig, list[str]], T],
-    argv: Sequence[str] | None = None,
-    form: OptionForm = OptionForm(),
-    usage: str = "",
-    passes_on: bool = False,
-) -> T:
-    """`python -m ...` of a command configured by `conf/<config>.yaml`: compose it with the command
-    line's settings (`argv`, default `sys.argv[1:]`, read through `form`) and run `job(cfg, rest)`,
-    input errors reported as one line (exit 2). `rest` holds the settings whose key is not in the
-    config when `passes_on` (the command hands them to another config); otherwise it is empty and
-    such a setting is an input error that lists the config's nearest keys. `-h`/`--help` prints
-    `usage`."""
-    arguments = list(sys.argv[1:] if argv is None else argv)
-    if {"-h", "--help"} & set(arguments):
-        print(usage.strip())
-        sys.exit(0)
-    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
-    debug = debug_requested(arguments)
-    own, rest = run_reporting_input_errors(
-        lambda: _split_settings(config, as_settings(arguments, form), passes_on), debug=debug
-    )
-    cfg = compose_or_exit(config, own, debug)
-    return run_reporting_input_errors(lambda: job(_complete(cfg, config), rest), debug=bool(cfg.debug))
-
-
-def _split_settings(config: str, settings: list[str], passes_on: bool) -> tuple[list[str], list[str]]:
-    """(settings of keys in `conf/<config>.yaml`, the others), each in command-line order; unless
-    `passes_on`, InputError for the first of the others, naming the config's nearest keys."""
-    keys = _config_keys(OmegaConf.to_container(compose_config(config, []), resolve=False))
-    own, rest = [], []
-    for setting in settings:
-        key = setting.lstrip("+~").partition("=")[0]
-        if key in keys:
-            own.append(setting)
-        elif passes_on:
-            rest.append(setting)
-        else:
-            nearest = ", ".join(difflib.get_close_matches(key, sorted(keys), n=3, cutoff=0.0))
-            raise InputError(f"{key}: not a setting of conf/{config}.yaml (nearest: {nearest})")
-    return own, rest
-
-
-def _config_keys(node: object, prefix: str = "") -> set[str]:
-    """Every dotted key of a config container `node` (sections and their keys)."""
-    if not isinstance(node, dict):
-        return set()
-    keys: set[str] = set()
-    for key, value in node.items():
-        keys |= {f"{prefix}{key}", *_config_keys(value, f"{prefix}{key}.")}
-    return keys
-
-
-def _complete(cfg: DictConfig, config: str) -> DictConfig:
-    """`cfg` when every setting has a value; InputError naming the first one left `???`."""
-    missing = sorted(OmegaConf.missing_keys(cfg))
+        raise InputError(_refusal(config, error)) from error
+    missing = required_settings(cfg)
     if missing:
         raise InputError(f"pass {missing[0]}=... (a required setting of conf/{config}.yaml)")
-    return cfg
+
+
+def check_key_value_form(config: str, arguments: Sequence[str], loose: Sequence[str]) -> None:
+    """InputError naming the `key=value` form for the first of `arguments` that is an earlier form:
+    one of `loose` (what Hydra's flags leave) that is an option (`--output DIR`, `--debug`) or a bare
+    value (`take.bvh`, where `motion=take.bvh` belongs: a required setting of `conf/<config>.yaml`)."""
+    for position, argument in enumerate(arguments):
+        if argument not in loose:
+            continue
+        if argument.startswith("-"):
+            raise InputError(_option_in_key_value_form(argument, arguments[position + 1 : position + 2]))
+        if "=" not in argument and not argument.startswith("~"):
+            keys = required_settings(compose_config(config, []))
+            key = keys[0] if len(keys) == 1 else "KEY"
+            raise InputError(f"{argument}: settings are key=value, paths too; use {key}={argument}")
+
+
+def _option_in_key_value_form(option: str, following: Sequence[str]) -> str:
+    """The message for an earlier `--name VALUE` (or `--name=VALUE`, `--debug`) form: the setting
+    to write instead. `following`: the argument after it, if any (its value, unless a setting)."""
+    name, has_value, value = option.lstrip("-").partition("=")
+    written = option
+    if not has_value and following and not following[0].startswith("-") and "=" not in following[0]:
+        value, written = following[0], f"{option} {following[0]}"
+    key = name.replace("-", "_")
+    setting = "debug=true" if key == "debug" else f"{key}={value or 'VALUE'}"
+    return f"{written}: settings are key=value; use {setting}"
+
+
+def _refusal(config: str, error: HydraException) -> str:
+    """The message for a command line that Hydra refuses to compose `conf/<config>.yaml` with; for
+    a key the config does not have, the config's nearest keys."""
+    cause = error.__cause__
+    if isinstance(cause, ConfigAttributeError | ConfigKeyError) and cause.full_key:
+        keys = sorted(key for key, _ in _dotted_items(_container(compose_config(config, []))))
+        nearest = ", ".join(difflib.get_close_matches(cause.full_key, keys, n=3, cutoff=0.0))
+        return f"{cause.full_key}: not a setting of conf/{config}.yaml (nearest: {nearest})"
+    return f"{error} ({str(cause).splitlines()[0]})" if cause else str(error)
+
+
+def required_settings(cfg: DictConfig) -> list[str]:
+    """The dotted keys of `cfg` left `???` (mandatory, not given), in config order."""
+    return [key for key, value in _dotted_items(_container(cfg)) if value == "???"]
+
+
+def _container(cfg: DictConfig) -> object:
+    """`cfg` as plain containers, interpolations unresolved and `???` left as it is."""
+    return OmegaConf.to_container(cfg, resolve=False)
+
+
+def _dotted_items(node: object, prefix: str = "") -> Iterator[tuple[str, object]]:
+    """(dotted key, value) of every entry under the plain config container `node`, sections included."""
+    if isinstance(node, dict):
+        for name, value in node.items():
+            yield f"{prefix}{name}", value
+            yield from _dotted_items(value, f"{prefix}{name}.")

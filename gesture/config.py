@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.errors import InputError
@@ -88,11 +89,14 @@ def _with_moved_targets(node: object) -> object:
 
 
 def compose_config(name: str, overrides: list[str]) -> DictConfig:
-    """Compose `conf/<name>.yaml` with Hydra overrides, outside a Hydra run.
+    """Compose `conf/<name>.yaml` with Hydra overrides, without the `hydra` node; inside a Hydra
+    app (`gesture.demo` composing its training) from that app's config search path.
 
-    There is no Hydra runtime here, so `paths.output_dir` (and anything else that reads
-    `${hydra:...}`) must be given as an override before it is resolved.
+    This composition has no Hydra runtime of its own, so `paths.output_dir` (and anything else
+    that reads `${hydra:...}`) must be set before it is resolved. InputError for a key that moved.
     """
     check_moved_keys(overrides)
+    if GlobalHydra.instance().is_initialized():
+        return compose(config_name=name, overrides=overrides)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name=name, overrides=overrides)

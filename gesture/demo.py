@@ -6,27 +6,26 @@
 4. evaluate natural vs the demo model vs a mean-pose baseline: the GENEA objective table.
 
 Everything lands in one folder, `outputs/demo/<time>/` unless `output=DIR` says otherwise
-(conf/demo.yaml); `debug=true` shows tracebacks. Settings of any other key go to the training,
-e.g. `python -m gesture.demo trainer.max_epochs=5`. The earlier `--output DIR` and `--debug` work too.
+(conf/demo.yaml); `debug=true` shows tracebacks. Every other setting goes to the training, e.g.
+`python -m gesture.demo trainer.max_epochs=5`.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
 
-from gesture.cli import OptionForm, compose_or_exit, override_value, run_command
+from gesture.cli import command
+from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.files import ensure_dir
 
 log = logging.getLogger(__name__)
-
-OPTION_FORM = OptionForm(options={"--output": "output"})
-"""The command line's earlier form: `--output DIR`."""
 
 
 def write_mean_pose_baseline(checkpoint: Path, natural_dir: Path, output_dir: Path) -> Path:
@@ -52,45 +51,55 @@ def check_trains(train_cfg: DictConfig) -> None:
         )
 
 
-def run_demo(output: Path, overrides: list[str], debug: bool = False) -> dict:
+def configured(config: str, overrides: Sequence[str], values: Mapping[str, object]) -> DictConfig:
+    """`conf/<config>.yaml` composed with the Hydra `overrides`, then each dotted key of `values`
+    set to its value as it is (a path needs no quoting)."""
+    cfg = compose_config(config, list(overrides))
+    for key, value in values.items():
+        OmegaConf.update(cfg, key, value, merge=False)
+    return cfg
+
+
+def run_demo(output: Path, overrides: Sequence[str]) -> dict:
     """Train (with the training settings `overrides`), generate, render and evaluate under `output`;
-    returns the evaluation results. A setting Hydra refuses is one line (exit 1); `debug`: its traceback."""
+    returns the evaluation results."""
     from gesture.evaluate import run as evaluate
     from gesture.generate import generate
     from gesture.train import train
 
-    def composed(config: str, settings: dict[str, object], *given: str) -> DictConfig:
-        quoted = [f"{key}={override_value(value)}" for key, value in settings.items()]
-        return compose_or_exit(config, [*quoted, *given], debug)
-
     train_dir = output / "train"
-    train_cfg = composed("train", {"paths.output_dir": train_dir}, "+experiment=demo", *overrides)
+    train_cfg = configured("train", ["+experiment=demo", *overrides], {"paths.output_dir": str(train_dir)})
     check_trains(train_cfg)
     train(train_cfg)
     (checkpoint,) = sorted((train_dir / "checkpoints").glob("epoch_*.ckpt"))[-1:]
     test_split = Path(train_cfg.data.root) / train_cfg.data.splits.test
     generated = output / "generated"
     generate(
-        composed(
+        configured(
             "generate",
+            [],
             {
-                "checkpoint": checkpoint,
-                "input": test_split / "wav",
-                "output": generated,
-                "render": "true",
-                "natural": test_split / "bvh",
-                "paths.output_dir": output,
+                "checkpoint": str(checkpoint),
+                "input": str(test_split / "wav"),
+                "output": str(generated),
+                "render": True,
+                "natural": str(test_split / "bvh"),
+                "paths.output_dir": str(output),
             },
         )
     )
     baseline = write_mean_pose_baseline(checkpoint, test_split / "bvh", output / "mean_pose")
     report = output / "report"
-    runs = f"{{demo_model: {override_value(generated)}, mean_pose: {override_value(baseline)}}}"
     results = evaluate(
-        composed(
+        configured(
             "evaluate",
-            {"natural": test_split / "bvh", "output": report, "paths.output_dir": output},
-            f"generated={runs}",
+            [],
+            {
+                "natural": str(test_split / "bvh"),
+                "generated": {"demo_model": str(generated), "mean_pose": str(baseline)},
+                "output": str(report),
+                "paths.output_dir": str(output),
+            },
         )
     )
     print(f"checkpoint: {checkpoint}")
@@ -101,15 +110,15 @@ def run_demo(output: Path, overrides: list[str], debug: bool = False) -> dict:
     return results
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    run_command(
-        "demo",
-        lambda cfg, training: run_demo(Path(str(cfg.output)), training, bool(cfg.debug)),
-        argv,
-        OPTION_FORM,
-        usage=__doc__,
-        passes_on=True,
-    )
+def training_overrides(overrides: Sequence[str]) -> list[str]:
+    """The settings of the demo's command line that go to its training: all but `output`."""
+    return [setting for setting in overrides if setting.lstrip("+~").partition("=")[0] != "output"]
+
+
+@command("demo")
+def main(cfg: DictConfig) -> dict:
+    """`python -m gesture.demo`: the journey into `cfg.output`, trained with the command line's settings."""
+    return run_demo(Path(str(cfg.output)), training_overrides(HydraConfig.get().overrides.task))
 
 
 if __name__ == "__main__":

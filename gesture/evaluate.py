@@ -16,11 +16,10 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.evaluation.compare import evaluate_folders
 from gesture.evaluation.report import markdown_report, write_report
@@ -77,9 +76,7 @@ def run(cfg: DictConfig) -> dict:
     return results
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: run(cfg), debug=cfg.debug)
+main = command("evaluate")(run)
 
 
 if __name__ == "__main__":

@@ -12,11 +12,10 @@ import os
 import time
 from pathlib import Path
 
-import hydra
 import torch
 from omegaconf import DictConfig
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
 from gesture.generator import load_generator
@@ -122,9 +121,7 @@ def render_outputs(cfg: DictConfig, written: list[Path], inputs: list[Path]) -> 
         log.info("rendered %s", bvh.with_suffix(".mp4"))
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="generate")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: generate(cfg), debug=cfg.debug)
+main = command("generate")(generate)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,8 @@
 
 Hydra composes the config before any of our code runs, so a choice whose plugin is not installed
 (`hparams_search=optuna` without the Optuna sweeper, `hydra/launcher=slurm` without submitit)
-would end in Hydra's "Could not find 'hydra/sweeper/optuna'". `exit_if_plugin_missing` looks at
-the command line first and stops with one line naming the extra to install, exit status 2.
+would end in Hydra's "Could not find 'hydra/sweeper/optuna'". `check_plugins` looks at the command
+line first (`gesture.cli.check_command_line`), naming the extra to install.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from gesture.cli import debug_requested, run_reporting_input_errors
 from gesture.errors import InputError
 
 
@@ -78,8 +77,3 @@ def check_plugins(overrides: list[str]) -> None:
             raise InputError(
                 f"{override} needs {plugin.description}, which is not installed: {install_command(plugin.extra)}"
             )
-
-
-def exit_if_plugin_missing(overrides: list[str]) -> None:
-    """`check_plugins` as a command-line entry point does it: one line, exit status 2."""
-    run_reporting_input_errors(lambda: check_plugins(overrides), debug=debug_requested(overrides))

@@ -17,8 +17,7 @@ folder and renamed into place.
     python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
                              [video=OUT.mp4] [sheet=OUT.png] [frames=N] [debug=true]
 
-(conf/render.yaml; the earlier form `python -m gesture.render MOTION.bvh --audio SPEECH.wav ...`
-works too, but a bare MOTION.bvh whose name holds `=` is read as a setting: write motion=... then.)
+(the settings of conf/render.yaml).
 """
 
 from __future__ import annotations
@@ -38,7 +37,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from omegaconf import DictConfig
 
-from gesture.cli import OptionForm, run_command
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.files import atomic_output
 from gesture.motion import Motion, joint_positions, read_bvh
@@ -249,14 +248,7 @@ def render_contact_sheet(
     return output
 
 
-OPTION_FORM = OptionForm(
-    positional=("motion",),
-    options={f"--{key}": key for key in ("audio", "natural", "video", "sheet", "frames")},
-)
-"""The command line's earlier form: `MOTION.bvh --audio SPEECH.wav ...`."""
-
-
-def render_files(cfg: DictConfig, _passed_on: list[str]) -> None:
+def render_files(cfg: DictConfig) -> None:
     """The video and contact sheet of `cfg.motion` as conf/render.yaml describes them."""
     if not isinstance(cfg.frames, int) or isinstance(cfg.frames, bool):
         raise InputError(f"frames={cfg.frames}: the contact sheet needs a whole number of frames")
@@ -271,9 +263,7 @@ def render_files(cfg: DictConfig, _passed_on: list[str]) -> None:
     print(f"wrote {video} and {sheet}")
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """`python -m gesture.render`: the video (and contact sheet) of a BVH file."""
-    run_command("render", render_files, argv, OPTION_FORM, usage=__doc__)
+main = command("render")(render_files)
 
 
 if __name__ == "__main__":

@@ -28,14 +28,13 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import hydra
 import numpy as np
 import torch
 from omegaconf import DictConfig
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed, WebSocketException
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.streaming import StreamingModel, StreamScheduler, load_streaming_model
 from gesture.streaming.lateness import fell_behind
@@ -687,9 +686,7 @@ def serve_until_interrupted(cfg: DictConfig) -> None:
         log.info("stopped (Ctrl-C)")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="serve")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: serve_until_interrupted(cfg), debug=cfg.debug)
+main = command("serve")(serve_until_interrupted)
 
 
 if __name__ == "__main__":

@@ -18,13 +18,12 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
 from omegaconf import DictConfig
 
 from gesture.audio import read_audio
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.files import ensure_dir
 from gesture.generation_files import write_motion
@@ -173,9 +172,7 @@ def stream(cfg: DictConfig) -> StreamResult:
     return result
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="stream")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: stream(cfg), debug=cfg.debug)
+main = command("stream")(stream)
 
 
 if __name__ == "__main__":

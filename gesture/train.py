@@ -8,7 +8,6 @@ checkpoint fits the configured net: `gesture.checkpoint`.
 from __future__ import annotations
 
 import logging
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,11 +21,10 @@ from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.checkpoint import check_checkpoint_fits
-from gesture.cli import debug_requested, run_reporting_input_errors
-from gesture.config import check_config_moved_keys, check_moved_keys
+from gesture.cli import command
+from gesture.config import check_config_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
-from gesture.hydra_extras import exit_if_plugin_missing
 from gesture.training.resume import resolve_ckpt_path, warn_on_changed_settings
 
 log = logging.getLogger(__name__)
@@ -181,13 +179,11 @@ def report_outputs(
     print(f"watch: tensorboard --logdir {cfg.paths.log_dir}")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+@command("train")
 def main(cfg: DictConfig) -> float | None:
-    metrics = run_reporting_input_errors(lambda: train(cfg, is_multirun()), debug=cfg.debug)
-    return metrics.get(cfg.optimized_metric)
+    """`python -m gesture.train`: train as `cfg` says; the best `optimized_metric`, for a sweep."""
+    return train(cfg, is_multirun()).get(cfg.optimized_metric)
 
 
 if __name__ == "__main__":
-    run_reporting_input_errors(lambda: check_moved_keys(sys.argv[1:]), debug=debug_requested(sys.argv[1:]))
-    exit_if_plugin_missing(sys.argv[1:])
     main()

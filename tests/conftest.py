@@ -1,11 +1,16 @@
-"""Shared test fixtures: where the real sample files live, and a skip when they are absent."""
+"""Shared test fixtures: where the real sample files live (and a skip when they are absent), the
+session's demo dataset and training, and a command run in this process."""
 
 from __future__ import annotations
 
+import logging
 import os
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from hydra.core.hydra_config import HydraConfig
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -54,3 +59,20 @@ def demo_checkpoint(demo_run) -> Path:
     from tests.demo_training import best_checkpoint
 
     return best_checkpoint(demo_run[0])
+
+
+@pytest.fixture
+def run_main(monkeypatch) -> Iterator[Callable[..., None]]:
+    """`run_main(main, *arguments)`: a command's entry point (`gesture.render.main`, ...) run in this
+    process as `python -m ... arguments` runs it; the root logger's handlers and level (which
+    Hydra's job logging replaces) and Hydra's run state are put back afterwards."""
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+
+    def run(main: Callable[[], None], *arguments: str) -> None:
+        monkeypatch.setattr(sys, "argv", ["python -m", *arguments])
+        main()
+
+    yield run
+    root.handlers[:], root.level = handlers, level
+    HydraConfig.instance().cfg = None

@@ -1,7 +1,7 @@
 """Bad input through the user-facing commands, as a user runs them.
 
 Each case copies the session's demo dataset (hard links), corrupts one file, runs `gesture.train`,
-`gesture.generate`, `gesture.evaluate` or `gesture.data.demo`, and checks what the user sees: exit
+`gesture.generate`, `gesture.evaluate` or `gesture.synthetic`, and checks what the user sees: exit
 status 2 and one `error:` line naming the file and the problem, no traceback (`debug=true` shows
 one), or a run that works. Most cases run the command's job in this process, composed and reported
 as its `main` does (`run`); those whose behaviour is the process itself (Hydra's own folder
@@ -32,11 +32,11 @@ from scipy.signal import resample_poly
 from gesture.audio import feature_frame_count
 from gesture.cli import run_reporting_input_errors
 from gesture.config import compose_config
-from gesture.data.demo import main as builder_main
 from gesture.evaluate import run as evaluate
 from gesture.generate import generate
 from gesture.motion import GENEA_56, joint_positions, read_bvh
 from gesture.motion.representation import FEATURES_PER_JOINT
+from gesture.synthetic.__main__ import build
 from gesture.train import train
 from tests.demo_training import TINY_NET, environment
 
@@ -56,6 +56,7 @@ JOBS: dict[str, tuple[str, Callable]] = {
     "gesture.train": ("train", train),
     "gesture.generate": ("generate", generate),
     "gesture.evaluate": ("evaluate", evaluate),
+    "gesture.synthetic": ("synthetic", build),
 }
 
 
@@ -82,14 +83,16 @@ def run_process(*command: str) -> subprocess.CompletedProcess:
 
 
 def run(module: str, *overrides: str) -> subprocess.CompletedProcess:
-    """`python -m module overrides` in this process: the config composed (the run folder is
-    `paths.log_dir/<task>/<experiment>/runs/in_process`, as Hydra would name it), the job run and its
-    input errors reported as the module's `main` does; stdout, and stderr with the log records of
-    `gesture`, captured; the exit status 2 of a reported error or 0."""
+    """`python -m module overrides` in this process: the config composed (a run folder, for a command
+    that makes one, `paths.log_dir/<task>/<experiment>/runs/in_process`, as Hydra would name it), the
+    job run and its input errors reported as the module's `main` does; stdout, and stderr with the
+    log records of `gesture`, captured; the exit status 2 of a reported error or 0."""
     config_name, job = JOBS[module]
-    cfg = compose_config(config_name, [*overrides, "paths.output_dir=unset"])
-    task, experiment = cfg.task_name, cfg.get("experiment_name", "default")
-    cfg.paths.output_dir = f"{cfg.paths.log_dir}/{task}/{experiment}/runs/in_process"
+    has_run_folder = "paths" in compose_config(config_name, [])
+    cfg = compose_config(config_name, [*overrides, *(["paths.output_dir=unset"] if has_run_folder else [])])
+    if has_run_folder:
+        task, experiment = cfg.task_name, cfg.get("experiment_name", "default")
+        cfg.paths.output_dir = f"{cfg.paths.log_dir}/{task}/{experiment}/runs/in_process"
     stdout, stderr = io.StringIO(), io.StringIO()
     handler = logging.StreamHandler(stderr)
     logger = logging.getLogger("gesture")
@@ -469,8 +472,8 @@ def test_unreadable_file_among_good_ones(tiny_checkpoint, speech, tmp_path):
 
 def test_unknown_generate_key_names_the_key(tiny_checkpoint, speech, tmp_path):
     done = run_process(*generate_command(tiny_checkpoint, speech, tmp_path / "out", "smoothing=2"))
-    assert done.returncode == 1 and "Traceback" not in done.stderr
-    assert done.stderr.splitlines()[0] == "Could not override 'smoothing'."
+    assert_error(done, "smoothing", r"not a setting of conf/generate\.yaml \(nearest: smoothing_sigma")
+    assert not (tmp_path / "logs").exists()  # refused before Hydra made a run folder
 
 
 def write_odd_audio(speech: Path, folder: Path) -> dict[str, tuple[int, int]]:
@@ -535,23 +538,9 @@ def test_evaluate_natural_motion_at_120_fps(dataset, tmp_path):
 # ----- the demo data builder --------------------------------------------------------------------------
 
 
-def run_builder(*argv: str) -> subprocess.CompletedProcess:
-    """`python -m gesture.data.demo argv` (the builder's earlier name and form) in this process."""
-    stdout, stderr = io.StringIO(), io.StringIO()
-    returncode = 0
-    try:
-        with redirect_stdout(stdout), redirect_stderr(stderr):
-            builder_main(list(argv))
-    except SystemExit as stopped:
-        returncode = stopped.code
-    return subprocess.CompletedProcess(
-        ["gesture.data.demo", *argv], returncode, stdout.getvalue(), stderr.getvalue()
-    )
-
-
 def test_demo_builder_refuses_a_folder_that_is_not_a_demo_dataset(tmp_path):
     (tmp_path / "notes.txt").write_text("my own files")
-    done = run_builder(str(tmp_path), "--minutes", "1")
+    done = run("gesture.synthetic", f"output={tmp_path}", "minutes=1")
     assert_error(
         done,
         tmp_path,
@@ -561,7 +550,7 @@ def test_demo_builder_refuses_a_folder_that_is_not_a_demo_dataset(tmp_path):
 
 
 def test_demo_builder_refuses_recordings_too_short(tmp_path):
-    done = run_builder(str(tmp_path / "demo"), "--minutes", "0.1")
+    done = run("gesture.synthetic", f"output={tmp_path / 'demo'}", "minutes=0.1")
     assert_error(done, "demo dataset", r"recordings of 6\.0 s, but each needs at least 15\.0 s")
     assert not (tmp_path / "demo").exists()
 
@@ -572,7 +561,8 @@ def test_demo_builder_refuses_a_file_as_folder(tmp_path, inside):
     blocker.write_text("a file")
     target = blocker / "sub" if inside else blocker
     problem = "a file is in the way" if inside else "not a folder"
-    assert_error(run_builder(str(target), "--minutes", "1"), blocker, f"{problem}.*choose another folder")
+    done = run("gesture.synthetic", f"output={target}", "minutes=1")
+    assert_error(done, blocker, f"{problem}.*choose another folder")
 
 
 # ----- silence, with the session's trained demo model (last: its training rebuilds the demo data) -----

@@ -1,6 +1,6 @@
-"""One command-line style: `key=value` settings and `debug=true`, the earlier `--option VALUE` forms
-translated to it, input errors as one line and bugs with their traceback, and a run folder of its
-own for each Hydra command."""
+"""One way to launch: every command a Hydra app of `key=value` settings; an earlier form, an unknown
+key or a missing setting is one line (exit 2), a bug keeps its traceback (exit 1); a run folder of
+its own for each command that makes one, and none for the others."""
 
 from __future__ import annotations
 
@@ -13,89 +13,86 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import InstantiationException
 
 from gesture import demo, generate, render
-from gesture.cli import as_settings, run_command, run_reporting_input_errors
+from gesture.cli import check_command_line, run_reporting_input_errors
 from gesture.config import CONF_DIR, compose_config
 from gesture.errors import DataNotFoundError, InputError
-from gesture.synthetic.__main__ import OPTION_FORM as SYNTHETIC_FORM
 from tests.demo_training import REPO, environment
 
+EARLIER_FORMS = [
+    ("render", ["take.bvh", "--audio", "speech.wav"], "take.bvh: settings are key=value, paths too; use motion=take.bvh"),
+    ("render", ["motion=take.bvh", "--audio", "speech.wav"], "--audio speech.wav: settings are key=value; use audio=speech.wav"),
+    ("render", ["motion=take.bvh", "--frames=4"], "use frames=4"),
+    ("render", ["motion=take.bvh", "--debug"], "--debug: settings are key=value; use debug=true"),
+    ("synthetic", ["data/demo", "--minutes", "4"], "use output=data/demo"),
+    ("synthetic", ["output=data/demo", "--recording-minutes", "2"], "use recording_minutes=2"),
+    ("demo", ["--output", "out/demo", "trainer.max_epochs=5"], "--output out/demo: settings are key=value; use output=out/demo"),
+    ("generate", ["checkpoint=last.ckpt", "speech.wav"], "speech.wav: settings are key=value, paths too; use KEY=speech.wav"),
+]  # fmt: skip
 
-def test_earlier_forms_become_the_settings_of_the_new_one() -> None:
-    earlier = ["take.bvh", "--audio", "speech.wav", "--frames=4", "--debug"]
-    assert as_settings(earlier, render.OPTION_FORM) == [
-        "motion=take.bvh", "audio=speech.wav", "frames=4", "debug=true"
-    ]  # fmt: skip
-    earlier = ["data/demo", "--minutes", "4", "--seed", "0", "--eval-recordings", "1"]
-    cfg = compose_config("synthetic", as_settings(earlier, SYNTHETIC_FORM))
-    assert (cfg.output, cfg.minutes, cfg.seed, cfg.eval_recordings) == ("data/demo", 4, 0, 1)
-    new = ["output=data/demo", "minutes=4", "+trainer.limit_val_batches=1", "~callbacks.lr_monitor"]
-    assert as_settings(new, SYNTHETIC_FORM) == new
 
-
-@pytest.mark.parametrize("path", ["my take, 2.bvh", "it's [1].bvh", "c:\\takes\\", "ünïcode=1.bvh"])
-def test_an_earlier_form_path_arrives_as_written(path: str) -> None:
-    cfg = compose_config(
-        "render", as_settings(["a.bvh", "--video", path, f"--sheet={path}"], render.OPTION_FORM)
-    )
-    assert cfg.video == path and cfg.sheet == path
+@pytest.mark.parametrize(("config", "arguments", "problem"), EARLIER_FORMS)
+def test_an_earlier_form_is_refused_naming_its_key_value_form(config, arguments, problem) -> None:
+    with pytest.raises(InputError) as refused:
+        check_command_line(config, arguments)
+    assert problem in str(refused.value)
 
 
 @pytest.mark.parametrize(
-    ("argv", "problem"),
-    [(["a.bvh", "--speed", "2"], "unknown option --speed"), (["a.bvh", "--audio"], "--audio needs a value"),
-     (["a.bvh", "b.bvh"], "unexpected argument 'b.bvh'")],
+    ("config", "arguments"),
+    [("render", ["motion='my take, 2.bvh'", "video=\"it's [1].mp4\"", "audio='ünïcode=1.wav'"]),
+     ("train", ["+experiment=demo", "~callbacks.lr_monitor", "+trainer.limit_val_batches=1", "debug=true"]),
+     ("train", ["-m", "+experiment=demo", "model.optimizer.lr=1e-3,2e-3"]),  # a sweep: Hydra composes it
+     ("render", ["--cfg", "job"]), ("generate", ["-c", "job", "--package", "paths"])],
 )  # fmt: skip
-def test_an_argument_of_neither_form_is_named(argv: list[str], problem: str) -> None:
-    with pytest.raises(InputError, match=problem):
-        as_settings(argv, render.OPTION_FORM)
-
-
-def test_a_missing_setting_or_unknown_key_is_one_message(capsys: pytest.CaptureFixture[str]) -> None:
-    def never(*_: object) -> None:
-        raise AssertionError("the job must not run")
-
-    with pytest.raises(SystemExit) as exit_info:
-        run_command("render", never, ["audio=speech.wav"], render.OPTION_FORM)
-    assert exit_info.value.code == 2
-    assert "error: pass motion=... (a required setting of conf/render.yaml)" in capsys.readouterr().err
-    for unknown in ("speed=2", "+speed=2", "+video.speed=2"):
-        with pytest.raises(SystemExit) as exit_info:
-            run_command("render", never, ["motion=a.bvh", unknown], render.OPTION_FORM)
-        (line,) = capsys.readouterr().err.strip().splitlines()
-        assert exit_info.value.code == 2 and "not a setting of conf/render.yaml (nearest: " in line
-    with pytest.raises(SystemExit) as exit_info:
-        run_command("render", never, ["motion=a.bvh", "+frames=2"], render.OPTION_FORM)  # a Hydra error
-    (line,) = capsys.readouterr().err.strip().splitlines()
-    assert exit_info.value.code == 1 and line.startswith("error: ") and "frames" in line
-    with pytest.raises(InputError, match="motion="):
-        run_command("render", never, ["debug=true"], render.OPTION_FORM)
-
-
-def test_demo_settings_of_other_keys_go_to_the_training(capsys: pytest.CaptureFixture[str]) -> None:
-    seen: list = []
-    argv = ["--output", "out/demo", "trainer.max_epochs=5", "+trainer.limit_val_batches=1", "debug=true"]
-    run_command("demo", lambda cfg, rest: seen.append((cfg.output, cfg.debug, rest)), argv,
-                demo.OPTION_FORM, passes_on=True)  # fmt: skip
-    assert seen == [("out/demo", True, ["trainer.max_epochs=5", "+trainer.limit_val_batches=1"])]
-    with pytest.raises(SystemExit) as exit_info:
-        demo.main(["--help"])
-    assert exit_info.value.code == 0 and "make demo" in capsys.readouterr().out
+def test_settings_and_hydra_flags_pass(config, arguments) -> None:
+    check_command_line(config, arguments)
 
 
 @pytest.mark.parametrize(
-    ("settings", "code", "problem"),
-    [(["trainer.max_epoch=5"], 1, "trainer.max_epoch"),  # a typo of the training: Hydra's error, one line
-     (["trainer.max_epochs=0"], 2, "trainer.max_epochs=0"),
-     (["output='{tmp}/a, b=1'", "trainer.max_epochs=0"], 2, "trainer.max_epochs=0")],  # the folder arrives quoted
+    ("main", "arguments", "problem"),
+    [(render.main, ["audio=speech.wav"], "error: pass motion=... (a required setting of conf/render.yaml)"),
+     (render.main, ["motion=a.bvh", "speed=2"], "error: speed: not a setting of conf/render.yaml (nearest: "),
+     (render.main, ["motion=a.bvh", "+frames=2"], "error: Could not append to config. An item is already at 'frames'"),
+     (generate.main, ["checkpoint=a.ckpt", "input=a.wav", "smoothing=2"], "error: smoothing: not a setting of conf/generate.yaml (nearest: smoothing_sigma"),
+     (demo.main, ["trainer.max_epoch=5"], "error: trainer.max_epoch: not a setting of conf/demo.yaml (nearest: trainer.max_epochs"),
+     (render.main, ["take.bvh"], "error: take.bvh: settings are key=value, paths too; use motion=take.bvh")],
 )  # fmt: skip
-def test_demo_settings_that_cannot_run_are_one_line(
-    settings: list[str], code: int, problem: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_a_refused_command_line_is_one_line_before_anything_runs(
+    main, arguments, problem, tmp_path, monkeypatch, run_main, capsys
 ) -> None:
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_info:
-        demo.main([f"output={tmp_path}", *(s.format(tmp=tmp_path) for s in settings)])
+        run_main(main, *arguments)
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert exit_info.value.code == code and line.startswith("error: ") and problem in line
-    assert not (tmp_path / "train").exists()
+    assert exit_info.value.code == 2 and line.startswith(problem)
+    assert not any(tmp_path.iterdir())
+    with pytest.raises(InputError):
+        run_main(main, *arguments, "debug=true")
+
+
+def test_demo_settings_of_other_keys_go_to_the_training(tmp_path, monkeypatch, run_main) -> None:
+    """The whole command runs in the folder it is run in, and Hydra writes nothing there."""
+    seen: list = []
+    monkeypatch.setattr(demo, "run_demo", lambda output, overrides: seen.append((output, overrides)))
+    monkeypatch.chdir(tmp_path)
+    settings = ["trainer.max_epochs=5", "+trainer.limit_val_batches=1", "debug=true"]
+    run_main(demo.main, "output=out/demo", *settings)
+    assert seen == [(Path("out/demo"), settings)]
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "settings", [["trainer.max_epochs=0"], ["output='{tmp}/a, b=1'", "trainer.max_epochs=0"]]
+)  # the second: the folder arrives as written, a comma and '=' in it
+def test_demo_settings_that_cannot_train_are_one_line(
+    settings, tmp_path, monkeypatch, run_main, capsys
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        run_main(demo.main, f"output={tmp_path}", *(s.format(tmp=tmp_path) for s in settings))
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert exit_info.value.code == 2 and line.startswith("error: trainer.max_epochs=0: the demo generates")
+    assert not (tmp_path / "train").exists() and not (tmp_path / "a, b=1").exists()
 
 
 def test_only_input_errors_are_one_line(capsys) -> None:
@@ -186,3 +183,11 @@ def test_fgd_training_has_a_run_folder_of_its_own(tmp_path: Path) -> None:
     assert Path(run_folder("evaluate")).parent == tmp_path / "evaluate"
     evaluate, fgd = compose_config("evaluate", []), compose_config("fgd", [])
     assert fgd.fgd == evaluate.fgd and fgd.evaluation == evaluate.evaluation  # one home: evaluate.yaml
+
+
+@pytest.mark.parametrize("config", ["render", "synthetic", "demo"])
+def test_a_command_without_a_run_folder_runs_where_it_is_run_and_writes_nothing_there(config) -> None:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        hydra = compose(config, [], return_hydra_config=True).hydra
+    assert (hydra.run.dir, hydra.output_subdir, hydra.job.chdir) == (".", None, False)
+    assert list(hydra.job_logging.handlers) == ["console"]  # no log file

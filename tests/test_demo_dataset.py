@@ -18,6 +18,7 @@ from gesture.data.demo import main as earlier_main
 from gesture.data.genea import scan_split
 from gesture.data.segmentation import segment_sentences
 from gesture.data.transcripts import read_transcript
+from gesture.errors import InputError
 from gesture.motion import Motion, joint_positions, read_bvh, to_pose_features
 from gesture.synthetic import dataset
 from gesture.synthetic.__main__ import main
@@ -264,25 +265,30 @@ def test_bad_settings_are_rejected(tmp_path: Path, settings: dict, problem: str)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_command_line(demo_root: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    main([f"output={demo_root}", "minutes=1", "seed=0", "recording_minutes=0.5"])  # complete: nothing to do
+def test_command_line(demo_root: Path, run_main, capsys: pytest.CaptureFixture[str]) -> None:
+    run_main(
+        main, f"output={demo_root}", "minutes=1", "seed=0", "recording_minutes=0.5"
+    )  # complete: nothing to do
     assert capsys.readouterr().out.strip() == str(demo_root)
     with pytest.raises(SystemExit) as exit_info:
-        main([f"output={demo_root.parent / 'other'}", "minutes=0.1"])
+        run_main(main, f"output={demo_root.parent / 'other'}", "minutes=0.1")
     assert exit_info.value.code == 2 and "at least" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
-        main([f"output={demo_root.parent / 'other'}", "minutes=four"])
+        run_main(main, f"output={demo_root.parent / 'other'}", "minutes=four")
     assert exit_info.value.code == 2 and "minutes must be a number" in capsys.readouterr().err
     assert not (demo_root.parent / "other").exists()
 
 
-def test_the_earlier_command_line_still_works(demo_root: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    options = ["--minutes", "1", "--seed", "0", "--recording-minutes", "0.5", "--eval-recordings", "2"]
-    earlier_main([str(demo_root), *options])  # complete already: nothing to do
+def test_the_earlier_name_takes_the_settings_and_refuses_the_earlier_form(
+    demo_root: Path, run_main, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`python -m gesture.data.demo` runs the same command, `key=value` only."""
+    run_main(earlier_main, f"output={demo_root}", "minutes=1", "seed=0", "recording_minutes=0.5")
     assert capsys.readouterr().out.strip() == str(demo_root)
-    with pytest.raises(SystemExit) as exit_info:
-        earlier_main([str(demo_root.parent / "other"), "--minutes", "0.1"])
-    assert exit_info.value.code == 2 and "at least" in capsys.readouterr().err
+    with pytest.raises(
+        InputError, match=f"{demo_root}: settings are key=value, paths too; use output={demo_root}"
+    ):
+        run_main(earlier_main, str(demo_root), "--minutes", "1", "debug=true")
 
 
 def test_the_command_and_the_demo_experiment_share_their_settings() -> None:

@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from gesture import hydra_extras
-from gesture.hydra_extras import PLUGIN_CHOICES, exit_if_plugin_missing, plugin_installed
+from gesture.hydra_extras import PLUGIN_CHOICES, check_plugins, plugin_installed
 from tests.demo_training import REPO
 
 CASES = [("hparams_search=optuna", "optuna"), ("hydra/launcher=slurm", "slurm")]
@@ -39,10 +39,10 @@ def test_a_missing_plugin_names_its_extra(choice, extra, tmp_path, monkeypatch, 
     assert not any(tmp_path.iterdir()), "nothing ran"
 
 
-def test_an_installed_plugin_prints_nothing(monkeypatch, capsys):
+def test_an_installed_plugin_passes(monkeypatch, capsys):
     monkeypatch.setattr(hydra_extras, "plugin_installed", lambda module: True)
     for group, option in PLUGIN_CHOICES:
-        exit_if_plugin_missing(["-m", "+experiment=demo", f"{group}={option}"])
+        check_plugins(["+experiment=demo", f"{group}={option}"])
     assert capsys.readouterr() == ("", "")
 
 

@@ -119,10 +119,10 @@ def test_outputs_go_into_new_folders_but_not_under_a_file(tmp_path):
         render_video(waving(5), None, blocker / "clip.mp4")
 
 
-def test_command_line_writes_video_and_sheet_beside_the_bvh(shared_data, tmp_path, capsys):
+def test_command_line_writes_video_and_sheet_beside_the_bvh(shared_data, tmp_path, run_main, capsys):
     bvh = tmp_path / "take.bvh"
     write_bvh(waving(60), bvh)
-    main([f"motion={bvh}", f"audio={shared_data / TTS}", "frames=4"])
+    run_main(main, f"motion={bvh}", f"audio={shared_data / TTS}", "frames=4")
     assert imageio_ffmpeg.count_frames_and_secs(str(bvh.with_suffix(".mp4")))[0] == 60
     assert matplotlib.image.imread(bvh.with_suffix(".png")).shape[:2] == (480, 4 * 480)
     assert "take.mp4" in capsys.readouterr().out

@@ -6,6 +6,8 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+  # The job's name (in Hydra's record, a SLURM job's name) is the task's, whichever module runs it.
+  name: ${task_name}
 job_logging:
   handlers:
     file:

@@ -1,6 +1,6 @@
 """`python -m gesture.data.demo`: the earlier name of `python -m gesture.synthetic` (builds the demo
-dataset), kept so that commands written for it keep working, and the earlier home of the builder
-that run configs written before the move name (`data.builder._target_`)."""
+dataset, settings `key=value`), and the earlier home of the builder that run configs written before
+the move name (`data.builder._target_`)."""
 
 from gesture.synthetic.__main__ import main
 from gesture.synthetic.dataset import ensure_demo_dataset

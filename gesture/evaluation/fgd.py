@@ -32,13 +32,12 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
-from gesture.cli import run_reporting_input_errors
+from gesture.cli import command
 from gesture.errors import InputError
 from gesture.evaluation.fgd_nets import ChunkAutoencoder, Genea2022Architecture, SmallArchitecture
 from gesture.evaluation.frechet import (
@@ -337,9 +336,7 @@ def train_from_config(cfg: DictConfig) -> Path:
     return path
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="fgd")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: train_from_config(cfg), debug=cfg.debug)
+main = command("fgd")(train_from_config)
 
 
 if __name__ == "__main__":
