@@ -12,12 +12,11 @@ import os
 import time
 from pathlib import Path
 
-import hydra
 import torch
 from omegaconf import DictConfig
 
-from gesture.cli import run_reporting_input_errors
-from gesture.config import CONF_DIR
+from gesture.cli import command
+from gesture.errors import InputError
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
 from gesture.generator import load_generator
 
@@ -71,7 +70,7 @@ def decoding_threads(threads: int | str | None, sample_s: float) -> int | None:
     if threads is None or isinstance(threads, int):
         return threads
     if threads != "idle":
-        raise ValueError(f"threads: a number, null or idle, got {threads!r}")
+        raise InputError(f"threads: a number, null or idle, got {threads!r}")
     return max(1, round(idle_cores(sample_s)))
 
 
@@ -122,9 +121,7 @@ def render_outputs(cfg: DictConfig, written: list[Path], inputs: list[Path]) -> 
         log.info("rendered %s", bvh.with_suffix(".mp4"))
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="generate")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: generate(cfg), debug=cfg.debug)
+main = command("generate")(generate)
 
 
 if __name__ == "__main__":

@@ -9,12 +9,10 @@ from __future__ import annotations
 import asyncio
 import logging
 
-import hydra
 import torch
 from omegaconf import DictConfig
 
-from gesture.cli import run_reporting_input_errors
-from gesture.config import CONF_DIR
+from gesture.cli import command
 from gesture.streaming import load_streaming_model
 from gesture.streaming.server import StreamingServer
 from gesture.streaming.settings import settings_from
@@ -48,9 +46,7 @@ def serve_until_interrupted(cfg: DictConfig) -> None:
         log.info("stopped (Ctrl-C)")
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="serve")
-def main(cfg: DictConfig) -> None:
-    run_reporting_input_errors(lambda: serve_until_interrupted(cfg), debug=cfg.debug)
+main = command("serve")(serve_until_interrupted)
 
 
 if __name__ == "__main__":
