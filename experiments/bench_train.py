@@ -151,7 +151,7 @@ def validation_seconds(device: str) -> tuple[float, int, int]:
     ]
     synchronize(torch.device(device))
     started = time.perf_counter()
-    score_recordings(generator, samples, batch_size)
+    score_recordings(generator, samples, batch_size, generator.pose_std.cpu().numpy())
     synchronize(torch.device(device))
     return time.perf_counter() - started, recordings, batch_size
 

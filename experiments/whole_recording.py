@@ -7,8 +7,9 @@ seed; each trained `last.ckpt` is then decoded as `gesture.generate` decodes it 
 inference variant of the candidate (pre-roll frames, encoder window), and, as the reference, per
 sentence: the recording cut into its transcript's sentences and the pauses between them, each piece
 encoded alone, decoded by one continuous decoder over the file. Scores on the val and test
-recordings' frames with motion (`gesture.training.whole_recordings`): L1 in standardised units and
-mean joint distance (cm); the start of each file: frame-0 joint distance and the mean joint speed over
+recordings' frames with motion (`gesture.training.whole_recordings`): L1 in units of the whole
+training recordings' spread (one divisor for every candidate, as validation scores) and mean joint
+distance (cm); the start of each file: frame-0 joint distance and the mean joint speed over
 frames 0-3 (cm/s), beside natural motion's mean distance and 95th-percentile joint speed.
 
 Run as `python -m experiments.whole_recording [--seeds 1234 7 42] [--epochs 25] [--only NAME ...]
@@ -34,7 +35,7 @@ from gesture.config import compose_config
 from gesture.data.batching import SentenceSample
 from gesture.generator import Generator, load_generator
 from gesture.motion import from_pose_features, joint_positions
-from gesture.training.whole_recordings import mean_scores, score_generated
+from gesture.training.whole_recordings import mean_scores, recording_pose_std, score_generated
 
 SEEDS = (1234, 7, 42)
 EPOCHS = 25
@@ -172,6 +173,8 @@ def evaluate(checkpoint: Path, candidate: Candidate, datamodule) -> dict:
     for split in SPLITS:
         for sample in datamodule.datasets[split].samples:
             spans.setdefault(sample.recording, []).append((sample.start, sample.end))
+    # One divisor for every candidate: the spread of the whole training recordings.
+    pose_std = recording_pose_std(datamodule.recordings["train"], datamodule.std_floor)
     variants = dict(candidate.variants)
     variants["per sentence"] = {"preroll_frames": 0}
     variants[f"per sentence, pre-roll {PREROLL}"] = {"preroll_frames": PREROLL}
@@ -188,7 +191,9 @@ def evaluate(checkpoint: Path, candidate: Candidate, datamodule) -> dict:
                 ]
             else:
                 generated = generator.generate_features([np.array(r.audio) for r in recordings])
-            scores = [score_generated(generator, r, g) for r, g in zip(recordings, generated, strict=True)]
+            scores = [
+                score_generated(generator, r, g, pose_std) for r, g in zip(recordings, generated, strict=True)
+            ]
             l1, joint_cm = mean_scores(scores)
             starts = np.array(
                 [start_of_file(generator, r, g) for r, g in zip(recordings, generated, strict=True)]

@@ -29,6 +29,9 @@ CONF_DIR = find_conf_dir()
 # Config keys that moved: old key -> the key that holds the setting now.
 MOVED_KEYS = {"model.free_run_sentences": "data.val_free_run_sentences"}
 # `_target_`s that moved: old name -> the name now (the old one still imports).
+IMPLIED_SETTINGS = {"model": {"preroll_frames": 0}, "data": {"training_samples": "sentences"}}
+"""What a run config written before these settings existed did: its net had no pre-roll and it
+trained on sentences."""
 MOVED_TARGETS = {"gesture.data.demo.ensure_demo_dataset": "gesture.synthetic.dataset.ensure_demo_dataset"}
 
 
@@ -80,13 +83,17 @@ def check_config_moved_keys(cfg: DictConfig) -> None:
 
 def updated_run_config(config: dict) -> dict:
     """A resolved run config (as a checkpoint carries it) without the keys that moved since it was
-    written (such a config holds each setting at its new key too, so nothing is lost) and with the
-    `_target_`s that moved under their new names."""
+    written (such a config holds each setting at its new key too, so nothing is lost), with the
+    `_target_`s that moved under their new names, and with the settings it predates at the values
+    it implied (`IMPLIED_SETTINGS`)."""
     config = {**config}
     for key in MOVED_KEYS:
         section, _, leaf = key.rpartition(".")
         if isinstance(config.get(section), dict) and leaf in config[section]:
             config[section] = {k: v for k, v in config[section].items() if k != leaf}
+    for section, implied in IMPLIED_SETTINGS.items():
+        if isinstance(config.get(section), dict):
+            config[section] = {**implied, **config[section]}
     return _with_moved_targets(config)
 
 

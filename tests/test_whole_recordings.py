@@ -14,6 +14,8 @@ import pytest
 import torch
 from hydra.errors import InstantiationException
 
+from gesture.audio import read_audio
+from gesture.audio.features import feature_frame_count
 from gesture.checkpoint import read_checkpoint
 from gesture.config import compose_config
 from gesture.data.crops import CropBatchSampler, crop_count, crop_starts
@@ -48,11 +50,24 @@ def last_logged(folder: Path, name: str) -> float:
     return values[-1]
 
 
-def independent_scores(natural_dir: Path, generated_dir: Path, checkpoint: Path) -> tuple[float, float]:
-    """`(L1 in standardised units, mean joint distance)` over every frame of every generated BVH
-    against the natural BVH of the same name, from the files alone and the checkpoint's statistics."""
-    extra = read_checkpoint(checkpoint)["gesture"]
-    joints, std = extra["pose_joints"], extra["pose_std"].numpy()
+def training_spread(train: Path, joints: list[str], floor: float) -> np.ndarray:
+    """The per-column std (floored) of the pose features of every training BVH over the frames its
+    WAV has features for."""
+    features = []
+    for bvh in sorted((train / "bvh").glob("*.bvh")):
+        samples, rate = read_audio(train / "wav" / f"{bvh.stem}.wav")
+        features.append(
+            to_pose_features(read_bvh(bvh), joints)[: feature_frame_count(len(samples), rate, 30)]
+        )
+    return np.maximum(np.concatenate(features).std(0), floor)
+
+
+def independent_scores(dataset: Path, generated_dir: Path, checkpoint: Path) -> tuple[float, float]:
+    """`(L1 in units of the training recordings' spread, mean joint distance)` over every frame of
+    every generated BVH against the natural val BVH of the same name, from the files alone."""
+    joints = read_checkpoint(checkpoint)["gesture"]["pose_joints"]
+    std = training_spread(dataset / "trn", joints, floor=0.01)
+    natural_dir = dataset / "val" / "bvh"
     errors, distances = [], []
     for generated_path in sorted(generated_dir.glob("*.bvh")):
         generated, natural = read_bvh(generated_path), read_bvh(natural_dir / generated_path.name)
@@ -67,12 +82,14 @@ def independent_scores(natural_dir: Path, generated_dir: Path, checkpoint: Path)
     return float(np.concatenate(errors).mean()), float(np.concatenate(distances).mean())
 
 
+@pytest.mark.parametrize("samples", ["crops", "sentences"])
 def test_the_logged_whole_recording_metric_is_the_score_of_what_generate_writes(
-    demo_dataset, demo_cache, tmp_path
+    demo_dataset, demo_cache, tmp_path, samples
 ):
     run = fit(
-        demo_dataset, demo_cache, tmp_path / "run", "data.val_recordings=null", "model.preroll_frames=4"
-    )
+        demo_dataset, demo_cache, tmp_path / "run", "data.val_recordings=null", "model.preroll_frames=4",
+        f"data.training_samples={samples}",
+    )  # fmt: skip
     checkpoint = next(run.glob("**/checkpoints/last.ckpt"))
     output = tmp_path / "generated"
     cfg = compose_config(
@@ -82,7 +99,7 @@ def test_the_logged_whole_recording_metric_is_the_score_of_what_generate_writes(
     )  # fmt: skip
     written = generate(cfg)
     assert len(written) == len(list((demo_dataset / "val" / "bvh").glob("*.bvh"))) == 2
-    l1, joint_cm = independent_scores(demo_dataset / "val" / "bvh", output, checkpoint)
+    l1, joint_cm = independent_scores(demo_dataset, output, checkpoint)
     assert last_logged(run, "val/recording_l1") == pytest.approx(l1, abs=1e-4)
     assert last_logged(run, "val/recording_joint_cm") == pytest.approx(joint_cm, abs=1e-3)
     assert last_logged(run, "val/free_run_l1") > 0  # the sentence-wise score is logged beside it
@@ -175,9 +192,11 @@ def test_crop_training_fits_and_validates(demo_dataset, demo_cache, tmp_path):
 @pytest.mark.parametrize(
     ("override", "problem"),
     [("data.crop_frames=null", "data.crop_frames"), ("data.shuffle_train_audio=true", "data.shuffle_train_audio"),
-     ("data.training_samples=words", "data.training_samples must be one of")],
+     ("data.training_samples=words", "data.training_samples must be one of"),
+     ("data.val_recordings=0", "data.val_recordings must be null"),
+     ("data.val_recordings=-2", "data.val_recordings must be null")],
 )  # fmt: skip
-def test_crops_refuse_a_missing_length_and_the_shuffled_audio_control(demo_dataset, override, problem):
+def test_data_settings_that_cannot_train_are_refused(demo_dataset, override, problem):
     base = [
         "+experiment=demo",
         f"data.root={demo_dataset}",
@@ -217,18 +236,48 @@ def test_a_silent_recording_is_left_out_with_a_warning_and_the_run_goes_on(demo_
         hydra.utils.instantiate(cfg.data, cache_dir=str(tmp_path / "cache2")).setup("fit")
 
 
+def test_crops_train_on_recordings_whose_transcripts_are_silent(demo_dataset, tmp_path):
+    root = tmp_path / "demo"
+    shutil.copytree(demo_dataset, root)
+    for transcript in (root / "trn" / "tsv").glob("*.tsv"):
+        transcript.write_text("")
+    cfg = compose_config(
+        "train",
+        ["+experiment=demo", f"data.root={root}", "data.builder=null", f"data.cache_dir={tmp_path / 'cache'}",
+         "paths.output_dir=unused", "data.cache_workers=1"],
+    )  # fmt: skip
+    datamodule = hydra.utils.instantiate(cfg.data)
+    datamodule.setup("fit")
+    assert len(datamodule.datasets["train"]) == sum(
+        crop_count(r.length, datamodule.crop_frames) for r in datamodule.recordings["train"]
+    )
+    with pytest.raises(InputError, match="trn: no usable sentences"):
+        hydra.utils.instantiate(cfg.data, training_samples="sentences", cache_dir=str(tmp_path / "c2")).setup(
+            "fit"
+        )
+
+
 def test_the_relative_curriculum_reaches_its_cap_at_that_fraction_of_the_epochs():
-    assert [relative_self_fed_frames(e, 500, 0.5, 10) for e in (0, 24, 25, 249, 250, 499)] == [
-        0,
-        0,
-        1,
-        9,
-        10,
-        10,
-    ]
+    epochs = (0, 24, 25, 249, 250, 500)
+    assert [relative_self_fed_frames(e, 501, 0.5, 10) for e in epochs] == [0, 0, 1, 9, 10, 10]
+    assert [relative_self_fed_frames(e, 25, 1.0, 20) for e in (0, 23, 24)] == [0, 19, 20]  # the last epoch
+    assert relative_self_fed_frames(0, 1, 0.5, 20) == 20
     callback = CurriculumCallback(teacher_frames=10, rate=0.01, max_self_fed=10)
     assert callback.self_fed_frames(499, 500) == 4  # the paper's schedule never reaches its cap
     with pytest.raises(InputError, match="reach_cap_at"):
         CurriculumCallback(teacher_frames=10, rate=0.01, max_self_fed=10, reach_cap_at=1.5)
     with pytest.raises(InputError, match="trainer.max_epochs"):
         CurriculumCallback(10, 0.01, 10, reach_cap_at=0.5).self_fed_frames(3, -1)
+
+
+def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
+    from gesture.config import updated_run_config
+
+    old = {"model": {"encoder_window": 900}, "data": {"fps": 30}, "seed": 1}
+    assert updated_run_config(old) == {
+        "model": {"preroll_frames": 0, "encoder_window": 900},
+        "data": {"training_samples": "sentences", "fps": 30},
+        "seed": 1,
+    }
+    new = {"model": {"preroll_frames": 30}, "data": {"training_samples": "crops"}}
+    assert updated_run_config(new) == new

@@ -37,11 +37,13 @@ cache_workers: null
 # Audio may end a little before the motion; more than this is an error.
 max_audio_shortfall_s: 1.0
 min_sentence_frames: 10
-# What one training sample is: `sentences` (the paper: one transcript sentence, positions from 0 at
-# its first word) or `crops` (crop_frames-frame crops of whole recordings, pauses included, cut
-# anew every epoch: gesture/data/crops.py; no transcript needed).
-training_samples: sentences
-crop_frames: ${gesture.frames:${data.segmentation.max_duration_s},${data.fps}}
+# What one training sample is: `crops` (crop_frames-frame crops of whole recordings, pauses
+# included, cut anew every epoch: gesture/data/crops.py), so that training sees every position of
+# the encoder window and the pauses that generation must fill (experiments/RESULTS.md,
+# whole_recording), or `sentences` (the paper: one transcript sentence, positions from 0 at its
+# first word). Crops are as long as the encoder's window.
+training_samples: crops
+crop_frames: ${model.encoder_window}
 batch_size: 16
 # Batches are drawn from buckets of similar length (bucket = batch_size x bucket_factor sentences).
 bucket_factor: 8

@@ -23,6 +23,9 @@ model:
     num_layers: 2
   optimizer:
     lr: 2.0e-3
+  # 10 s windows, so that the demo's 1-minute recordings give 7 crops each (data.crop_frames
+  # follows the window) and an epoch enough steps (experiments/RESULTS.md, whole_recording).
+  encoder_window: 300
 
 callbacks:
   curriculum:

@@ -34,7 +34,7 @@ encoder_overlap: 150
 # Free-running decoding (generation, streaming, validation) first steps this many frames on the
 # first frame's encoding and drops their poses, so that the decoder's zero state has settled when
 # frame 0 is decoded. 0: start from the zero state (checkpoints written before this key).
-preroll_frames: 0
+preroll_frames: 30
 
 optimizer:
   _target_: torch.optim.Adam

@@ -128,7 +128,11 @@ class GestureDataModule(L.LightningDataModule):
         self.shuffle_train_audio = bool(shuffle_train_audio)
         self.seed = int(seed)
         self.cache_workers = int(cache_workers) if cache_workers is not None else available_cores()
-        self.val_recordings = None if val_recordings is None else int(val_recordings)
+        if val_recordings is not None and (
+            isinstance(val_recordings, bool) or not isinstance(val_recordings, int) or val_recordings < 1
+        ):
+            raise InputError(f"data.val_recordings must be null (all) or a whole number >= 1, got {val_recordings!r}")
+        self.val_recordings = val_recordings
         self.training_samples = check_training_samples(training_samples, crop_frames)
         if self.training_samples == "crops" and self.shuffle_train_audio:
             raise InputError(
@@ -269,7 +273,7 @@ class GestureDataModule(L.LightningDataModule):
         entries = self._load_splits(build)
         samples = {split: self.sentences(entries[split]) for split in self.splits}
         recordings = {split: whole_recordings(entries[split]) for split in self.splits}
-        for split in ("train", "val"):
+        for split in ("val",) if self.training_samples == "crops" else ("train", "val"):
             if not samples.get(split):
                 folder = self.root / self.splits[split]
                 raise InputError(
@@ -466,8 +470,6 @@ class GestureDataModule(L.LightningDataModule):
         recordings = self.recordings.get(split, [])
         if split != "val" or self.val_recordings is None or self.val_recordings >= len(recordings):
             return list(recordings)
-        if self.val_recordings <= 0:
-            return []
         picks = np.linspace(0, len(recordings) - 1, self.val_recordings).round().astype(int)
         return [recordings[int(i)] for i in picks]
 

@@ -36,17 +36,17 @@ def curriculum_self_fed_frames(epoch: int, lam: float, p_max: int) -> int:
 
 
 def relative_self_fed_frames(epoch: int, max_epochs: int, reach_cap_at: float, p_max: int) -> int:
-    """p = min(floor(p_max * epoch / (reach_cap_at * max_epochs)), p_max): p_max is reached at
-    epoch `reach_cap_at * max_epochs` (0-based; `reach_cap_at` in (0, 1], read as the decimal it
-    was written as). ValueError for a negative epoch or p_max, max_epochs < 1 or `reach_cap_at`
-    outside (0, 1]."""
+    """p = min(floor(p_max * epoch / (reach_cap_at * (max_epochs - 1))), p_max): p_max is reached at
+    epoch `reach_cap_at * (max_epochs - 1)` (0-based, so 1.0 is the last epoch; `reach_cap_at` in
+    (0, 1], read as the decimal it was written as; a 1-epoch run is at p_max). ValueError for a
+    negative epoch or p_max, max_epochs < 1 or `reach_cap_at` outside (0, 1]."""
     if epoch < 0 or p_max < 0 or max_epochs < 1 or not 0 < reach_cap_at <= 1:
         raise ValueError(
             "a relative curriculum needs epoch >= 0, max_self_fed >= 0, trainer.max_epochs >= 1 and "
             f"0 < callbacks.curriculum.reach_cap_at <= 1, got {epoch}, {p_max}, {max_epochs}, {reach_cap_at}"
         )
-    end = Fraction(repr(float(reach_cap_at))) * max_epochs
-    return min(math.floor(p_max * epoch / end), p_max)
+    end = Fraction(repr(float(reach_cap_at))) * (max_epochs - 1)
+    return p_max if end == 0 else min(math.floor(p_max * epoch / end), p_max)
 
 
 def curriculum_teacher_mask(

@@ -22,7 +22,7 @@ from gesture.model.encoder import TransformerEncoder
 from gesture.model.precision import check_float32_precision, set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.training.curriculum import curriculum_teacher_mask
-from gesture.training.whole_recordings import live_generator, score_recordings
+from gesture.training.whole_recordings import live_generator, recording_pose_std, score_recordings
 
 log = logging.getLogger(__name__)
 
@@ -112,6 +112,9 @@ class GestureModule(L.LightningModule):
         self.pose_joints: list[str] | None = None
         self.template_bvh: str | None = None
         self.run_config: dict = {}
+        # The whole-recording L1's per-column divisor (`recording_pose_std` of the training
+        # recordings), computed at the first whole-recording validation or test.
+        self._score_std: np.ndarray | None = None
         # Frame-weighted epoch means, summed over processes as floats: Lightning's own `sync_dist`
         # mean averages each process's frame count as an integer, truncating it when they differ.
         self.epoch_losses = torch.nn.ModuleDict({_metric_key(n): MeanMetric() for n in LOGGED_LOSSES})
@@ -226,10 +229,12 @@ class GestureModule(L.LightningModule):
         if not recordings:
             return
         generator = live_generator(self, datamodule.fps, datamodule.audio_settings)
+        if self._score_std is None:
+            self._score_std = recording_pose_std(datamodule.recordings["train"], datamodule.std_floor)
         l1, joints = (
             self.epoch_losses[_metric_key(f"{split}/{n}")] for n in ("recording_l1", "recording_joint_cm")
         )
-        for score in score_recordings(generator, recordings, datamodule.batch_size):
+        for score in score_recordings(generator, recordings, datamodule.batch_size, self._score_std):
             weight = torch.tensor(float(score.frames), device=l1.device)
             l1.update(torch.tensor(score.l1, device=l1.device), weight=weight)
             joints.update(torch.tensor(score.joint_cm, device=joints.device), weight=weight)

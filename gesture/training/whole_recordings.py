@@ -1,10 +1,12 @@
 """Whole-recording scores: recordings decoded as `gesture.generate` decodes them, against natural motion.
 
-`score_recordings(generator, recordings)` runs a `Generator` over the raw audio features of whole
-recordings (`Generator.generate_features`: each encoded on its own, in windows, decoded in one
+`score_recordings(generator, recordings, pose_std)` runs a `Generator` over the raw audio features of
+whole recordings (`Generator.generate_features`: each encoded on its own, in windows, decoded in one
 batch from the mean pose after the pre-roll), projects the poses onto BVH values
 (`Generator.to_motion`) and reads them back as pose features, as a written BVH file gives them;
-then scores every frame that has natural motion. `live_generator(module)` is the `Generator` of a
+then scores every frame that has natural motion. The L1 is in units of `recording_pose_std`, the
+spread of the whole training recordings, which does not depend on what a run trained on
+(sentence statistics would make runs of other `data.training_samples` incomparable). `live_generator(module)` is the `Generator` of a
 training module as it stands, so that validation scores what a checkpoint written now generates.
 """
 
@@ -19,6 +21,7 @@ import torch
 
 from gesture.checkpoint import STATISTICS
 from gesture.data.batching import SentenceSample
+from gesture.data.statistics import ColumnMoments
 from gesture.decoding import build_decoding
 from gesture.generator import Generator
 from gesture.motion import from_pose_features, joint_positions, parse_bvh, to_pose_features
@@ -27,7 +30,7 @@ from gesture.motion import from_pose_features, joint_positions, parse_bvh, to_po
 @dataclass(frozen=True)
 class RecordingScore:
     """One recording's score over its `frames` frames with natural motion: `l1`, the mean absolute
-    difference of the pose features in standardised units (divided by the training std), and
+    difference of the pose features divided by a per-column std (`recording_pose_std`), and
     `joint_cm`, the mean distance between generated and natural positions of the pose joints in
     file units (cm for GENEA)."""
 
@@ -35,6 +38,15 @@ class RecordingScore:
     frames: int
     l1: float
     joint_cm: float
+
+
+def recording_pose_std(recordings: Sequence[SentenceSample], floor: float) -> np.ndarray:
+    """`(pose_dim,)` float32: the per-column std of the pose features over every frame of
+    `recordings` (whole recordings with motion), at least `floor`. ValueError for no frames."""
+    moments = ColumnMoments()
+    for recording in recordings:
+        moments.add(recording.poses)
+    return np.maximum(moments.std, floor).astype(np.float32)
 
 
 def live_generator(module: torch.nn.Module, fps: int, audio_settings: dict) -> Generator:
@@ -59,15 +71,16 @@ def live_generator(module: torch.nn.Module, fps: int, audio_settings: dict) -> G
 
 
 def score_recordings(
-    generator: Generator, recordings: Sequence[SentenceSample], batch_size: int
+    generator: Generator, recordings: Sequence[SentenceSample], batch_size: int, pose_std: np.ndarray
 ) -> list[RecordingScore]:
     """Scores of whole recordings (samples of all their frames with `poses`, raw features),
-    decoded `batch_size` at a time; in the order given. ValueError for a recording without motion."""
+    decoded `batch_size` at a time, L1 in units of `pose_std` `(pose_dim,)`; in the order given.
+    ValueError for a recording without motion."""
     scores = []
     for first in range(0, len(recordings), batch_size):
         batch = recordings[first : first + batch_size]
         generated = generator.generate_features([np.array(recording.audio) for recording in batch])
-        scores += [score_generated(generator, r, g) for r, g in zip(batch, generated, strict=True)]
+        scores += [score_generated(generator, r, g, pose_std) for r, g in zip(batch, generated, strict=True)]
     return scores
 
 
@@ -79,7 +92,9 @@ def mean_scores(scores: Sequence[RecordingScore]) -> tuple[float, float]:
     return float((l1 * frames).sum() / frames.sum()), float((joints * frames).sum() / frames.sum())
 
 
-def score_generated(generator: Generator, recording: SentenceSample, generated: np.ndarray) -> RecordingScore:
+def score_generated(
+    generator: Generator, recording: SentenceSample, generated: np.ndarray, pose_std: np.ndarray
+) -> RecordingScore:
     """One recording's score of its raw generated pose features `(frames, pose_dim)` (see `RecordingScore`);
     ValueError for a recording without motion."""
     if recording.poses is None:
@@ -88,8 +103,7 @@ def score_generated(generator: Generator, recording: SentenceSample, generated: 
     motion = generator.to_motion(generated[:frames])
     features = to_pose_features(motion, joints=generator.pose_joints)
     natural = np.asarray(recording.poses[:frames], dtype=np.float32)
-    std = generator.pose_std.cpu().numpy()
-    l1 = float(np.mean(np.abs(features - natural) / std, dtype=np.float64))
+    l1 = float(np.mean(np.abs(features - natural) / pose_std, dtype=np.float64))
     natural_motion = from_pose_features(natural, generator.template, joints=generator.pose_joints)
     distance = np.linalg.norm(
         joint_positions(motion, joints=generator.pose_joints)
