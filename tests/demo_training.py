@@ -29,7 +29,8 @@ def train_command(
     return [
         sys.executable, "-m", "gesture.train", *(["-m"] if multirun else []), "+experiment=demo",
         f"paths.log_dir={log_dir}", f"data.root={demo_dataset}", f"data.cache_dir={cache}",
-        f"data.builder.minutes={DEMO_MINUTES}", f"trainer.max_epochs={TEST_EPOCHS}", *overrides,
+        f"data.builder.minutes={DEMO_MINUTES}", f"trainer.max_epochs={TEST_EPOCHS}", "data.val_recordings=1",
+        *overrides,
     ]  # fmt: skip
 
 
@@ -52,7 +53,7 @@ def train_demo(log_dir: Path, demo_dataset: Path, *overrides: str) -> str:
 
 
 def best_checkpoint(log_dir: Path) -> Path:
-    """The best (by val/free_run_l1) checkpoint of the one run under `log_dir`."""
+    """The best (by val/recording_l1) checkpoint of the one run under `log_dir`."""
     (checkpoint,) = log_dir.glob("train/*/runs/*/checkpoints/epoch_*.ckpt")
     return checkpoint
 

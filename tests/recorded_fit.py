@@ -75,7 +75,12 @@ def read_records(folder: Path, stage: str, field: str = "names") -> dict[int, di
 
 EPOCHS = 3
 # Small batches from small buckets, so that the demo's few sentences make many different batches.
-SMALL_BATCHES = ["data.batch_size=2", "data.bucket_factor=2", "data.val_free_run_sentences=2"]
+SMALL_BATCHES = [
+    "data.batch_size=2",
+    "data.bucket_factor=2",
+    "data.val_free_run_sentences=2",
+    "data.val_recordings=1",
+]
 
 
 def fit(root: Path, run_dir: Path, cache: Path, *overrides: str) -> dict[int, list[list[str]]]:

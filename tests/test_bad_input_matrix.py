@@ -131,7 +131,7 @@ def train_command(root: Path, log_dir: Path, cache: Path, *overrides: str) -> li
     """One demo epoch of the tiny net on `root` as it is (no demo builder), CSV logs under `log_dir`."""
     return [
         "gesture.train", "+experiment=demo", f"data.root={root}", "data.builder=null", f"data.cache_dir={cache}",
-        f"paths.log_dir={log_dir}", "trainer.max_epochs=1", "logger=csv", "data.val_free_run_sentences=2",
+        f"paths.log_dir={log_dir}", "trainer.max_epochs=1", "logger=csv", "data.val_free_run_sentences=2", "data.val_recordings=1",
         *TINY_NET, *overrides,
     ]  # fmt: skip
 

@@ -25,7 +25,7 @@ def train(demo_dataset: Path, log_dir: Path, cache: Path, seed: int) -> Path:
         sys.executable, "-m", "gesture.train", "+experiment=demo", f"seed={seed}", f"data.root={demo_dataset}",
         "data.builder=null", f"data.cache_dir={cache}", f"paths.log_dir={log_dir}", "logger=csv",
         "trainer=cpu", "trainer.deterministic=true", "data.num_workers=0", f"trainer.max_epochs={EPOCHS}",
-        "data.val_free_run_sentences=2", *TINY_NET,
+        "data.val_free_run_sentences=2", "data.val_recordings=1", *TINY_NET,
     ]  # fmt: skip
     done = subprocess.run(command, cwd=REPO, env=environment(), capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]

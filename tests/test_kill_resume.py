@@ -57,7 +57,7 @@ def train_command(demo_dataset: Path, log_dir: Path, cache: Path, *overrides: st
     return [
         sys.executable, "-m", "gesture.train", "+experiment=demo", f"data.root={demo_dataset}",
         "data.builder=null", f"data.cache_dir={cache}", f"paths.log_dir={log_dir}", "logger=csv",
-        "data.val_free_run_sentences=2", *TINY_NET, *overrides,
+        "data.val_free_run_sentences=2", "data.val_recordings=1", *TINY_NET, *overrides,
     ]  # fmt: skip
 
 

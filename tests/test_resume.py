@@ -61,7 +61,7 @@ def demo_overrides(demo_dataset: Path, cache: Path, log_dir: Path, *overrides: s
     """The tiny net on three training batches of the demo data, CSV logs under `log_dir`."""
     return [
         "+experiment=demo", f"data.root={demo_dataset}", "data.builder=null", f"data.cache_dir={cache}",
-        f"paths.log_dir={log_dir}", "logger=csv", "data.val_free_run_sentences=2",
+        f"paths.log_dir={log_dir}", "logger=csv", "data.val_free_run_sentences=2", "data.val_recordings=1",
         "+trainer.limit_train_batches=3", *TINY_NET, *overrides,
     ]  # fmt: skip
 
@@ -122,10 +122,10 @@ def test_ckpt_path_last_resumes_this_runs_own_checkpoint(demo_dataset, cache, tm
         last = earlier_sweep / str(job) / "checkpoints" / "last.ckpt"
         assert learning_rate(last) == pytest.approx(lr), f"job {job} resumed another job's checkpoint"
         assert load(last)["epoch"] == 1, f"job {job} trained its second epoch"
-    returned = [float(v) for v in re.findall(r"val/free_run_l1 \(best\): (\S+)", done.stdout)]
+    returned = [float(v) for v in re.findall(r"val/recording_l1 \(best\): (\S+)", done.stdout)]
     assert len(returned) == len(SWEPT_LRS)
     for job in range(len(SWEPT_LRS)):
-        logged = logged_values(earlier_sweep / str(job), "val/free_run_l1")
+        logged = logged_values(earlier_sweep / str(job), "val/recording_l1")
         assert len(logged) == 2 and returned[job] == pytest.approx(min(logged), rel=1e-5)
 
     changed = ("model.optimizer.lr=0.004", "trainer.max_epochs=2", "ckpt_path=last")

@@ -30,7 +30,7 @@ def test_one_batch_of_each_experiment_trains_and_validates(
         "train",
         [f"+experiment={experiment}", f"data.root={demo_dataset}", "data.builder=null",
          f"data.cache_dir={demo_cache}", f"paths.output_dir={tmp_path}", f"paths.log_dir={tmp_path}",
-         "data.num_workers=0", "data.batch_size=2", "data.val_free_run_sentences=2", "logger=none",
+         "data.num_workers=0", "data.batch_size=2", "data.val_free_run_sentences=2", "data.val_recordings=1", "logger=none",
          "+trainer.fast_dev_run=true", "trainer.accelerator=cpu", *TINY_NET],
     )  # fmt: skip
     metrics = train(cfg)

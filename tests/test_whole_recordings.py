@@ -34,7 +34,7 @@ def fit(demo_dataset: Path, demo_cache: Path, folder: Path, *overrides: str) -> 
         "train",
         ["+experiment=demo", f"data.root={demo_dataset}", "data.builder=null", f"data.cache_dir={demo_cache}",
          f"paths.output_dir={folder}", f"paths.log_dir={folder}", "data.num_workers=0", "data.batch_size=4",
-         "data.val_free_run_sentences=2", "logger=csv", "trainer.max_epochs=2", "trainer.accelerator=cpu",
+         "data.val_free_run_sentences=2", "data.val_recordings=1", "logger=csv", "trainer.max_epochs=2", "trainer.accelerator=cpu",
          "callbacks.progress_bar.refresh_rate=0", *TINY_NET, *overrides],
     )  # fmt: skip
     torch.set_num_threads(1)
