@@ -247,9 +247,10 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=EPOCHS)
     parser.add_argument("--only", nargs="*", help="candidate names to run (default: all)")
     parser.add_argument("--out", type=Path, default=Path("outputs/whole_recording"))
-    parser.add_argument("--table", action="store_true", help="print the table of DIR/results.json only")
+    parser.add_argument("--table", action="store_true", help="print the table of the results file only")
+    parser.add_argument("--results", type=Path, help="the results file (default: DIR/results.json)")
     args = parser.parse_args()
-    results_path = args.out / "results.json"
+    results_path = args.results or args.out / "results.json"
     results = json.loads(results_path.read_text()) if results_path.is_file() else {}
     datamodule = demo_datamodule()
     candidates = [c for c in CANDIDATES if not args.only or c.name in args.only]
