@@ -26,6 +26,10 @@ from gesture.data.transcripts import Word
 from gesture.errors import InputError
 
 
+SENTENCES = "data.training_samples=sentences"
+"""The paper's training samples, for the tests of the sentence path (crops: tests/test_whole_recordings.py)."""
+
+
 def make_datamodule(root: Path, cache: Path, *overrides: str):
     return hydra.utils.instantiate(demo_data_config(root, cache, *overrides))
 
@@ -33,7 +37,7 @@ def make_datamodule(root: Path, cache: Path, *overrides: str):
 @pytest.fixture(scope="module")
 def ready(demo_dataset, tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
-    dm = make_datamodule(demo_dataset, cache)
+    dm = make_datamodule(demo_dataset, cache, SENTENCES)
     dm.prepare_data()
     dm.setup("fit")
     return dm, cache
@@ -180,7 +184,7 @@ def test_a_sentence_at_the_recordings_start_begins_from_the_mean_pose(ready):
 
 def test_shuffled_audio_statistics_are_cached_per_seed(demo_dataset, tmp_path):
     def statistics(cache: Path, seed: int) -> np.ndarray:
-        config = demo_data_config(demo_dataset, cache, "data.shuffle_train_audio=true")
+        config = demo_data_config(demo_dataset, cache, SENTENCES, "data.shuffle_train_audio=true")
         dm = hydra.utils.instantiate(config, seed=seed)
         dm.setup("fit")
         return dm.normalisation.pose_std
@@ -276,7 +280,7 @@ def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     """A warm setup maps the cache: sentences are views into the mapped files, and the batches are
     those of the same entries read into memory."""
     dm, cache = ready
-    mapped = make_datamodule(dm.root, cache)
+    mapped = make_datamodule(dm.root, cache, SENTENCES)
     mapped.setup("fit")
     samples = mapped.datasets["train"].samples
     assert all(mapped_view(s.audio) and mapped_view(s.poses) for s in samples)

@@ -26,7 +26,7 @@ from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording
 from gesture.data.transcripts import read_transcript
 from gesture.motion.representation import FEATURES_PER_JOINT
-from tests.test_datamodule import make_datamodule, mapped_view
+from tests.test_datamodule import SENTENCES, make_datamodule, mapped_view
 
 WORLD = 2
 
@@ -81,7 +81,7 @@ def rank_process(rank: int, port: int, root: Path, cache: Path, out: Path) -> No
         datamodule_module.ColumnMoments, out / f"statistics-rank{rank}.log"
     )
     result: dict = {}
-    dm = make_datamodule(root, cache, "data.cache_workers=2")
+    dm = make_datamodule(root, cache, SENTENCES, "data.cache_workers=2")
     trainer = L.Trainer(
         accelerator="cpu", devices=WORLD, strategy=DDPStrategy(process_group_backend="gloo"), max_epochs=1,
         limit_train_batches=1, limit_val_batches=1, num_sanity_val_steps=0, use_distributed_sampler=False,

@@ -32,11 +32,18 @@ def three_epochs(demo_dataset, cache, tmp_path_factory) -> dict[int, list[list[s
     return fit(demo_dataset, tmp_path_factory.mktemp("fit"), cache)
 
 
-def test_every_epoch_of_a_fit_has_its_own_order_of_all_sentences(three_epochs, demo_dataset, cache):
+def test_every_epoch_of_a_fit_has_its_own_order_of_crops_covering_every_recording(three_epochs, demo_dataset, cache):
     assert sorted(three_epochs) == list(range(EPOCHS))
-    train_names = sorted(sentence_names(demo_dataset, cache, "train"))
+    dm = make_datamodule(demo_dataset, cache)
+    dm.setup("fit")
+    lengths = {r.recording: r.length for r in dm.recordings["train"]}
     for batches in three_epochs.values():
-        assert sorted(name for batch in batches for name in batch) == train_names
+        covered = {name: set() for name in lengths}
+        for name in (name for batch in batches for name in batch):
+            recording, _, span = name.rpartition(":")
+            start, end = map(int, span.split("-"))
+            covered[recording] |= set(range(start, end))
+        assert all(covered[name] == set(range(length)) for name, length in lengths.items())
     orders = [three_epochs[epoch] for epoch in range(EPOCHS)]
     assert orders[0] != orders[1] and orders[1] != orders[2] and orders[0] != orders[2]
     assert three_epochs[0][0] != three_epochs[1][0] or three_epochs[1][0] != three_epochs[2][0]

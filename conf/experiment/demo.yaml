@@ -9,6 +9,13 @@ defaults:
 
 experiment_name: demo
 
+# 10 s sentences and encoder windows (model.encoder_window follows), so that the demo's 1-minute
+# recordings give 7 crops each (data.crop_frames follows the window) and an epoch enough steps
+# (experiments/RESULTS.md, whole_recording).
+data:
+  segmentation:
+    max_duration_s: 10.0
+
 model:
   encoder:
     model_dim: 64
@@ -23,9 +30,6 @@ model:
     num_layers: 2
   optimizer:
     lr: 2.0e-3
-  # 10 s windows, so that the demo's 1-minute recordings give 7 crops each (data.crop_frames
-  # follows the window) and an epoch enough steps (experiments/RESULTS.md, whole_recording).
-  encoder_window: 300
 
 callbacks:
   curriculum:
