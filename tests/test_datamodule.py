@@ -25,7 +25,6 @@ from gesture.data.cache import CachedRecording, FileDigests
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
 
-
 SENTENCES = "data.training_samples=sentences"
 """The paper's training samples, for the tests of the sentence path (crops: tests/test_whole_recordings.py)."""
 

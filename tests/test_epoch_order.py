@@ -32,7 +32,9 @@ def three_epochs(demo_dataset, cache, tmp_path_factory) -> dict[int, list[list[s
     return fit(demo_dataset, tmp_path_factory.mktemp("fit"), cache)
 
 
-def test_every_epoch_of_a_fit_has_its_own_order_of_crops_covering_every_recording(three_epochs, demo_dataset, cache):
+def test_every_epoch_of_a_fit_has_its_own_order_of_crops_covering_every_recording(
+    three_epochs, demo_dataset, cache
+):
     assert sorted(three_epochs) == list(range(EPOCHS))
     dm = make_datamodule(demo_dataset, cache)
     dm.setup("fit")

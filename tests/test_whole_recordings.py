@@ -105,13 +105,18 @@ def test_the_logged_whole_recording_metric_is_the_score_of_what_generate_writes(
     assert last_logged(run, "val/free_run_l1") > 0  # the sentence-wise score is logged beside it
 
 
-def test_val_recordings_picks_that_many_spread_over_the_split(demo_dataset, demo_cache):
+def demo_data(root: Path, cache: Path, *overrides: str):
+    """The demo experiment's DataModule on the dataset at `root` (nothing built), not set up."""
     cfg = compose_config(
         "train",
-        ["+experiment=demo", f"data.root={demo_dataset}", "data.builder=null", f"data.cache_dir={demo_cache}",
-         "paths.output_dir=unused", "data.val_recordings=1"],
+        ["+experiment=demo", f"data.root={root}", "data.builder=null", f"data.cache_dir={cache}",
+         "paths.output_dir=unused", *overrides],
     )  # fmt: skip
-    datamodule = hydra.utils.instantiate(cfg.data)
+    return hydra.utils.instantiate(cfg.data)
+
+
+def test_val_recordings_picks_that_many_spread_over_the_split(demo_dataset, demo_cache):
+    datamodule = demo_data(demo_dataset, demo_cache, "data.val_recordings=1")
     datamodule.setup("fit")
     (only,) = datamodule.evaluation_recordings("val")
     assert only.start == 0 and only.length == len(datamodule.recordings["val"][0].audio)
@@ -213,12 +218,7 @@ def test_a_silent_recording_is_left_out_with_a_warning_and_the_run_goes_on(demo_
     shutil.copytree(demo_dataset, root)
     silent = sorted((root / "val" / "tsv").glob("*.tsv"))[0]
     silent.write_text("")
-    cfg = compose_config(
-        "train",
-        ["+experiment=demo", f"data.root={root}", "data.builder=null", f"data.cache_dir={tmp_path / 'cache'}",
-         "paths.output_dir=unused", "data.cache_workers=1"],
-    )  # fmt: skip
-    datamodule = hydra.utils.instantiate(cfg.data)
+    datamodule = demo_data(root, tmp_path / "cache", "data.cache_workers=1")
     with caplog.at_level(logging.WARNING):
         datamodule.setup("fit")
     warnings = [
@@ -233,7 +233,7 @@ def test_a_silent_recording_is_left_out_with_a_warning_and_the_run_goes_on(demo_
     for other in (root / "val" / "tsv").glob("*.tsv"):
         other.write_text("")
     with pytest.raises(InputError, match="no usable sentences"):
-        hydra.utils.instantiate(cfg.data, cache_dir=str(tmp_path / "cache2")).setup("fit")
+        demo_data(root, tmp_path / "cache2", "data.cache_workers=1").setup("fit")
 
 
 def test_crops_train_on_recordings_whose_transcripts_are_silent(demo_dataset, tmp_path):
@@ -241,18 +241,13 @@ def test_crops_train_on_recordings_whose_transcripts_are_silent(demo_dataset, tm
     shutil.copytree(demo_dataset, root)
     for transcript in (root / "trn" / "tsv").glob("*.tsv"):
         transcript.write_text("")
-    cfg = compose_config(
-        "train",
-        ["+experiment=demo", f"data.root={root}", "data.builder=null", f"data.cache_dir={tmp_path / 'cache'}",
-         "paths.output_dir=unused", "data.cache_workers=1"],
-    )  # fmt: skip
-    datamodule = hydra.utils.instantiate(cfg.data)
+    datamodule = demo_data(root, tmp_path / "cache", "data.cache_workers=1")
     datamodule.setup("fit")
     assert len(datamodule.datasets["train"]) == sum(
         crop_count(r.length, datamodule.crop_frames) for r in datamodule.recordings["train"]
     )
     with pytest.raises(InputError, match="trn: no usable sentences"):
-        hydra.utils.instantiate(cfg.data, training_samples="sentences", cache_dir=str(tmp_path / "c2")).setup(
+        demo_data(root, tmp_path / "c2", "data.cache_workers=1", "data.training_samples=sentences").setup(
             "fit"
         )
 

@@ -131,7 +131,9 @@ class GestureDataModule(L.LightningDataModule):
         if val_recordings is not None and (
             isinstance(val_recordings, bool) or not isinstance(val_recordings, int) or val_recordings < 1
         ):
-            raise InputError(f"data.val_recordings must be null (all) or a whole number >= 1, got {val_recordings!r}")
+            raise InputError(
+                f"data.val_recordings must be null (all) or a whole number >= 1, got {val_recordings!r}"
+            )
         self.val_recordings = val_recordings
         self.training_samples = check_training_samples(training_samples, crop_frames)
         if self.training_samples == "crops" and self.shuffle_train_audio:
