@@ -71,7 +71,7 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
     for name in ("extract_audio_features", "read_bvh", "to_pose_features", "read_transcript"):
         monkeypatch.setattr(features_module, name, forbidden)
     monkeypatch.setattr(datamodule_module, "read_bvh", forbidden)
-    again = make_datamodule(dm.root, cache)
+    again = make_datamodule(dm.root, cache, SENTENCES)
     again.setup("fit")
     assert len(again.datasets["train"]) == len(dm.datasets["train"])
     np.testing.assert_array_equal(again.normalisation.pose_mean, dm.normalisation.pose_mean)
