@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from tests.recorded_fit import fit, read_records
-from tests.test_datamodule import _first, copy_dataset, make_datamodule
+from tests.test_datamodule import SENTENCES, _first, copy_dataset, make_datamodule
 
 pytestmark = pytest.mark.slow
 
@@ -19,7 +19,8 @@ def test_a_resume_after_the_data_changed_standardises_with_the_checkpoints_stati
     demo_dataset, tmp_path, caplog
 ):
     root, cache = copy_dataset(demo_dataset, tmp_path / "data"), tmp_path / "cache"
-    fit(root, tmp_path / "first", cache, "trainer.max_epochs=1")
+    # Sentence statistics, so that changing a transcript changes them.
+    fit(root, tmp_path / "first", cache, SENTENCES, "trainer.max_epochs=1")
     saved = torch.load(
         tmp_path / "first" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True
     )
@@ -27,12 +28,12 @@ def test_a_resume_after_the_data_changed_standardises_with_the_checkpoints_stati
     tsv = _first(root, "trn", "tsv", ".tsv")
     rows = tsv.read_text().splitlines()
     tsv.write_text("\n".join(rows[: len(rows) // 2]) + "\n")
-    changed = make_datamodule(root, cache)
+    changed = make_datamodule(root, cache, SENTENCES)
     changed.setup("fit")
     assert not np.allclose(changed.normalisation.pose_mean, saved["state_dict"]["pose_mean"].numpy())
 
     with caplog.at_level(logging.WARNING, logger="gesture.data.datamodule"):
-        fit(root, tmp_path / "resumed", cache, "trainer.max_epochs=2",
+        fit(root, tmp_path / "resumed", cache, SENTENCES, "trainer.max_epochs=2",
             f"ckpt_path={tmp_path / 'first' / 'checkpoints' / 'last.ckpt'}")  # fmt: skip
     (mismatches,) = read_records(tmp_path / "resumed" / "batches", "statistics", "mismatch").values()
     assert mismatches == {1: [0.0]}, "the data is standardised with the statistics the module carries"
