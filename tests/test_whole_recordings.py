@@ -196,7 +196,7 @@ def test_crop_training_fits_and_validates(demo_dataset, demo_cache, tmp_path):
 
 @pytest.mark.parametrize(
     ("override", "problem"),
-    [("data.crop_frames=null", "data.crop_frames"), ("data.shuffle_train_audio=true", "data.shuffle_train_audio"),
+    [("data.crop_frames=null", "data.crop_frames"),
      ("data.training_samples=words", "data.training_samples must be one of"),
      ("data.val_recordings=0", "data.val_recordings must be null"),
      ("data.val_recordings=-2", "data.val_recordings must be null")],

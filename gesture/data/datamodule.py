@@ -136,10 +136,6 @@ class GestureDataModule(L.LightningDataModule):
             )
         self.val_recordings = val_recordings
         self.training_samples = check_training_samples(training_samples, crop_frames)
-        if self.training_samples == "crops" and self.shuffle_train_audio:
-            raise InputError(
-                "data.shuffle_train_audio shuffles sentences: use it with data.training_samples=sentences"
-            )
         self.crop_frames = None if crop_frames is None else int(crop_frames)
         self.recordings: dict[str, list[SentenceSample]] = {}
         self.datasets: dict[str, SentenceDataset] = {}
@@ -282,16 +278,25 @@ class GestureDataModule(L.LightningDataModule):
                     f"{folder}: no usable sentences (need transcripts with words and at least "
                     f"{self.min_sentence_frames} frames per sentence)"
                 )
-        if self.shuffle_train_audio:
+        if self.shuffle_train_audio and self.training_samples == "crops":
+            recordings["train"] = self._shuffled_audio(recordings["train"], derange=True)
+        elif self.shuffle_train_audio:
             samples["train"] = self._shuffled_audio(samples["train"])
         statistics_of = recordings["train"] if self.training_samples == "crops" else samples["train"]
         self.normalisation, self.template_bvh = self._normalisation(entries["train"], statistics_of, build)
         return {"sentences": samples, "recordings": recordings}
 
-    def _shuffled_audio(self, samples: list[SentenceSample]) -> list[SentenceSample]:
-        """Each sample's poses with another sample's audio, both cut to the shorter length."""
-        log.warning("control experiment: training audio is shuffled across sentences")
+    def _shuffled_audio(self, samples: list[SentenceSample], derange: bool = False) -> list[SentenceSample]:
+        """Each sample's poses with the audio of the sample a permutation of `seed` gives (with
+        `derange`, never its own: for the few whole recordings crops train on), both cut to the
+        shorter length."""
+        log.warning(
+            "control experiment: training audio is shuffled across %s",
+            "recordings" if derange else "sentences",
+        )
         order = np.random.default_rng(self.seed).permutation(len(samples))
+        if derange and len(samples) > 1:
+            order = order[np.argsort(np.roll(order, 1))]
         shuffled = []
         for sample, donor in zip(samples, (samples[i] for i in order), strict=True):
             frames = min(sample.length, donor.length)
