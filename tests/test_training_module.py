@@ -236,10 +236,14 @@ def test_epoch_losses_are_the_l1_over_all_frames_each_sentence_alone(
     which short sentences weigh more). The encoder window is shorter than the sentences, so padded
     batches are longer than it and are encoded in several windows."""
     metrics = fit(tmp_path, demo_dataset, feature_cache, "model.optimizer.lr=0.0", "model.encoder.dropout=0.0",
-                  "data.batch_size=3", "model.encoder_window=48", "model.encoder_overlap=12")  # fmt: skip
+                  "data.batch_size=3", "model.encoder_window=48", "model.encoder_overlap=12",
+                  "data.training_samples=sentences")  # fmt: skip
     module = load_module(tmp_path / "checkpoints" / "last.ckpt").eval()
     assert module.pose_joints and module.template_bvh and module.run_config["model"]  # as Lightning restores
-    datamodule = compose_and_set_up_data(demo_dataset, feature_cache)
+    datamodule = hydra.utils.instantiate(
+        demo_data_config(demo_dataset, feature_cache, "data.training_samples=sentences")
+    )
+    datamodule.setup("fit")
     assert metrics["val/loss"] == pytest.approx(per_frame_l1(module, datamodule.datasets["val"]), rel=1e-6)
     assert metrics["train/loss_epoch"] == pytest.approx(
         per_frame_l1(module, datamodule.datasets["train"]), rel=1e-6
