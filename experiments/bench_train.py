@@ -36,6 +36,7 @@ from experiments.profiling import operator_summary, operator_table, profile_oper
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
 from gesture.data.batching import SentenceSample
+from gesture.decoding.look_ahead import LookAheadSteps
 from gesture.generator import load_generator
 from gesture.model.precision import set_float32_precision
 from gesture.model.seq2seq import HybridSeq2Seq, prediction_segments
@@ -83,11 +84,7 @@ def eager_look_ahead(
 ) -> torch.Tensor:
     """The fast path with the look-ahead's self-fed steps as one step call per frame (CUDA only:
     elsewhere that is the fast path itself)."""
-    net.look_ahead.cuda_graphs = False
-    try:
-        return net(audio, poses, padding, teacher_mask)
-    finally:
-        net.look_ahead.cuda_graphs = True
+    return net(audio, poses, padding, teacher_mask, look_ahead=LookAheadSteps(cuda_graphs=False))
 
 
 def training_step(
@@ -115,15 +112,20 @@ def synchronize(device: torch.device) -> None:
 
 
 def look_ahead_seconds(
-    net: HybridSeq2Seq, audio: torch.Tensor, poses: torch.Tensor, pattern: torch.Tensor
+    net: HybridSeq2Seq,
+    audio: torch.Tensor,
+    poses: torch.Tensor,
+    pattern: torch.Tensor,
+    look_ahead: LookAheadSteps,
 ) -> float:
-    """Wall seconds of the curriculum's no-grad look-ahead alone (finding the self-fed poses)."""
+    """Wall seconds of the curriculum's no-grad look-ahead alone (finding the self-fed poses), its
+    stepped runs by `look_ahead`'s runner."""
     with torch.no_grad():
         encoding = net.encoder(audio)
         previous = torch.cat([poses.new_zeros(poses.shape[0], 1, poses.shape[2]), poses[:, :-1]], dim=1)
         synchronize(audio.device)
         start = time.perf_counter()
-        net._with_self_fed_poses(previous, encoding, pattern)
+        net._with_self_fed_poses(previous, encoding, pattern, look_ahead.runner(net.decoder, encoding))
         synchronize(audio.device)
     return time.perf_counter() - start
 
@@ -168,9 +170,13 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
     padding = torch.zeros(BATCH, FRAMES, dtype=torch.bool, device=device)
     pattern = curriculum_teacher_mask(FRAMES, SELF_FED, TEACHER)  # on the host, as GestureModule makes it
     teacher_mask = pattern[None].expand(BATCH, FRAMES)
+    look_ahead = LookAheadSteps()  # as GestureModule keeps one for the whole training
     modes = [
         ("teacher forcing (fused LSTM)", lambda: net(audio, poses, padding)),
-        (f"curriculum {SELF_FED}/{TEACHER}, fast path", lambda: net(audio, poses, padding, teacher_mask)),
+        (
+            f"curriculum {SELF_FED}/{TEACHER}, fast path",
+            lambda: net(audio, poses, padding, teacher_mask, look_ahead=look_ahead),
+        ),
         (
             f"curriculum {SELF_FED}/{TEACHER}, naive stepping",
             lambda: naive_curriculum_forward(net, audio, poses, pattern),
@@ -196,7 +202,7 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
             seconds = training_step(net, optimizer, forward, poses)
             if round_index > 0:
                 times[name].append(seconds)
-        look_ahead_part = look_ahead_seconds(net, audio, poses, pattern)
+        look_ahead_part = look_ahead_seconds(net, audio, poses, pattern, look_ahead)
         teacher_part = training_step(net, optimizer, modes[0][1], poses)
         if round_index > 0:
             look_aheads.append(look_ahead_part)

@@ -126,7 +126,7 @@ def check_graphs(index: int) -> Outcome:
     from gesture.decoding.build import build_stepper
     from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps
     from gesture.decoding.float_step import FrameStepper
-    from gesture.decoding.frame_loop import EagerSteps
+    from gesture.decoding.frame_loop import EagerSteps, decode
 
     device = gpu(index)
     torch.cuda.set_device(gpu(0))
@@ -143,7 +143,7 @@ def check_graphs(index: int) -> Outcome:
         with cuda_work_in_another_thread(device) as thread_errors:
             graphed = decoding.decode(encoding, inputs["start"])
             graphed_look_ahead = net._with_self_fed_poses(previous, encoding, pattern, look_ahead)
-        plain = net.decode(encoding, inputs["start"], stepper=stepper)
+        plain = decode(stepper, encoding, inputs["start"])
         eager_look_ahead = net._with_self_fed_poses(previous, encoding, pattern, EagerSteps(stepper))
     decoding_error, look_ahead_error = (
         relative_error(graphed, plain),
@@ -196,14 +196,16 @@ def check_lstm_under_bf16() -> Outcome:
 def check_bf16_curriculum_step() -> Outcome:
     """One bf16-mixed training step with the curriculum: finite loss, finite non-zero decoder gradients."""
     from experiments.configs import paper_net
+    from gesture.decoding.look_ahead import LookAheadSteps
     from gesture.training.module import masked_l1
 
     device = gpu(0)
     torch.manual_seed(0)
     net = paper_net().train().to(device)
     inputs = curriculum_inputs(net, device)
+    batch = (inputs[name] for name in ("audio", "poses", "padding", "mask", "start"))
     with torch.autocast("cuda", dtype=torch.bfloat16):
-        predicted = net(inputs["audio"], inputs["poses"], inputs["padding"], inputs["mask"], inputs["start"])
+        predicted = net(*batch, look_ahead=LookAheadSteps())
         loss = masked_l1(predicted, inputs["poses"], inputs["padding"])
     loss.backward()
     bad = [
@@ -222,14 +224,17 @@ def check_bf16_curriculum_step() -> Outcome:
     return Outcome(bool(torch.isfinite(loss)) and not bad, detail)
 
 
-def look_ahead_error(net, inputs: dict[str, torch.Tensor]) -> float:
-    """Relative error of the look-ahead's self-fed poses against the fused pass's predictions of
-    the frames before them (both on the inputs the look-ahead filled in)."""
+def look_ahead_error(net, inputs: dict[str, torch.Tensor], look_ahead) -> float:
+    """Relative error of the look-ahead's self-fed poses (its stepped runs by `look_ahead`'s runner)
+    against the fused pass's predictions of the frames before them (both on the inputs the
+    look-ahead filled in)."""
     pattern = inputs["mask"][0]
     with torch.no_grad():
         encoding = net.encode(inputs["audio"])
         previous = torch.cat([inputs["start"][:, None], inputs["poses"][:, :-1]], dim=1)
-        filled = net._with_self_fed_poses(previous, encoding, pattern)
+        filled = net._with_self_fed_poses(
+            previous, encoding, pattern, look_ahead.runner(net.decoder, encoding)
+        )
         fused, _ = net.decoder.run(filled, encoding, net.decoder.initial_state(filled.shape[0], filled))
     self_fed = [t for t in range(1, len(pattern)) if not pattern[t]]
     return relative_error(filled[:, self_fed], fused[:, [t - 1 for t in self_fed]])
@@ -239,6 +244,7 @@ def check_look_ahead_against_fused() -> Outcome:
     """The look-ahead against the fused pass under the config's precision policy (and torch's defaults)."""
     from experiments.configs import paper_net
     from gesture.config import compose_config
+    from gesture.decoding.look_ahead import LookAheadSteps
     from gesture.model.precision import set_float32_precision
 
     policy = compose_config("train", ["paths.output_dir=unused"]).model.float32_precision
@@ -248,10 +254,10 @@ def check_look_ahead_against_fused() -> Outcome:
     inputs = curriculum_inputs(net, device)
     torch.backends.cuda.matmul.allow_tf32 = False  # torch's defaults: cuBLAS IEEE, cuDNN TF32
     torch.backends.cudnn.allow_tf32 = True
-    default_error = look_ahead_error(net, inputs)
+    default_error = look_ahead_error(net, inputs, LookAheadSteps())
     set_float32_precision(policy)
-    net.look_ahead.graphed = None  # graphs keep the precision they were recorded under: record anew
-    error = look_ahead_error(net, inputs)
+    # A new LookAheadSteps: graphs keep the precision they were recorded under, so record anew.
+    error = look_ahead_error(net, inputs, LookAheadSteps())
     detail = (
         f"model.float32_precision={policy}: {error:.1e} (<= {LOOK_AHEAD_TOLERANCE[policy]:.0e}); "
         f"with torch's defaults (cuDNN TF32, cuBLAS IEEE): {default_error:.1e}"
@@ -275,7 +281,7 @@ class BatchOrder(Callback):
         self.epochs.setdefault(trainer.current_epoch, []).append(tuple(batch["names"]))
 
     def on_train_end(self, trainer, pl_module) -> None:
-        self.look_ahead = pl_module.net.look_ahead.graphed
+        self.look_ahead = pl_module.look_ahead.graphed
 
 
 def check_two_epoch_fit() -> Outcome:
@@ -316,7 +322,8 @@ def check_syncs_per_step() -> Outcome:
     device = gpu(0)
     cfg = compose_config("train", ["+experiment=demo", "paths.output_dir=unused"])
     torch.manual_seed(0)
-    net = hydra.utils.instantiate(cfg.model).net.train().to(device)
+    module = hydra.utils.instantiate(cfg.model)
+    net, look_ahead = module.net.train().to(device), module.look_ahead
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
     inputs = curriculum_inputs(net, torch.device("cpu"))
     mask = inputs.pop("mask")
@@ -325,7 +332,7 @@ def check_syncs_per_step() -> Outcome:
     def step() -> None:
         batch = {name: tensor.to(device, non_blocking=True) for name, tensor in host.items()}
         optimizer.zero_grad(set_to_none=True)
-        predicted = net(batch["audio"], batch["poses"], batch["padding"], mask, batch["start"])
+        predicted = net(batch["audio"], batch["poses"], batch["padding"], mask, batch["start"], look_ahead)
         masked_l1(predicted, batch["poses"], batch["padding"]).backward()
         optimizer.step()
 
@@ -345,7 +352,7 @@ def check_syncs_per_step() -> Outcome:
         name = event.name.split("_v")[0]
         if name in SYNC_CALLS and within.start <= event.time_range.start <= within.end:
             syncs[name] = syncs.get(name, 0) + 1
-    graphed = net.look_ahead.graphed is not None and graphs_recorded(net.look_ahead.graphed)
+    graphed = look_ahead.graphed is not None and graphs_recorded(look_ahead.graphed)
     detail = f"{sum(syncs.values())} host syncs in a curriculum step" + (f" ({syncs})" if syncs else "")
     detail += f"; look-ahead {'graphed' if graphed else 'NOT graphed'}"
     return Outcome(not syncs and graphed, detail)

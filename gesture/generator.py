@@ -49,9 +49,9 @@ class Generator:
     `net` is in eval mode on `audio_mean`'s device; the statistics are `(audio_dim,)` and
     `(pose_dim,)` float32 tensors; `template` is the one-frame skeleton motion that unselected
     joints copy; `audio_settings` are `extract_audio_features`' keyword settings;
-    `smoothing_sigma` > 0 smooths the pose features over time with a Gaussian of that standard
-    deviation in frames before they become joint rotations; `decoding` runs the autoregressive
-    loop (`gesture.decoding.build_decoding`; None: `net.decode` in float32).
+    `decoding` runs the autoregressive loop (`gesture.decoding.build_decoding`); `smoothing_sigma`
+    > 0 smooths the pose features over time with a Gaussian of that standard deviation in frames
+    before they become joint rotations.
     """
 
     net: HybridSeq2Seq
@@ -63,8 +63,8 @@ class Generator:
     template: Motion
     fps: int
     audio_settings: dict
+    decoding: Decoding
     smoothing_sigma: float = 0.0
-    decoding: Decoding | None = None
 
     def audio_features(self, audio_path: Path | str) -> np.ndarray:
         """Raw (unstandardised) speech features of a file: `(frames, audio_dim)` float32, frames =
@@ -85,8 +85,7 @@ class Generator:
             encodings = [self.net.with_preroll(self.encode(features)[None])[0] for features in audio_features]
             padded = torch.nn.utils.rnn.pad_sequence(encodings, batch_first=True)
             start = padded.new_zeros(len(encodings), self.net.decoder.pose_dim)
-            decode = self.net.decode if self.decoding is None else self.decoding
-            poses = decode(padded, start) * self.pose_std + self.pose_mean
+            poses = self.decoding(padded, start) * self.pose_std + self.pose_mean
         return [poses[i, preroll : preroll + len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
 
     def encode(self, audio_features: np.ndarray) -> torch.Tensor:

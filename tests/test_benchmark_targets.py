@@ -9,6 +9,8 @@ import torch
 
 from experiments import run_benchmarks
 from experiments.targets import BenchReport, Target, targets_table
+from gesture.decoding import build_decoding
+from gesture.decoding.look_ahead import LookAheadSteps
 
 
 def test_targets_know_which_way_is_better() -> None:
@@ -87,7 +89,7 @@ def test_generation_benchmark_helpers_on_a_small_net() -> None:
     cases = bench_generate.decodings(net, "cpu")
     assert sorted(cases) == ["float32", "int8"]
     exact = cases["float32"][0](net.encode(audio), start)
-    torch.testing.assert_close(exact, net.generate(audio, start))
+    torch.testing.assert_close(exact, net.generate(audio, start, build_decoding(net)))
     assert bench_generate.relative_rms(exact, exact) == 0
 
 
@@ -109,7 +111,8 @@ def test_training_benchmark_look_ahead_timer_runs_the_look_ahead() -> None:
 
     net = small_net()
     audio, poses = torch.randn(2, 30, 6), torch.randn(2, 30, 10)
-    assert bench_train.look_ahead_seconds(net, audio, poses, curriculum_teacher_mask(30, 4, 3)) > 0
+    pattern = curriculum_teacher_mask(30, 4, 3)
+    assert bench_train.look_ahead_seconds(net, audio, poses, pattern, LookAheadSteps()) > 0
 
 
 def test_training_benchmark_naive_baseline_reads_the_pattern_once_and_equals_the_fast_path() -> None:
@@ -136,7 +139,7 @@ def test_training_benchmark_naive_baseline_reads_the_pattern_once_and_equals_the
     pattern = curriculum_teacher_mask(30, 4, 3)
     naive = bench_train.naive_curriculum_forward(net, audio, poses, ReadOnce(pattern))
     padding = torch.zeros(2, 30, dtype=torch.bool)
-    fast = net(audio, poses, padding, pattern[None].expand(2, 30))
+    fast = net(audio, poses, padding, pattern[None].expand(2, 30), look_ahead=LookAheadSteps())
     torch.testing.assert_close(naive, fast, atol=1e-5, rtol=1e-4)
 
 

@@ -23,7 +23,7 @@ from torch.utils.data import DataLoader
 from gesture.config import compose_config
 from gesture.decoding.cuda_graphs import GraphedDecoding, GraphedSteps, StepBlock
 from gesture.decoding.float_step import FrameStepper
-from gesture.decoding.frame_loop import EagerSteps
+from gesture.decoding.frame_loop import EagerSteps, decode
 from gesture.errors import InputError
 from gesture.generator import load_generator
 from gesture.model.decoder import LSTMDecoder, autocast_runs_cudnn_lstm_in_half
@@ -258,7 +258,7 @@ def test_a_cuda_error_that_breaks_the_context_is_raised_not_stepped_around(monke
 
 
 def test_graphed_decoding_falls_back_when_capture_fails(capture_fails, caplog) -> None:
-    """The same poses as the blocks run without graphs, and as `net.decode` up to the rounding of
+    """The same poses as the blocks run without graphs, and as `frame_loop.decode` up to the rounding of
     computing the encoder's gates in other chunks."""
     net = small_net()
     stepper = FrameStepper(net.decoder)
@@ -268,7 +268,7 @@ def test_graphed_decoding_falls_back_when_capture_fails(capture_fails, caplog) -
             encoding, start = net.encode(torch.randn(batch, length, 6)), torch.randn(batch, 10)
             poses = decoding.decode(encoding, start)
             torch.testing.assert_close(poses, plain.decode(encoding, start), atol=0, rtol=0)
-            torch.testing.assert_close(poses, net.decode(encoding, start), atol=1e-6, rtol=1e-5)
+            torch.testing.assert_close(poses, decode(stepper, encoding, start), atol=1e-6, rtol=1e-5)
     assert capture_fails.captures == 1 and len(warnings_of(caplog)) == 1
 
 
@@ -303,8 +303,8 @@ def test_the_graph_cache_is_bounded_and_other_shapes_step_plainly(caplog) -> Non
 
 def test_the_look_ahead_graph_cache_bound_comes_from_the_config() -> None:
     cfg = compose_config("train", [*TINY_MODEL, "model.cuda_graph_cache=3", "paths.output_dir=unused"])
-    net = hydra.utils.instantiate(cfg.model).net
-    steps = net.look_ahead.runner(net.decoder, SimpleNamespace(is_cuda=True))
+    module = hydra.utils.instantiate(cfg.model)
+    steps = module.look_ahead.runner(module.net.decoder, SimpleNamespace(is_cuda=True))
     assert isinstance(steps, GraphedSteps) and steps.max_graphs == 3
 
 

@@ -10,6 +10,7 @@ from gesture.decoding import build_decoding
 from gesture.decoding.build import build_stepper
 from gesture.decoding.cuda_graphs import GraphedDecoding
 from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import decode
 from gesture.decoding.int8_step import Int8FrameStepper, full_range_is_exact, int8_engine_available
 from gesture.decoding.lstm_state import StepState, to_lstm_state, to_step_state
 from gesture.model.decoder import LSTMDecoder
@@ -169,7 +170,10 @@ def test_graphed_blocks_run_eagerly_equal_plain_decoding(frames: int) -> None:
         encoding = net.encode(torch.randn(batch, length, 6))
         start = torch.randn(batch, 10)
         torch.testing.assert_close(
-            runner.decode(encoding, start), net.decode(encoding, start), atol=1e-6, rtol=1e-5
+            runner.decode(encoding, start),
+            decode(FrameStepper(net.decoder), encoding, start),
+            atol=1e-6,
+            rtol=1e-5,
         )
     assert sorted(runner.steps.blocks) == [(2, frames), (3, frames)]
 
@@ -184,7 +188,7 @@ def test_cuda_graph_frames_are_ignored_off_cuda() -> None:
     decoding = build_decoding(net, "float32", cuda_graph_frames=16)
     assert not isinstance(getattr(decoding, "__self__", None), GraphedDecoding)
     encoding, start = net.encode(torch.randn(1, 20, 6)), torch.zeros(1, 10)
-    torch.testing.assert_close(decoding(encoding, start), net.decode(encoding, start))
+    torch.testing.assert_close(decoding(encoding, start), decode(FrameStepper(net.decoder), encoding, start))
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
@@ -194,7 +198,8 @@ def test_cuda_graph_decoding_equals_plain_decoding_on_cuda() -> None:
     assert isinstance(decoding.__self__, GraphedDecoding)
     encoding = net.encode(torch.randn(2, 45, 6, device="cuda"))
     start = torch.randn(2, 10, device="cuda")
-    torch.testing.assert_close(decoding(encoding, start), net.decode(encoding, start), atol=1e-4, rtol=1e-4)
+    plain = decode(FrameStepper(net.decoder), encoding, start)
+    torch.testing.assert_close(decoding(encoding, start), plain, atol=1e-4, rtol=1e-4)
 
 
 @pytest.mark.parametrize("weights", ["float32", pytest.param("int8", marks=needs_int8)])

@@ -7,9 +7,11 @@ import pytest
 import torch
 
 from experiments.configs import paper_net
+from gesture.decoding import build_decoding
 from gesture.decoding.cuda_graphs import GraphedSteps
 from gesture.decoding.float_step import FrameStepper
-from gesture.decoding.frame_loop import EagerSteps
+from gesture.decoding.frame_loop import EagerSteps, decode
+from gesture.decoding.look_ahead import LookAheadSteps
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
 from gesture.model.seq2seq import (
@@ -147,7 +149,9 @@ def test_curriculum_forward_equals_frame_by_frame_stepping(conditioning: str, p:
     pattern = pattern_of(29, p, q)
     teacher_mask = pattern[None].expand(3, 29)
     start = torch.randn(3, 7, generator=torch.Generator().manual_seed(9))
-    fast, fast_grads = outputs_and_gradients(net, lambda: net(audio, poses, padding, teacher_mask, start))
+    fast, fast_grads = outputs_and_gradients(
+        net, lambda: net(audio, poses, padding, teacher_mask, start, LookAheadSteps())
+    )
     naive, naive_grads = outputs_and_gradients(
         net, lambda: reference_forward(net, audio, poses, padding, pattern, start)
     )
@@ -161,7 +165,7 @@ def test_self_fed_frames_change_what_follows_them() -> None:
     audio, poses, padding = batch()
     teacher = net(audio, poses, padding, None)
     pattern = pattern_of(29, 3, 4)
-    curriculum = net(audio, poses, padding, pattern[None].expand(3, 29))
+    curriculum = net(audio, poses, padding, pattern[None].expand(3, 29), look_ahead=LookAheadSteps())
     first_self_fed = 1  # frame 0 is fed the start pose either way
     torch.testing.assert_close(curriculum[:, :first_self_fed], teacher[:, :first_self_fed])
     assert not torch.allclose(curriculum[:, first_self_fed:], teacher[:, first_self_fed:])
@@ -173,7 +177,7 @@ def test_curriculum_forward_with_dropout_uses_the_encoder_once() -> None:
     audio, poses, padding = batch()
     pattern = pattern_of(29, 2, 3)
     torch.manual_seed(5)
-    fast = net(audio, poses, padding, pattern[None].expand(3, 29))
+    fast = net(audio, poses, padding, pattern[None].expand(3, 29), look_ahead=LookAheadSteps())
     torch.manual_seed(5)
     naive = reference_forward(net, audio, poses, padding, pattern, torch.zeros(3, 7))
     torch.testing.assert_close(fast, naive, atol=1e-5, rtol=0)
@@ -204,14 +208,22 @@ def test_bad_inputs_are_refused(change, message: str) -> None:
         net(audio, poses, padding)
 
 
+def test_self_fed_frames_need_a_look_ahead() -> None:
+    audio, poses, padding = batch()
+    with pytest.raises(ValueError, match="needs a look_ahead"):
+        small_net()(audio, poses, padding, pattern_of(29, 2, 2)[None].expand(3, 29))
+
+
 def test_generate_equals_the_naive_free_running_loop() -> None:
     net = small_net().eval()
     audio, poses, padding = batch()
     start = torch.randn(3, 7, generator=torch.Generator().manual_seed(4))
-    generated = net.generate(audio, start, padding)
+    generated = net.generate(audio, start, build_decoding(net), padding)
     with torch.no_grad():
         naive = reference_forward(net, audio, poses, padding, torch.zeros(29, dtype=torch.bool), start)
-        self_fed_forward = net(audio, poses, padding, torch.zeros(3, 29, dtype=torch.bool), start)
+        self_fed_forward = net(
+            audio, poses, padding, torch.zeros(3, 29, dtype=torch.bool), start, LookAheadSteps()
+        )
     torch.testing.assert_close(generated, naive, atol=1e-5, rtol=0)
     torch.testing.assert_close(generated, self_fed_forward, atol=1e-5, rtol=0)
 
@@ -235,7 +247,7 @@ def test_long_inputs_are_windowed_for_the_encoder_and_continuous_for_the_decoder
             upper = torch.maximum(z[:, next_first - first :], z_next[:, : last - next_first]) + 1e-6
             assert bool(((mixed >= lower) & (mixed <= upper)).all())
         naive = reference_decode(net, encoding, None, torch.zeros(frames, dtype=torch.bool), start)
-    generated = net.generate(audio, start)
+    generated = net.generate(audio, start, build_decoding(net))
     assert generated.shape == (2, frames, 7)
     torch.testing.assert_close(generated, naive, atol=1e-5, rtol=0)
     with torch.no_grad():
@@ -262,9 +274,12 @@ def test_a_sequence_padded_into_a_batch_longer_than_the_window_is_encoded_as_alo
             masked_l1(batched[1:], poses[1:], padding[1:]), masked_l1(net(*alone), alone[1], alone[2])
         )
         torch.testing.assert_close(net.encode(audio, padding)[0], net.encode(audio[:1])[0])
-    generated = net.generate(audio, torch.zeros(2, 7), padding)
+    generated = net.generate(audio, torch.zeros(2, 7), build_decoding(net), padding)
     torch.testing.assert_close(
-        generated[1, :length], net.generate(alone[0], torch.zeros(1, 7))[0], atol=1e-6, rtol=0
+        generated[1, :length],
+        net.generate(alone[0], torch.zeros(1, 7), build_decoding(net))[0],
+        atol=1e-6,
+        rtol=0,
     )
     assert torch.isfinite(generated).all()
 
@@ -363,16 +378,16 @@ def test_curriculum_forward_and_decoding_run_under_mixed_precision() -> None:
     net = small_net().eval()
     audio, poses, padding = batch()
     mask = pattern_of(29, 4, 3)[None].expand(3, 29)
-    reference = net(audio, poses, padding, mask).detach()
+    reference = net(audio, poses, padding, mask, look_ahead=LookAheadSteps()).detach()
     encoding, start = net.encode(audio).detach(), torch.zeros(3, 7)
     with torch.autocast("cpu", dtype=torch.bfloat16):
-        mixed = net(audio, poses, padding, mask)
-        decoded = net.decode(encoding, start)
+        mixed = net(audio, poses, padding, mask, look_ahead=LookAheadSteps())
+        decoded = decode(FrameStepper(net.decoder), encoding, start)
     assert mixed.dtype == torch.bfloat16
     assert float((mixed.detach().float() - reference).norm() / reference.norm()) < 0.05
     mixed.float().abs().mean().backward()
     assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.decoder.parameters())
-    torch.testing.assert_close(decoded, net.decode(encoding, start), atol=0, rtol=0)
+    torch.testing.assert_close(decoded, decode(FrameStepper(net.decoder), encoding, start), atol=0, rtol=0)
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
@@ -380,9 +395,9 @@ def test_cuda_graph_look_ahead_equals_eager_look_ahead_on_cuda() -> None:
     net = small_net().cuda().eval()
     audio, poses, padding = (t.cuda() for t in batch())
     mask = pattern_of(29, 4, 3).cuda()[None].expand(3, 29)
-    graphed = net(audio, poses, padding, mask)
-    net.look_ahead.cuda_graphs = False
-    torch.testing.assert_close(graphed, net(audio, poses, padding, mask), atol=1e-4, rtol=1e-4)
+    graphed = net(audio, poses, padding, mask, look_ahead=LookAheadSteps())
+    eager = net(audio, poses, padding, mask, look_ahead=LookAheadSteps(cuda_graphs=False))
+    torch.testing.assert_close(graphed, eager, atol=1e-4, rtol=1e-4)
 
 
 def test_net_settings_are_checked() -> None:

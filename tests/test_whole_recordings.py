@@ -17,6 +17,9 @@ from hydra.errors import InstantiationException
 from gesture.checkpoint import read_checkpoint
 from gesture.config import compose_config
 from gesture.data.crops import CropBatchSampler, crop_count, crop_starts
+from gesture.decoding import build_decoding
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import decode
 from gesture.errors import InputError
 from gesture.generate import generate
 from gesture.model.seq2seq import HybridSeq2Seq
@@ -121,11 +124,11 @@ def test_the_pre_roll_steps_on_the_first_encoding_and_drops_those_poses():
     start = torch.zeros(2, net.decoder.pose_dim)
     encoding = net.encode(audio)
     prerolled = torch.cat([encoding[:, :1].expand(-1, 6, -1), encoding], dim=1)
-    expected = plain.decode(prerolled, start)[:, 6:]
-    generated = net.generate(audio, start)
+    expected = decode(FrameStepper(plain.decoder), prerolled, start)[:, 6:]
+    generated = net.generate(audio, start, build_decoding(net))
     assert generated.shape == (2, 50, net.decoder.pose_dim)
     torch.testing.assert_close(generated, expected, atol=0, rtol=0)
-    assert not torch.allclose(generated, plain.generate(audio, start))
+    assert not torch.allclose(generated, plain.generate(audio, start, build_decoding(plain)))
 
 
 @pytest.mark.parametrize("frames", [1, 299, 300, 301, 600, 1800, 1801, 5000])

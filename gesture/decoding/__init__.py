@@ -3,8 +3,8 @@
 `lstm_state` (the two layouts of the LSTM state), `float_step` and `int8_step` (the frame
 steppers), `frame_loop` (the one per-frame loop and free-running decoding), `cuda_graphs` (that
 loop recorded as CUDA graphs), `look_ahead` (the runner of training's self-fed steps) and `build`
-(the decoding function `gesture.generator` calls). It reads a decoder through `float_step.StepDecoder` and
-imports nothing of `gesture.model`.
+(the decoding function `gesture.generator` calls). It reads a decoder through `float_step.StepDecoder`;
+of `gesture.model` it takes only the types of what it exchanges with the net (`LSTMState`, `Decoding`).
 """
 
 from gesture.decoding.build import DECODER_WEIGHTS, Decoding, build_decoding

@@ -12,21 +12,16 @@ The stepper is built once, so repeated calls do not copy the weights again.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import partial
 from typing import Protocol
-
-import torch
 
 from gesture.decoding.cuda_graphs import GraphedDecoding
 from gesture.decoding.float_step import FrameStepper, StepDecoder
 from gesture.decoding.frame_loop import decode
 from gesture.decoding.int8_step import Int8FrameStepper
+from gesture.model.seq2seq import Decoding
 
 DECODER_WEIGHTS: tuple[str, ...] = ("float32", "int8")
-
-Decoding = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-"""`(encoding (B, T, model_dim), start_pose (B, pose_dim)) -> poses (B, T, pose_dim)`, no gradients."""
 
 
 class DecodingNet(Protocol):

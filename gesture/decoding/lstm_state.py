@@ -1,11 +1,11 @@
-"""The decoder's LSTM state in two layouts: `nn.LSTM`'s, and the frame steppers' per-layer columns."""
+"""The decoder's LSTM state in two layouts: `nn.LSTM`'s (`gesture.model.decoder.LSTMState`), and the frame
+steppers' per-layer columns."""
 
 from __future__ import annotations
 
 import torch
 
-LSTMState = tuple[torch.Tensor, torch.Tensor]
-"""`(h, c)`, each `(num_layers, B, hidden_size)`, as `nn.LSTM` takes and returns it."""
+from gesture.model.decoder import LSTMState
 
 StepState = tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, ...]]
 """A stepper's LSTM state: the hidden states of layers 0.. and their cell states, each a column

@@ -14,9 +14,10 @@ from typing import Literal
 import torch
 from torch import nn
 
-from gesture.decoding.lstm_state import LSTMState
-
 log = logging.getLogger(__name__)
+
+LSTMState = tuple[torch.Tensor, torch.Tensor]
+"""`(h, c)`, each `(num_layers, B, hidden_size)`, as `nn.LSTM` takes and returns it."""
 
 Conditioning = Literal["concat", "add"]
 CONDITIONINGS: tuple[str, ...] = ("concat", "add")

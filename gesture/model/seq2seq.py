@@ -3,29 +3,43 @@
 Training (`forward`) feeds the decoder, at frame t, the pose of frame t-1: the ground truth where
 the teacher mask says so, else the model's own prediction, detached (the Dance Revolution
 curriculum). Inference (`generate`) feeds back its own predictions throughout, over any length.
-
-How `forward` stays exact and fast under a curriculum: self-fed inputs are detached, so they are
-constants to autograd and the result is the fused teacher-forced computation run on an input
-sequence in which the self-fed frames hold predicted poses. Those predictions are found first in a
-no-grad pass (each teacher-forced span, with the self-fed frame before it, in one fused LSTM call;
-the other self-fed frames one at a time by the fast-decoding engine, `gesture.decoding`, on CUDA as
-CUDA graph replays), then the whole sequence runs through one fused LSTM call with gradients.
-Outputs and gradients equal frame-by-frame stepping with detached feedback up to float rounding
-(tests/test_model_seq2seq.py checks 1e-5).
+The one-frame steps of both (the curriculum's look-ahead, free-running decoding) come from the
+caller, from the fast-decoding engine `gesture.decoding`; the net itself is plain `nn.Module`s.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, Protocol
+
 import torch
 from torch import nn
 
-from gesture.decoding.cuda_graphs import GraphedSteps
-from gesture.decoding.float_step import FrameStepper
-from gesture.decoding.frame_loop import EagerSteps, decode
-from gesture.decoding.look_ahead import LookAheadSteps
 from gesture.model.banded import encode_banded
-from gesture.model.decoder import LSTMDecoder
+from gesture.model.decoder import LSTMDecoder, LSTMState
 from gesture.model.encoder import TransformerEncoder
+
+Decoding = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+"""Free-running decoding: `(encoding (B, T, model_dim), start_pose (B, pose_dim)) -> poses (B, T,
+pose_dim)`, no gradients (`gesture.decoding.build_decoding`)."""
+
+
+class SelfFedSteps(Protocol):
+    """Runs of self-fed decoder steps (`gesture.decoding`'s `EagerSteps`, `GraphedSteps`):
+    `stepper.encoder_gates(encoding (B, T, model_dim)) -> (B, T, 4H)`, then `run(gates (B, n, 4H),
+    start_pose (B, pose_dim), state) -> (poses (B, n, pose_dim), state after the last step)`."""
+
+    stepper: Any
+
+    def run(
+        self, gates: torch.Tensor, start_pose: torch.Tensor, state: LSTMState
+    ) -> tuple[torch.Tensor, LSTMState]: ...
+
+
+class LookAhead(Protocol):
+    """Picks the runner of a forward's self-fed steps (`gesture.decoding.look_ahead.LookAheadSteps`)."""
+
+    def runner(self, decoder: LSTMDecoder, encoding: torch.Tensor) -> SelfFedSteps: ...
 
 
 def prediction_segments(pattern: torch.Tensor) -> list[tuple[int, int]]:
@@ -92,11 +106,9 @@ class HybridSeq2Seq(nn.Module):
     `encoder_window` is the longest input the encoder sees at once (the longest training
     sentence, in frames); longer inputs are encoded in windows overlapping by `encoder_overlap`
     frames (see `encoder_windows`). The start pose fed at frame 0 defaults to zeros, the mean pose
-    in standardised feature space. With `cuda_graph_look_ahead`, on CUDA the curriculum's runs of
-    self-fed steps replay CUDA graphs, at most `cuda_graph_cache` of them (None: no bound); the
-    engine's `LookAheadSteps` (`look_ahead`) holds them. Free-running decoding first runs
-    `preroll_frames` steps fed the first frame's encoding and throws their poses away
-    (`with_preroll`), so that the decoder state has settled when frame 0 is decoded.
+    in standardised feature space. Free-running decoding first runs `preroll_frames` steps fed the
+    first frame's encoding and throws their poses away (`with_preroll`), so that the decoder state
+    has settled when frame 0 is decoded. ValueError for settings that do not fit together.
     """
 
     def __init__(
@@ -105,8 +117,6 @@ class HybridSeq2Seq(nn.Module):
         decoder: LSTMDecoder,
         encoder_window: int,
         encoder_overlap: int,
-        cuda_graph_look_ahead: bool = True,
-        cuda_graph_cache: int | None = None,
         preroll_frames: int = 0,
     ) -> None:
         super().__init__()
@@ -130,7 +140,6 @@ class HybridSeq2Seq(nn.Module):
         self.encoder_window = encoder_window
         self.encoder_overlap = encoder_overlap
         self.preroll_frames = preroll_frames
-        self.look_ahead = LookAheadSteps(cuda_graph_look_ahead, cuda_graph_cache, "model.cuda_graph_cache")
 
     def forward(
         self,
@@ -139,6 +148,7 @@ class HybridSeq2Seq(nn.Module):
         padding_mask: torch.Tensor,
         teacher_mask: torch.Tensor | None = None,
         start_pose: torch.Tensor | None = None,
+        look_ahead: LookAhead | None = None,
     ) -> torch.Tensor:
         """Training pass: `audio (B, T, audio_dim)`, ground-truth `poses (B, T, pose_dim)`,
         `padding_mask (B, T)` bool True = padding, `teacher_mask (B, T)` bool or None,
@@ -148,8 +158,12 @@ class HybridSeq2Seq(nn.Module):
         model's own prediction for frame t-1, detached; at t = 0 it is the start pose. The mask must
         be the same for every sequence of the batch (the curriculum pattern); None means all True.
         It is only read on the host, to plan the look-ahead: given on the CPU (as `GestureModule`
-        gives it), no check of it waits for the GPU. Inputs longer than `encoder_window` are
-        encoded in windows, as in `generate`. Predictions at padding frames are unspecified.
+        gives it), no check of it waits for the GPU. The self-fed predictions are found first without
+        gradients (`_with_self_fed_poses`, its stepped runs by `look_ahead`'s runner, needed when the
+        mask has self-fed frames), then the whole sequence runs in one fused LSTM call: outputs and
+        gradients equal frame-by-frame stepping up to float rounding. Inputs longer than
+        `encoder_window` are encoded in windows, as in `generate`. Predictions at padding frames are
+        unspecified. ValueError for inputs of other shapes or dtypes.
         """
         teacher_mask = None if teacher_mask is None else teacher_mask.cpu()
         self._check_batch(audio, poses, padding_mask, teacher_mask, start_pose)
@@ -157,8 +171,11 @@ class HybridSeq2Seq(nn.Module):
         start = poses.new_zeros(poses.shape[0], poses.shape[2]) if start_pose is None else start_pose
         previous = torch.cat([start[:, None], poses[:, :-1]], dim=1)
         if teacher_mask is not None and not bool(teacher_mask[0, 1:].all()):
+            if look_ahead is None:
+                raise ValueError("forward: a teacher_mask with self-fed frames needs a look_ahead")
             with torch.no_grad():
-                previous = self._with_self_fed_poses(previous, encoding.detach(), teacher_mask[0])
+                steps = look_ahead.runner(self.decoder, encoding)
+                previous = self._with_self_fed_poses(previous, encoding.detach(), teacher_mask[0], steps)
         predicted, _ = self.decoder.run(previous, encoding, self.decoder.initial_state(poses.shape[0], poses))
         return predicted
 
@@ -167,18 +184,17 @@ class HybridSeq2Seq(nn.Module):
         previous: torch.Tensor,
         encoding: torch.Tensor,
         pattern: torch.Tensor,
-        steps: EagerSteps | GraphedSteps | None = None,
+        steps: SelfFedSteps,
     ) -> torch.Tensor:
         """Decoder inputs `(B, T, pose_dim)` with every self-fed frame t (`pattern[t]` False, t > 0)
         replaced by the model's prediction for frame t-1. Call without gradients.
 
         Walks `look_ahead_runs(pattern)`: a range of several frames (a teacher-forced span and the
-        self-fed frame before it) is one fused LSTM call, a run of self-fed frames goes to `steps`
-        (None: `look_ahead`'s runner). Frames from the last self-fed one on are not needed and not run.
+        self-fed frame before it) is one fused LSTM call, a run of self-fed frames goes to `steps`.
+        Frames from the last self-fed one on are not needed and not run.
         """
         previous = previous.clone()
         runs = look_ahead_runs(pattern)
-        steps = self.look_ahead.runner(self.decoder, encoding) if steps is None else steps
         encoder_gates = steps.stepper.encoder_gates(encoding[:, : runs[-1][1]])
         state = self.decoder.initial_state(previous.shape[0], previous)
         for start, stop, stepped in runs:
@@ -236,17 +252,22 @@ class HybridSeq2Seq(nn.Module):
 
     @torch.no_grad()
     def generate(
-        self, audio: torch.Tensor, start_pose: torch.Tensor, padding_mask: torch.Tensor | None = None
+        self,
+        audio: torch.Tensor,
+        start_pose: torch.Tensor,
+        decoding: Decoding,
+        padding_mask: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Fully autoregressive inference: `audio (B, T, audio_dim)` of any T, `start_pose
         (B, pose_dim)`, `padding_mask (B, T)` bool or None -> poses `(B, T, pose_dim)`.
 
         One decoder state runs across the whole input (no resets at encoder windows), after the
-        pre-roll (`with_preroll`). Dropout acts unless the caller puts the net in eval mode.
+        pre-roll (`with_preroll`), decoded by `decoding` (e.g. `gesture.decoding.build_decoding(net)`).
+        Dropout acts unless the caller puts the net in eval mode. ValueError for inputs of other shapes.
         """
         self._check_audio(audio, "generate")
         self._check_pose(start_pose, audio.shape[0], "start_pose", "generate")
-        poses = self.decode(self.with_preroll(self.encode(audio, padding_mask)), start_pose)
+        poses = decoding(self.with_preroll(self.encode(audio, padding_mask)), start_pose)
         return poses[:, self.preroll_frames :]
 
     def with_preroll(self, encoding: torch.Tensor) -> torch.Tensor:
@@ -257,25 +278,6 @@ class HybridSeq2Seq(nn.Module):
             return encoding
         first = encoding[:, :1].expand(-1, self.preroll_frames, -1)
         return torch.cat([first, encoding], dim=1)
-
-    @torch.no_grad()
-    def decode(
-        self,
-        encoding: torch.Tensor,
-        start_pose: torch.Tensor,
-        stepper: FrameStepper | None = None,
-        chunk_frames: int = 256,
-    ) -> torch.Tensor:
-        """The autoregressive loop of `generate`: `encoding (B, T, model_dim)` (from `encode`, e.g.
-        of several files padded together), `start_pose (B, pose_dim)` -> poses `(B, T, pose_dim)`.
-
-        `stepper` runs the frames: a `FrameStepper` of this net's decoder (or a subclass, e.g. the
-        int8 one), built once by a caller that decodes many inputs; None builds a float32 one.
-        It is the engine's `gesture.decoding.frame_loop.decode`, `chunk_frames` frames of gates at a time.
-        """
-        return decode(
-            FrameStepper(self.decoder) if stepper is None else stepper, encoding, start_pose, chunk_frames
-        )
 
     def _check_audio(self, audio: torch.Tensor, method: str) -> None:
         if audio.dim() != 3 or audio.shape[1] == 0 or audio.shape[2] != self.encoder.audio_dim:

@@ -16,6 +16,8 @@ import torch
 from torchmetrics import MeanMetric
 
 from gesture.checkpoint import ENTRY, STATISTICS, write_payload
+from gesture.decoding import build_decoding
+from gesture.decoding.look_ahead import LookAheadSteps
 from gesture.errors import InputError
 from gesture.model.decoder import LSTMDecoder
 from gesture.model.encoder import TransformerEncoder
@@ -88,15 +90,8 @@ class GestureModule(L.LightningModule):
         preroll_frames: int = 0,
     ):
         super().__init__()
-        self.net = HybridSeq2Seq(
-            encoder,
-            decoder,
-            encoder_window,
-            encoder_overlap,
-            cuda_graph_look_ahead,
-            cuda_graph_cache,
-            preroll_frames,
-        )
+        self.net = HybridSeq2Seq(encoder, decoder, encoder_window, encoder_overlap, preroll_frames)
+        self.look_ahead = LookAheadSteps(cuda_graph_look_ahead, cuda_graph_cache, "model.cuda_graph_cache")
         self.float32_precision = check_float32_precision(float32_precision)
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
@@ -192,6 +187,7 @@ class GestureModule(L.LightningModule):
             batch["padding_mask"],
             self.teacher_mask(batch),
             batch["start_pose"],
+            self.look_ahead,
         )
         loss = masked_l1(prediction, batch["poses"], batch["padding_mask"])
         self._log_loss("train/loss", loss, batch["padding_mask"], on_step=True, prog_bar=True)
@@ -260,7 +256,7 @@ class GestureModule(L.LightningModule):
         """Free-running standardised poses (B, T, pose_dim) from standardised audio (B, T, audio_dim),
         starting from the training mean pose (zero in standardised units)."""
         start = audio.new_zeros((audio.shape[0], self.pose_dim))
-        return self.net.generate(audio, start, padding_mask)
+        return self.net.generate(audio, start, build_decoding(self.net), padding_mask)
 
     def on_validation_epoch_end(self) -> None:
         """The whole-recording scores (`val/recording_l1`, `val/recording_joint_cm`) of the
