@@ -3,7 +3,7 @@
 Demo datasets (`python -m gesture.synthetic output=OUT minutes=M seed=0`) of `SIZES_MIN` minutes of
 training audio (modest sizes: the benchmark machine has 2 cores, often shared), with the GENEA 2022
 data settings (`+experiment=genea22`). Each measurement runs in a fresh process and times only the
-data calls: cold = `prepare_data()` + `setup("fit")` on an empty cache (features computed by
+data calls: cold = `setup("fit")` (`prepare_data` first) on an empty cache (features computed by
 `data.cache_workers` processes, one per core; the fastest of `COLD_RUNS`, and its CPU seconds,
 which other jobs on the cores do not change), warm = the same on the filled cache, epoch = a warm
 setup, then one epoch of the train loader with `data.num_workers=2`. Memory is read from /proc every
@@ -76,8 +76,7 @@ def measure(phase: str, root: Path, cache: Path) -> dict:
 
     datamodule = hydra.utils.instantiate(data_config(root, cache, 2 if phase == "epoch" else 0))
     start, cpu_start = time.perf_counter(), cpu_seconds()
-    datamodule.prepare_data()
-    datamodule.setup("fit")
+    datamodule.setup("fit")  # without a Trainer, it prepares the data first
     result = {"setup_s": time.perf_counter() - start, "setup_cpu_s": cpu_seconds() - cpu_start}
     if phase == "epoch":
         start = time.perf_counter()

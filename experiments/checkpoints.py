@@ -9,6 +9,8 @@ import hydra
 import numpy as np
 import torch
 
+from gesture.checkpoint import write_payload
+from gesture.data.batching import Normalisation
 from gesture.motion import GENEA_56, Motion, format_bvh, to_pose_features
 
 
@@ -21,18 +23,20 @@ def random_checkpoint(
     pose_std: float = 0.05,
 ) -> Path:
     """Write a checkpoint of the module of a resolved run `config` (`{"model": ..., "data": ...}`)
-    with random weights (seed 0), as `GestureModule.on_save_checkpoint` writes it: the skeleton
+    with random weights (seed 0), in the format `GestureModule.on_save_checkpoint` writes: the skeleton
     `template` (its first frame the mean pose), the audio mean and std (arrays or one value for
     every column) and `pose_std` for every pose column; `edit` is applied before saving."""
     torch.manual_seed(0)
     module = hydra.utils.instantiate(config["model"])
-    module.audio_mean.copy_(torch.as_tensor(audio_stats[0]))
-    module.audio_std.copy_(torch.as_tensor(audio_stats[1]))
-    module.pose_mean.copy_(torch.from_numpy(to_pose_features(template, GENEA_56)[0]))
-    module.pose_std.fill_(pose_std)
-    module.pose_joints, module.template_bvh, module.run_config = list(GENEA_56), format_bvh(template), config
+    pose_dim, audio_dim = module.net.decoder.pose_dim, module.net.encoder.audio_dim
+    normalisation = Normalisation(
+        audio_mean=np.broadcast_to(np.float32(audio_stats[0]), audio_dim).copy(),
+        audio_std=np.broadcast_to(np.float32(audio_stats[1]), audio_dim).copy(),
+        pose_mean=to_pose_features(template, GENEA_56)[0],
+        pose_std=np.full(pose_dim, pose_std, dtype=np.float32),
+    )
     checkpoint = {"state_dict": module.state_dict(), "epoch": 0}
-    module.on_save_checkpoint(checkpoint)
+    write_payload(checkpoint, normalisation, GENEA_56, format_bvh(template), config)
     if edit is not None:
         edit(checkpoint)
     torch.save(checkpoint, path)

@@ -104,7 +104,6 @@ def demo_datamodule():
     """The demo DataModule (sentences), set up: its val/test recordings and sentences."""
     cfg = compose_config("train", ["+experiment=demo", "paths.output_dir=unused"])
     datamodule = hydra.utils.instantiate(cfg.data)
-    datamodule.prepare_data()
     datamodule.setup("fit")
     return datamodule
 

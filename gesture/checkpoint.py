@@ -1,27 +1,36 @@
-"""The checkpoint format: what training writes besides the weights, and reading it back, checked.
+"""The checkpoint format: what training writes besides the weights, reading it back and checking it,
+bringing older checkpoints to the current format, and which checkpoint a resumed fit starts from.
 
 A checkpoint is Lightning's dict plus `checkpoint["gesture"]` (docs/CONTRACTS.md): the format
 version, the four normalisation statistics, the pose-joint list, a one-frame template BVH and the
 resolved run config, whose `model` part builds the whole trained module. Checkpoints are read with
 `weights_only=True` (no code runs while loading). Every problem is an InputError naming the file.
+The Lightning callbacks that add to a checkpoint live in `gesture.training.checkpointing` and
+`gesture.training.checkpoint_io` (run configs name them by `_target_`).
 """
 
 from __future__ import annotations
 
+import logging
 import pickle
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
+import numpy as np
 import torch
+from omegaconf import DictConfig
 
-from gesture.config import updated_run_config
+from gesture.config import MOVED_KEYS
+from gesture.data.batching import Normalisation
 from gesture.errors import InputError
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, parse_bvh, to_pose_features
 from gesture.motion.representation import FEATURES_PER_JOINT
+
+log = logging.getLogger(__name__)
 
 CHECKPOINT_FORMAT_VERSION = 1
 ENTRY = "gesture"
@@ -31,6 +40,12 @@ STATISTICS = ("pose_mean", "pose_std", "audio_mean", "audio_std")
 OLD_TOP_DB = 80.0
 """`data.audio.top_db` of a checkpoint whose config lacks it: written before conf/data stated the
 log-mel floor, its features were floored at librosa's default, 80 dB below the loudest frame."""
+MOVED_TARGETS = {"gesture.data.demo.ensure_demo_dataset": "gesture.synthetic.dataset.ensure_demo_dataset"}
+"""`_target_`s that moved: old name -> the name now (the old one still imports)."""
+NET_TARGET = {"_target_": "gesture.model.seq2seq.HybridSeq2Seq", "_partial_": True}
+"""`model.net` of a run config written before conf/model named the net's class."""
+COMPARED_SECTIONS = ("model", "data")
+"""The settings a resume compares between the checkpoint's config and the run's."""
 
 # Errors torch.load raises for files that are not (whole) checkpoints.
 _UNREADABLE_CHECKPOINT = (
@@ -42,28 +57,61 @@ _UNREADABLE_CHECKPOINT = (
     zipfile.BadZipFile,
 )
 
+# ----- write ---------------------------------------------------------------------------------------
+
 
 def write_payload(
     checkpoint: dict,
-    statistics: Mapping[str, torch.Tensor],
-    pose_joints: Sequence[str] | None,
-    template_bvh: str | None,
+    normalisation: Normalisation,
+    pose_joints: Sequence[str],
+    template_bvh: str,
     config: dict,
 ) -> None:
-    """Put the "gesture" entry into a checkpoint being saved: `statistics` (the `STATISTICS`, copied
-    to the CPU), the pose-joint list, the template BVH text and the resolved run config."""
+    """Put the "gesture" entry into a checkpoint being saved: the `STATISTICS` of `normalisation`
+    (float32 CPU tensors), the pose-joint list, the template BVH text and the resolved run config."""
     checkpoint[ENTRY] = {
         "format_version": CHECKPOINT_FORMAT_VERSION,
-        **{name: statistics[name].detach().cpu() for name in STATISTICS},
-        "pose_joints": list(pose_joints or []),
-        "template_bvh": template_bvh or "",
+        **{name: torch.tensor(getattr(normalisation, name)) for name in STATISTICS},
+        "pose_joints": list(pose_joints),
+        "template_bvh": template_bvh,
         "config": config,
     }
 
 
-def saved_config(checkpoint: dict) -> dict:
-    """The resolved run config a loaded checkpoint was written with ({} when it holds none)."""
-    return updated_run_config(checkpoint.get(ENTRY, {}).get("config") or {})
+# ----- migrate -------------------------------------------------------------------------------------
+
+
+def updated_run_config(config: dict) -> dict:
+    """A resolved run config (as a checkpoint carries it) in the current form: without the
+    `MOVED_KEYS` (dropped), with the moved `_target_`s under their new names, and with `model.net`."""
+    config = {**config}
+    for key in MOVED_KEYS:
+        section, _, leaf = key.rpartition(".")
+        if isinstance(config.get(section), dict) and leaf in config[section]:
+            config[section] = {k: v for k, v in config[section].items() if k != leaf}
+    if isinstance(config.get("model"), dict) and "net" not in config["model"]:
+        config["model"] = {"net": NET_TARGET, **config["model"]}
+    return _with_moved_targets(config)
+
+
+def _with_moved_targets(node: object) -> object:
+    """`node` (a config container) with every moved `_target_` under its new name."""
+    if isinstance(node, dict):
+        return {
+            key: MOVED_TARGETS.get(value, value) if key == "_target_" else _with_moved_targets(value)
+            for key, value in node.items()
+        }
+    return node
+
+
+def upgrade_state_dict(state: dict) -> None:
+    """Drop, in place, the `STATISTICS` buffers of a module state dict written when the module held
+    them (they are in the "gesture" entry too)."""
+    for name in STATISTICS:
+        state.pop(name, None)
+
+
+# ----- read ----------------------------------------------------------------------------------------
 
 
 def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
@@ -91,12 +139,27 @@ def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
     return checkpoint
 
 
-def entry(mapping: dict, key: str, kind: type, path: Path):
+def entry(mapping: dict, key: str, kind: type, path: Path | str):
     """`mapping[key]`, which must be a `kind`; InputError naming the checkpoint otherwise."""
     value = mapping.get(key)
     if not isinstance(value, kind):
         raise InputError(f"{path}: checkpoint entry {key!r} is missing or not a {kind.__name__}")
     return value
+
+
+def saved_config(checkpoint: dict) -> dict:
+    """The resolved run config a loaded checkpoint was written with ({} when it holds none), updated."""
+    return updated_run_config(checkpoint.get(ENTRY, {}).get("config") or {})
+
+
+def saved_data(checkpoint: dict) -> tuple[Normalisation, str]:
+    """The normalisation statistics (float32 arrays) and the template BVH text a checkpoint holds."""
+    extra = checkpoint[ENTRY]
+    statistics = {name: extra[name].cpu().numpy().astype(np.float32) for name in STATISTICS}
+    return Normalisation(**statistics), extra["template_bvh"]
+
+
+# ----- validate ------------------------------------------------------------------------------------
 
 
 def check_weights_fit(state: dict, module: torch.nn.Module, path: Path | str, purpose: str | None) -> None:
@@ -136,11 +199,13 @@ def check_checkpoint_fits(model: torch.nn.Module, ckpt_path: str, purpose: str) 
     `model` (a `GestureModule`; e.g. another pose width); `purpose` ("resume", "test") says what
     it was meant for."""
     content = read_checkpoint(Path(ckpt_path))
-    state = content.get("state_dict")
-    if not isinstance(state, dict):
-        raise InputError(f"{ckpt_path}: the checkpoint holds no state_dict")
+    state = entry(content, "state_dict", dict, ckpt_path)
+    upgrade_state_dict(state)
     check_weights_fit(state, model, ckpt_path, purpose)
     return content
+
+
+# ----- the trained net -----------------------------------------------------------------------------
 
 
 def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
@@ -159,6 +224,7 @@ def build_module(checkpoint: dict, path: Path) -> torch.nn.Module:
             f"{path}: the config's model builds a {type(module).__name__}, which holds no HybridSeq2Seq net (.net)"
         )
     state = entry(checkpoint, "state_dict", dict, path)
+    upgrade_state_dict(state)
     check_weights_fit(state, module, path, None)
     module.load_state_dict(state)
     return module
@@ -239,3 +305,80 @@ def _check_widths(
             raise InputError(
                 f"{path}: pose/audio width mismatch: {name} has width {found}, the net's is {expected}"
             )
+
+
+# ----- resume --------------------------------------------------------------------------------------
+
+
+def resolve_ckpt_path(cfg: DictConfig, multirun: bool) -> str | None:
+    """The checkpoint `cfg.ckpt_path` names: None, an existing file, or for `last` this run's own
+    latest checkpoint: `checkpoints/last.ckpt` in this run's folder when there is one (a sweep job
+    of a resumed sweep: job N resumes job N), else for a single run the newest
+    `runs/*/checkpoints/last.ckpt` of its experiment, for a sweep job `sweep_job_without_checkpoint`.
+    InputError when it names no checkpoint."""
+    if cfg.ckpt_path is None:
+        return None
+    if cfg.ckpt_path != "last":
+        path = Path(cfg.ckpt_path)
+        if not path.is_file():
+            raise InputError(f"ckpt_path={path}: no such checkpoint file")
+        return str(path)
+    own = Path(cfg.paths.output_dir) / "checkpoints" / "last.ckpt"
+    if own.is_file():
+        return str(own)
+    if multirun:
+        return sweep_job_without_checkpoint(Path(cfg.paths.output_dir))
+    runs = Path(cfg.paths.log_dir) / cfg.task_name / cfg.experiment_name / "runs"
+    candidates = sorted(runs.glob("*/checkpoints/last.ckpt"), key=lambda p: p.stat().st_mtime)
+    if not candidates:
+        raise InputError(f"ckpt_path=last: no last.ckpt under {runs}")
+    return str(candidates[-1])
+
+
+def sweep_job_without_checkpoint(job_dir: Path) -> None:
+    """None (this job starts from scratch, logged) when `ckpt_path=last` names no checkpoint for
+    sweep job folder `job_dir` but another job of its sweep (the folder above) has a last.ckpt;
+    InputError when none has, so the sweep is not one to resume."""
+    sweep = job_dir.parent
+    if not any(sweep.glob("*/checkpoints/last.ckpt")):
+        raise InputError(
+            f"ckpt_path=last in a sweep resumes each job from its own folder of the sweep named by "
+            f"hydra.sweep.dir, but no job of {sweep} has a checkpoints/last.ckpt: name the sweep to resume "
+            "with hydra.sweep.dir=<its multiruns/<time> folder>"
+        )
+    log.info(
+        "ckpt_path=last: %s has no checkpoints/last.ckpt (the sweep stopped before this job trained an "
+        "epoch): this job starts from scratch",
+        job_dir,
+    )
+
+
+def changed_settings(saved: object, current: object, prefix: str) -> list[str]:
+    """`key=current (checkpoint: saved)` for every leaf where two nested config dicts differ."""
+    if isinstance(saved, dict) and isinstance(current, dict):
+        return [
+            change
+            for key in sorted(saved.keys() | current.keys(), key=str)
+            for change in changed_settings(saved.get(key), current.get(key), f"{prefix}.{key}")
+        ]
+    return [] if saved == current else [f"{prefix}={current} (checkpoint: {saved})"]
+
+
+def warn_on_changed_settings(content: dict, run_config: dict, ckpt_path: str) -> None:
+    """Log a warning naming the `COMPARED_SECTIONS` settings in which `run_config` differs from the
+    config the checkpoint was written with (paths and run folders are expected to differ): the
+    optimizer state, learning rate included, comes from the checkpoint."""
+    saved = saved_config(content)
+    changes = [
+        change
+        for section in COMPARED_SECTIONS
+        for change in changed_settings(saved.get(section), run_config.get(section), section)
+        if not change.startswith(("data.root", "data.cache_dir"))
+    ]
+    if changes:
+        log.warning(
+            "resuming %s, whose settings differ from this run's: %s; the optimizer state (learning rate "
+            "included) comes from the checkpoint",
+            ckpt_path,
+            "; ".join(changes[:8]) + (f"; ... ({len(changes) - 8} more)" if len(changes) > 8 else ""),
+        )

@@ -1,6 +1,7 @@
 """Composing the project's Hydra configs (`conf/`) from code (tests, `gesture.demo`, notebooks),
 the resolvers the configs use (registered on import; every entry point imports this module through
-`gesture.cli`), and the config keys that moved, refused with the key that replaced them."""
+`gesture.cli`), and the config keys that moved, refused with the key that replaced them (a run
+config in a checkpoint drops them: `gesture.checkpoint.updated_run_config`)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,11 @@ from gesture.errors import InputError
 CHECKOUT_DIR = Path(__file__).resolve().parents[1]
 CONF_DIR = CHECKOUT_DIR / "conf"
 
-# Config keys that moved: old key -> the key that holds the setting now.
-MOVED_KEYS = {"model.free_run_sentences": "data.val_free_run_sentences"}
-# `_target_`s that moved: old name -> the name now (the old one still imports).
-MOVED_TARGETS = {"gesture.data.demo.ensure_demo_dataset": "gesture.synthetic.dataset.ensure_demo_dataset"}
+MOVED_KEYS = {
+    "model.free_run_sentences": "data.val_free_run_sentences",
+    "model.figure_joint": "callbacks.free_run_figure.joint",
+}
+"""Config keys that moved: old key -> the key that holds the setting now."""
 
 
 def frame_count(seconds: float, fps: float) -> int:
@@ -34,12 +36,28 @@ def joint_list(name: str) -> list[str]:
     return list(JOINT_SETS[name])
 
 
+def audio_width(n_mfcc: int) -> int:
+    """`${gesture.audio_width:N_MFCC}`: the width of the audio features (`gesture.audio.features`)."""
+    from gesture.audio.features import audio_width as width
+
+    return width(n_mfcc)
+
+
+def pose_width(joints: list[str] | None) -> int:
+    """`${gesture.pose_width:JOINTS}`: the width of the pose features of a joint list (null: GENEA_56)."""
+    from gesture.motion.representation import pose_width as width
+
+    return width(joints)
+
+
 # The resolvers of conf/: `${gesture.checkout:}` is the folder that holds the `gesture` package and
 # `conf/` (the repository checkout for a source install), whatever folder the command is run in.
 RESOLVERS = {
     "gesture.checkout": lambda: str(CHECKOUT_DIR),
     "gesture.frames": frame_count,
     "gesture.joints": joint_list,
+    "gesture.audio_width": audio_width,
+    "gesture.pose_width": pose_width,
 }
 for _name, _resolver in RESOLVERS.items():
     if not OmegaConf.has_resolver(_name):
@@ -63,28 +81,6 @@ def check_config_moved_keys(cfg: DictConfig) -> None:
         node = OmegaConf.select(cfg, section)
         if isinstance(node, DictConfig) and leaf in node:
             raise InputError(f"{key} (set in a config file) is no longer a setting: set {new_key} instead")
-
-
-def updated_run_config(config: dict) -> dict:
-    """A resolved run config (as a checkpoint carries it) without the keys that moved since it was
-    written (such a config holds each setting at its new key too, so nothing is lost) and with the
-    `_target_`s that moved under their new names."""
-    config = {**config}
-    for key in MOVED_KEYS:
-        section, _, leaf = key.rpartition(".")
-        if isinstance(config.get(section), dict) and leaf in config[section]:
-            config[section] = {k: v for k, v in config[section].items() if k != leaf}
-    return _with_moved_targets(config)
-
-
-def _with_moved_targets(node: object) -> object:
-    """`node` (a config container) with every moved `_target_` under its new name."""
-    if isinstance(node, dict):
-        return {
-            key: MOVED_TARGETS.get(value, value) if key == "_target_" else _with_moved_targets(value)
-            for key, value in node.items()
-        }
-    return node
 
 
 def compose_config(name: str, overrides: list[str]) -> DictConfig:

@@ -1,21 +1,12 @@
 """The generator: a trained checkpoint that turns speech into full-skeleton motion.
 
-`load_generator(checkpoint)` gives a `Generator` (the net in eval mode, the training statistics,
-the skeleton template and the feature settings, all read from the checkpoint by
-`gesture.checkpoint`). It generates fully autoregressively from the training mean pose over audio
-of any length: one decoder state runs through the whole file (after the net's pre-roll,
-`HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion.
-
-Speed: the per-frame loop is the cost (`gesture.decoding`: one-frame steps on a snapshot of
-the decoder's weights, built once per Generator); at batch 1 it is bounded by reading every decoder
-weight once per frame (about 90 MB at paper size), and batching files shares those reads.
-`decoder_weights="int8"` reads about 3x fewer bytes per frame on CPU, with results close to, not
-equal to, float32; on CUDA, `cuda_graph_frames` frame steps are replayed as one CUDA graph.
-
-Batches: each input is encoded on its own (its own encoder windows), then a batch of inputs is
-decoded together, padded to the longest and cut back. An input's motion depends on which inputs
-share its batch only through float rounding that differs with the batch size, which int8's
-quantization steps can carry further (experiments/compare_decoding.py measures both on every file).
+`load_generator(checkpoint)` gives a `Generator`: the net in eval mode, the training statistics,
+the skeleton template and the feature settings, all read from the checkpoint by `gesture.checkpoint`,
+and the decoding loop of `gesture.decoding`. It generates fully autoregressively from the training
+mean pose over audio of any length: one decoder state runs through the whole file (after the net's
+pre-roll, `HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion. Each
+input is encoded on its own (its own encoder windows); a batch of inputs is decoded together, padded
+to the longest and cut back, so an input's motion depends on its batch only through float rounding.
 """
 
 from __future__ import annotations

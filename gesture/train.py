@@ -1,8 +1,8 @@
 """`python -m gesture.train +experiment=NAME [overrides]`: compose the config, fit, report.
 
 Returns the best value of `optimized_metric` (the kept checkpoint's score) so that Hydra sweepers
-(e.g. Optuna) can optimise it. `ckpt_path` resolution: `gesture.training.resume`; whether a
-checkpoint fits the configured net: `gesture.checkpoint`.
+(e.g. Optuna) can optimise it. `ckpt_path` resolution, and whether a checkpoint fits the configured
+net: `gesture.checkpoint`.
 """
 
 from __future__ import annotations
@@ -21,18 +21,18 @@ from lightning.pytorch import Callback
 from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
-from gesture.checkpoint import check_checkpoint_fits
+from gesture.checkpoint import check_checkpoint_fits, resolve_ckpt_path, warn_on_changed_settings
 from gesture.cli import debug_requested, run_reporting_input_errors
 from gesture.config import check_config_moved_keys, check_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
 from gesture.hydra_extras import exit_if_plugin_missing
-from gesture.training.resume import resolve_ckpt_path, warn_on_changed_settings
+from gesture.training.figures import FreeRunFigure
 
 log = logging.getLogger(__name__)
 
-# Callbacks that write only to a logger: Lightning stops a fit that has them and no logger.
-LOGGER_CALLBACKS = (LearningRateMonitor, DeviceStatsMonitor)
+# Callbacks that write only to a logger (Lightning stops a fit that has the first two and no logger).
+LOGGER_CALLBACKS = (LearningRateMonitor, DeviceStatsMonitor, FreeRunFigure)
 
 
 def check_accelerator(accelerator: str | None, devices: object = None) -> None:
@@ -102,8 +102,8 @@ def best_score(trainer: L.Trainer, metric: str) -> float | None:
 
 
 def usable_callbacks(callbacks: list[Callback], has_logger: bool) -> list[Callback]:
-    """`callbacks` without those that write only to a logger (Lightning refuses them at the start of
-    training when there is none, e.g. `logger=none`), each one left out named in an info line."""
+    """`callbacks` without those that write only to a logger (`LOGGER_CALLBACKS`) when there is none
+    (e.g. `logger=none`), each one left out named in an info line."""
     if has_logger:
         return callbacks
     for callback in callbacks:
@@ -122,7 +122,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     datamodule = hydra.utils.instantiate(cfg.data, seed=cfg.seed)
     datamodule.check_root()
     if cfg.test:
-        check_test_split(datamodule.root, datamodule.splits.get("test"))
+        check_test_split(datamodule.root, datamodule.hparams.splits.get("test"))
     ckpt_path = resolve_ckpt_path(cfg, multirun)
     model = hydra.utils.instantiate(cfg.model)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)

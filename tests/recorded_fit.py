@@ -1,5 +1,5 @@
 """Real training runs for tests, recorded: which sentences each process sees in each batch, and
-whether the data is standardised with the statistics the module carries."""
+whether a resumed run's data is standardised with the statistics of the checkpoint it resumes."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ from pathlib import Path
 
 import lightning as L
 import numpy as np
+import torch
 
+from gesture.checkpoint import STATISTICS
 from gesture.config import compose_config
 from gesture.train import train
 from tests.demo_training import TINY_NET
@@ -17,8 +19,9 @@ from tests.demo_training import TINY_NET
 class BatchRecorder(L.Callback):
     """Appends one JSON line per batch to `folder/rank<global rank>.jsonl`:
     `{"stage": "train" | "sanity" | "val" | "test", "epoch": int, "names": [...]}`, and one per
-    training epoch: `{"stage": "statistics", "epoch": int, "mismatch": float}`, the largest
-    difference between the data's normalisation statistics and the module's.
+    training epoch of a resumed fit: `{"stage": "statistics", "epoch": int, "mismatch": float}`, the
+    largest difference between the statistics the training data is standardised with and those of
+    the checkpoint the fit resumed.
 
     Added to a run from the command line: `recorder_overrides(folder)`.
     """
@@ -35,11 +38,11 @@ class BatchRecorder(L.Callback):
         self._write(trainer, {"stage": stage, "names": list(batch["names"])})
 
     def on_train_epoch_start(self, trainer, pl_module) -> None:
-        data = trainer.datamodule.normalisation
-        mismatch = max(
-            float(np.abs(getattr(data, name) - getattr(pl_module, name).cpu().numpy()).max())
-            for name in ("audio_mean", "audio_std", "pose_mean", "pose_std")
-        )
+        if trainer.ckpt_path is None:
+            return
+        saved = torch.load(trainer.ckpt_path, map_location="cpu", weights_only=True)["gesture"]
+        data = trainer.datamodule.datasets["train"].norm
+        mismatch = max(float(np.abs(getattr(data, name) - saved[name].numpy()).max()) for name in STATISTICS)
         self._write(trainer, {"stage": "statistics", "mismatch": mismatch})
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:

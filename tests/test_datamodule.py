@@ -16,8 +16,8 @@ import pytest
 import soundfile as sf
 import torch
 
-import gesture.data.datamodule as datamodule_module
 import gesture.data.features as features_module
+import gesture.data.statistics as statistics_module
 from experiments.configs import demo_data_config
 from gesture.config import compose_config
 from gesture.data.batching import SentenceDataset
@@ -34,7 +34,6 @@ def make_datamodule(root: Path, cache: Path, *overrides: str):
 def ready(demo_dataset, tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     dm = make_datamodule(demo_dataset, cache)
-    dm.prepare_data()
     dm.setup("fit")
     return dm, cache
 
@@ -54,7 +53,7 @@ def test_training_split_is_standardised(ready):
     dm, _ = ready
     dataset = dm.datasets["train"]
     poses = np.concatenate([dataset[i]["poses"].numpy() for i in range(len(dataset))])
-    varying = dm.normalisation.pose_std > dm.std_floor
+    varying = dm.normalisation.pose_std > dm.hparams.std_floor
     assert np.abs(poses.mean(0)).max() < 1e-3
     assert np.allclose(poses.std(0)[varying], 1.0, atol=1e-3)
 
@@ -67,7 +66,7 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
 
     for name in ("extract_audio_features", "read_bvh", "to_pose_features", "read_transcript"):
         monkeypatch.setattr(features_module, name, forbidden)
-    monkeypatch.setattr(datamodule_module, "read_bvh", forbidden)
+    monkeypatch.setattr(statistics_module, "read_bvh", forbidden)
     again = make_datamodule(dm.root, cache)
     again.setup("fit")
     assert len(again.datasets["train"]) == len(dm.datasets["train"])
@@ -206,7 +205,7 @@ def count_feature_calls(monkeypatch) -> list[Path]:
 
 def test_changed_contents_with_the_same_size_and_mtime_are_noticed(demo_dataset, tmp_path, monkeypatch):
     """`cp -p`, `rsync -t` and `tar x` keep the mtime; same-size WAVs are common (all demo WAVs are)."""
-    monkeypatch.setattr("gesture.data.cache.RACY_S", 0.0, raising=False)
+    monkeypatch.setattr("gesture.data.cache.RACY_S", 0.0)
     root, cache = copy_dataset(demo_dataset, tmp_path / "data"), tmp_path / "cache"
     make_datamodule(root, cache).setup("fit")
     wav, other = _first(root, "trn", "wav", ".wav"), _first(root, "val", "wav", ".wav")
@@ -255,7 +254,7 @@ def test_statistics_are_those_of_the_concatenated_training_frames(ready):
     samples = dm.datasets["train"].samples
     for name, column in (("audio", "audio"), ("pose", "poses")):
         joined = np.concatenate([getattr(s, column) for s in samples]).astype(np.float64)
-        std = np.maximum(joined.std(0), dm.std_floor)
+        std = np.maximum(joined.std(0), dm.hparams.std_floor)
         np.testing.assert_allclose(
             getattr(dm.normalisation, f"{name}_mean"), joined.mean(0), rtol=1e-6, atol=1e-6
         )
@@ -282,7 +281,9 @@ def test_memory_mapped_entries_give_the_same_batches_as_arrays_in_memory(ready):
     assert all(mapped_view(s.audio) and mapped_view(s.poses) for s in samples)
     read = [
         CachedRecording(e.name, e.key, np.array(e.audio), np.array(e.poses), e.words)
-        for e in mapped._load_splits()["train"]
+        for e in mapped.cached_splits({"train": mapped.split_recordings("train", build=False)}, build=False)[
+            "train"
+        ]
     ]
     expected = list(mapped.train_dataloader())
     mapped.datasets["train"] = SentenceDataset(mapped.sentences(read), mapped.normalisation)

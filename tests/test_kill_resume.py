@@ -211,7 +211,8 @@ def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     )
     datamodule = make_datamodule(demo_dataset, cache)
     datamodule.prepare_data()
-    recordings = [r for split in datamodule.splits for r in datamodule._split_recordings(split)]
+    splits = datamodule.hparams.splits
+    recordings = [r for split in splits for r in datamodule.split_recordings(split, build=False)]
     assert len(calls) == len(recordings) - 1, "only the recordings without a whole entry are computed"
     assert len(set(calls)) == len(calls)
     entries = [p for p in cache.glob("*.npz") if not p.name.startswith("normalisation-")]

@@ -129,7 +129,7 @@ def test_ckpt_path_last_resumes_this_runs_own_checkpoint(demo_dataset, cache, tm
         assert len(logged) == 2 and returned[job] == pytest.approx(min(logged), rel=1e-5)
 
     changed = ("model.optimizer.lr=0.004", "trainer.max_epochs=2", "ckpt_path=last")
-    with caplog.at_level(logging.WARNING, logger="gesture.training.resume"):
+    with caplog.at_level(logging.WARNING, logger="gesture.checkpoint"):
         fit(demo_dataset, cache, runs / "resumed", *changed)
     resumed = runs / "resumed" / "checkpoints" / "last.ckpt"
     assert load(resumed)["epoch"] == 1 and learning_rate(resumed) == pytest.approx(0.003), "the single run's"
@@ -149,7 +149,7 @@ def test_a_killed_sequential_sweep_can_be_resumed_to_the_end(demo_dataset, cache
     sweep = tmp_path / "logs" / "train" / "demo" / "multiruns" / "killed"
     fit(demo_dataset, cache, sweep / "0", "trainer.max_epochs=1")
     fit(demo_dataset, cache, sweep / "0", "trainer.max_epochs=2", "ckpt_path=last", multirun=True)
-    with caplog.at_level(logging.INFO, logger="gesture.training.resume"):
+    with caplog.at_level(logging.INFO, logger="gesture.checkpoint"):
         fit(demo_dataset, cache, sweep / "1", "trainer.max_epochs=2", "ckpt_path=last", multirun=True)
     assert load(sweep / "0" / "checkpoints" / "last.ckpt")["epoch"] == 1
     assert load(sweep / "1" / "checkpoints" / "last.ckpt")["epoch"] == 1
@@ -297,12 +297,13 @@ def test_without_a_logger_training_runs_and_the_logger_only_callbacks_are_left_o
     demo_dataset, cache, tmp_path, caplog
 ):
     """`logger=none` (quick checks): Lightning's LearningRateMonitor needs a logger, so it is left
-    out with an info line instead of stopping the fit."""
+    out with an info line instead of stopping the fit; so is the validation figure."""
     run_dir = tmp_path / "logs" / "train" / "demo" / "runs" / "no_logger"
     with caplog.at_level(logging.INFO, logger="gesture.train"):
         fit(demo_dataset, cache, run_dir, "logger=none", "trainer.max_epochs=1")
     assert load(run_dir / "checkpoints" / "last.ckpt")["epoch"] == 0
     assert "no logger: LearningRateMonitor left out" in caplog.text
+    assert "no logger: FreeRunFigure left out" in caplog.text
     assert not (run_dir / "csv").exists()
 
 

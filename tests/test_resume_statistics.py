@@ -1,5 +1,5 @@
 """Resuming after the training data changed: the data is standardised with the checkpoint's
-statistics, which the net was trained on and the module carries (a warning says they differ)."""
+statistics, which the net was trained on (a warning says they differ)."""
 
 from __future__ import annotations
 
@@ -29,16 +29,16 @@ def test_a_resume_after_the_data_changed_standardises_with_the_checkpoints_stati
     tsv.write_text("\n".join(rows[: len(rows) // 2]) + "\n")
     changed = make_datamodule(root, cache)
     changed.setup("fit")
-    assert not np.allclose(changed.normalisation.pose_mean, saved["state_dict"]["pose_mean"].numpy())
+    assert not np.allclose(changed.normalisation.pose_mean, saved["gesture"]["pose_mean"].numpy())
 
     with caplog.at_level(logging.WARNING, logger="gesture.data.datamodule"):
         fit(root, tmp_path / "resumed", cache, "trainer.max_epochs=2",
             f"ckpt_path={tmp_path / 'first' / 'checkpoints' / 'last.ckpt'}")  # fmt: skip
     (mismatches,) = read_records(tmp_path / "resumed" / "batches", "statistics", "mismatch").values()
-    assert mismatches == {1: [0.0]}, "the data is standardised with the statistics the module carries"
+    assert mismatches == {1: [0.0]}, "the data is standardised with the checkpoint's statistics"
     assert "statistics" in caplog.text and "checkpoint" in caplog.text
     resumed = torch.load(
         tmp_path / "resumed" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True
     )
     for name in ("audio_mean", "audio_std", "pose_mean", "pose_std"):
-        assert torch.equal(resumed["state_dict"][name], saved["state_dict"][name]), name
+        assert torch.equal(resumed["gesture"][name], saved["gesture"][name]), name

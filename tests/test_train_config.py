@@ -4,6 +4,7 @@ net, the joint lists the configs name, and the keys that moved."""
 from __future__ import annotations
 
 import logging
+import re
 import sys
 
 import hydra
@@ -13,11 +14,12 @@ from hydra.errors import InstantiationException
 from omegaconf import OmegaConf
 
 from gesture import train as train_command
+from gesture.checkpoint import updated_run_config, warn_on_changed_settings
 from gesture.cli import run_reporting_input_errors
-from gesture.config import CONF_DIR, check_moved_keys, compose_config, updated_run_config
+from gesture.config import CONF_DIR, check_moved_keys, compose_config
 from gesture.errors import InputError
+from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.synthetic.dataset import ensure_demo_dataset
-from gesture.training.resume import warn_on_changed_settings
 
 
 @pytest.fixture(scope="module")
@@ -73,9 +75,17 @@ def test_evaluation_tiers_name_their_joint_lists():
     assert list(upper) == [joint for joint in full if "leg" not in joint]
 
 
-@pytest.mark.parametrize("override", ["model.free_run_sentences=3", "+model.free_run_sentences=3"])
-def test_a_moved_key_names_its_new_key(override):
-    with pytest.raises(InputError, match=r"^model\.free_run_sentences .*set data\.val_free_run_sentences"):
+@pytest.mark.parametrize(
+    ("override", "new_key"),
+    [
+        ("model.free_run_sentences=3", "data.val_free_run_sentences"),
+        ("+model.free_run_sentences=3", "data.val_free_run_sentences"),
+        ("model.figure_joint=b_l_wrist", "callbacks.free_run_figure.joint"),
+    ],
+)
+def test_a_moved_key_names_its_new_key(override, new_key):
+    key = override.lstrip("+").partition("=")[0]
+    with pytest.raises(InputError, match=rf"^{re.escape(key)} .*set {re.escape(new_key)}"):
         compose_config("train", ["+experiment=demo", override, "paths.output_dir=unused"])
     with pytest.raises(InputError):
         check_moved_keys([override])
@@ -104,13 +114,31 @@ def test_a_moved_key_in_a_config_file_names_its_new_key(tmp_path, monkeypatch, c
     assert not (tmp_path / "logs").exists()  # stopped before anything was built
 
 
-def test_a_run_config_written_before_the_key_moved_builds_the_model(genea22):
+def test_a_run_config_written_before_the_keys_moved_builds_the_model(genea22):
+    """A run config of a checkpoint written before `model.free_run_sentences` and `model.figure_joint`
+    moved and before `model.net` named the net's class."""
     old = OmegaConf.to_container(genea22, resolve=True)
     old["model"]["free_run_sentences"] = old["data"]["val_free_run_sentences"]
+    old["model"]["figure_joint"] = "b_r_wrist"
+    del old["model"]["net"]
     config = updated_run_config(old)
-    assert "free_run_sentences" not in config["model"] and config["data"] == old["data"]
-    assert "free_run_sentences" in old["model"]  # the checkpoint's own dict is left as it is
-    assert hydra.utils.instantiate(config["model"]).net is not None
+    assert not {"free_run_sentences", "figure_joint"} & set(config["model"]) and config["data"] == old["data"]
+    assert "free_run_sentences" in old["model"] and "net" not in old["model"]  # the checkpoint's own dict
+    assert isinstance(hydra.utils.instantiate(config["model"]).net, HybridSeq2Seq)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "audio_dim", "pose_dim"),
+    [
+        ([], 40, 672),
+        (["data.audio.n_mfcc=13", "data.pose_joints=[b_root,b_head]"], 26, 24),
+        (["data.pose_joints=${gesture.joints:genea22_upper_body}"], 40, 12 * 54),
+        (["data.audio.n_mfcc=13", "model.encoder.audio_dim=30"], 30, 672),
+    ],
+)
+def test_the_nets_widths_follow_the_data_unless_set(overrides, audio_dim, pose_dim):
+    cfg = compose_config("train", [*overrides, "paths.output_dir=unused"])
+    assert (cfg.model.encoder.audio_dim, cfg.model.decoder.pose_dim) == (audio_dim, pose_dim)
 
 
 def test_a_run_config_naming_the_builder_at_its_earlier_home_builds_and_resumes(caplog):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from gesture.checkpoint import read_checkpoint
 from gesture.training.curriculum import SELF_FED_METRIC
 from tests.demo_training import TINY_NET, best_checkpoint, load_module, run, train_command, train_demo
 
@@ -42,14 +43,15 @@ def free_running_l1(checkpoint: Path, demo_dataset: Path, cache: Path) -> tuple[
     from tests.test_datamodule import make_datamodule
 
     module = load_module(checkpoint).eval()
+    stats = read_checkpoint(checkpoint)["gesture"]
     dm = make_datamodule(demo_dataset, cache)
     dm.setup("fit")
     norm = dm.normalisation
     model_error, mean_error, count = 0.0, 0.0, 0
     for sample in dm.datasets["val"].samples:
-        audio = (torch.from_numpy(sample.audio) - module.audio_mean) / module.audio_std
+        audio = (torch.from_numpy(sample.audio) - stats["audio_mean"]) / stats["audio_std"]
         with torch.no_grad():
-            generated = module.generate(audio[None])[0] * module.pose_std + module.pose_mean
+            generated = module.generate(audio[None])[0] * stats["pose_std"] + stats["pose_mean"]
         target = (sample.poses - norm.pose_mean) / norm.pose_std
         scored = (generated.numpy() - norm.pose_mean) / norm.pose_std
         model_error += float(np.abs(scored - target).sum())

@@ -18,9 +18,10 @@ from gesture.config import compose_config
 from gesture.data.batching import collate_sentences
 from gesture.errors import InputError
 from gesture.generator import generate_motion
+from gesture.model.precision import check_eps_representable
 from gesture.motion import read_bvh, write_bvh
 from gesture.train import train
-from gesture.training.module import GestureModule, check_eps_representable, masked_l1
+from gesture.training.module import GestureModule, masked_l1
 from tests.demo_training import TINY_NET, load_module
 
 POSE_DIM = 672
@@ -84,35 +85,19 @@ def tiny_module() -> GestureModule:
 
 
 @pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float64])
-def test_converting_the_module_keeps_statistics_and_epoch_losses_float32(dtype: torch.dtype) -> None:
-    """As a true-precision run converts it: the net takes `dtype`; the statistics keep every
-    float32 digit (93.1 is 93.0 in bfloat16) and the epoch-loss sums stay float32."""
-    module = tiny_module()
-    module.pose_mean.fill_(93.1)
-    module.to(dtype)
-    assert module.net.encoder.embedding.weight.dtype == dtype
-    for name in STATISTICS:
-        assert getattr(module, name).dtype == torch.float32
-    assert torch.equal(module.pose_mean, torch.full_like(module.pose_mean, 93.1))
-    for metric in module.epoch_losses.values():
-        assert metric.dtype == torch.float32
-        assert metric.mean_value.dtype == metric.weight.dtype == torch.float32
-
-
-@pytest.mark.parametrize("dtype", [torch.bfloat16, torch.float64])
-def test_float64_statistics_become_float32_at_the_next_conversion(dtype: torch.dtype) -> None:
-    """`load_state_dict(..., assign=True)` of a float64 state leaves float64 statistics; converting
-    the module (back to float32, or to `dtype`) makes them float32 with their values."""
-    module = tiny_module()
-    state = {name: value.double() for name, value in module.state_dict().items()}
-    state["pose_mean"].fill_(93.1)
-    module.load_state_dict(state, assign=True)
-    assert module.pose_mean.dtype == torch.float64
-    for convert in (torch.float32, dtype):
-        module.to(convert)
-        for name in STATISTICS:
-            assert getattr(module, name).dtype == torch.float32, (convert, name)
-        assert torch.equal(module.pose_mean, torch.full_like(module.pose_mean, 93.1))
+def test_a_true_precision_conversion_leaves_the_epoch_losses_float32(dtype: torch.dtype) -> None:
+    """As a true-precision run converts the module before a fit, a validation or a test starts:
+    the net takes `dtype`, the epoch-loss sums are float32 again when the stage starts, and the
+    module holds no normalisation statistics to convert (the DataModule holds them)."""
+    for start in ("on_fit_start", "on_validation_start", "on_test_start"):
+        module = tiny_module()
+        module.to(dtype)
+        getattr(module, start)()
+        assert module.net.encoder.embedding.weight.dtype == dtype
+        for metric in module.epoch_losses.values():
+            assert metric.dtype == torch.float32
+            assert metric.mean_value.dtype == metric.weight.dtype == torch.float32
+        assert not set(STATISTICS) & set(module.state_dict())
 
 
 def test_an_eps_under_the_weights_smallest_normal_value_is_refused_naming_the_precision() -> None:
@@ -186,8 +171,8 @@ def test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generate
     precision: str, dtype: torch.dtype, demo_dataset, feature_cache, tmp_path
 ) -> None:
     """Two epochs in `precision` through the free-running validation the module batches itself,
-    and its TensorBoard figure; the checkpoint holds `dtype` weights, the data's own float32
-    statistics, and generates a BVH."""
+    and its TensorBoard figure (`FreeRunFigure`); the checkpoint holds `dtype` weights, the data's
+    own float32 statistics, and generates a BVH."""
     metrics = fit(tmp_path, demo_dataset, feature_cache, f"trainer.precision={precision}",
                   "trainer.max_epochs=2", "logger=tensorboard")  # fmt: skip
     assert math.isfinite(metrics["val/free_run_l1"]) and metrics["val/free_run_l1"] > 0
@@ -196,10 +181,10 @@ def test_a_true_precision_fit_validates_free_running_and_its_checkpoint_generate
     path = tmp_path / "checkpoints" / "last.ckpt"
     checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     assert checkpoint["state_dict"]["net.encoder.embedding.weight"].dtype == dtype
-    data = checkpoint["GestureDataModule"]["normalisation"]
+    data = compose_and_set_up_data(demo_dataset, feature_cache).normalisation
     for name in STATISTICS:
         assert checkpoint["gesture"][name].dtype == torch.float32
-        assert torch.equal(checkpoint["gesture"][name], data[name])
+        assert torch.equal(checkpoint["gesture"][name], torch.from_numpy(getattr(data, name)))
     write_bvh(generate_motion(path, demo_dataset / "val" / "wav" / "val_demo_000.wav"), tmp_path / "out.bvh")
     motion = read_bvh(tmp_path / "out.bvh")
     assert len(motion.values) > 100 and np.isfinite(motion.values).all()
@@ -238,7 +223,7 @@ def test_epoch_losses_are_the_l1_over_all_frames_each_sentence_alone(
     metrics = fit(tmp_path, demo_dataset, feature_cache, "model.optimizer.lr=0.0", "model.encoder.dropout=0.0",
                   "data.batch_size=3", "model.encoder_window=48", "model.encoder_overlap=12")  # fmt: skip
     module = load_module(tmp_path / "checkpoints" / "last.ckpt").eval()
-    assert module.pose_joints and module.template_bvh and module.run_config["model"]  # as Lightning restores
+    assert module.run_config["model"]  # as Lightning restores
     datamodule = compose_and_set_up_data(demo_dataset, feature_cache)
     assert metrics["val/loss"] == pytest.approx(per_frame_l1(module, datamodule.datasets["val"]), rel=1e-6)
     assert metrics["train/loss_epoch"] == pytest.approx(

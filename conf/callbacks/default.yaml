@@ -41,6 +41,12 @@ curriculum:
   # (rate is then ignored), so the schedule scales with the run's length.
   reach_cap_at: null
 
+# A figure of this joint's height in a free-running val sentence, generated and natural, after each
+# validation (loggers that take figures: TensorBoard).
+free_run_figure:
+  _target_: gesture.training.figures.FreeRunFigure
+  joint: b_r_wrist
+
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: epoch

@@ -1,6 +1,8 @@
 # The GENEA Challenge 2022 full-body data, downloaded by the user (CC BY-NC 4.0):
 # point data.root at the folder that holds trn/ val/ tst/.
 _target_: gesture.data.datamodule.GestureDataModule
+# Settings reach the DataModule as plain dicts and lists (it keeps them as its hparams).
+_convert_: all
 root: ${paths.data_dir}/genea2022
 cache_dir: ${paths.cache_dir}/genea2022
 # How to get the data when root is missing: null means "tell the user where it comes from".
@@ -16,7 +18,7 @@ splits:
 fps: 30
 audio:
   sample_rate: 24000   # a multiple of fps: hop = 800 samples exactly
-  n_mfcc: 20           # MFCC 20 + delta 20 = 40 per frame (model.encoder.audio_dim)
+  n_mfcc: 20           # MFCC 20 + delta 20 = 40 per frame (sets model.encoder.audio_dim)
   n_fft: 2048
   # Top of the mel filterbank, Hz. 8000 is the band of 16 kHz audio, which the GENEA 2022 baseline
   # loads: features (and motion) then do not depend on whether a file comes at 16, 22.05 or 44.1 kHz,

@@ -1,11 +1,18 @@
 # The DSI hybrid seq2seq net (paper section 4.1) inside its LightningModule.
 # Encoder: Linear(40 -> 128) + sinusoidal positions, 2 post-norm blocks, 8 heads of width 64, FF 1024.
 # Decoder: previous pose Linear(672 -> 200), [embedding, z_t] -> 3 x LSTM(1024) -> Linear(1024 -> 672).
+# The widths of the data (40, 672) follow data.audio.n_mfcc and data.pose_joints.
 _target_: gesture.training.module.GestureModule
+
+# The net's class; the module builds it from encoder, decoder, encoder_window, encoder_overlap and
+# preroll_frames below (kept at the top of `model`, where sweeps set e.g. model.decoder.hidden_size).
+net:
+  _target_: gesture.model.seq2seq.HybridSeq2Seq
+  _partial_: true
 
 encoder:
   _target_: gesture.model.encoder.TransformerEncoder
-  audio_dim: 40
+  audio_dim: ${gesture.audio_width:${data.audio.n_mfcc}}
   model_dim: 128
   num_blocks: 2
   num_heads: 8
@@ -20,7 +27,7 @@ encoder:
 
 decoder:
   _target_: gesture.model.decoder.LSTMDecoder
-  pose_dim: 672
+  pose_dim: ${gesture.pose_width:${data.pose_joints}}
   encoding_dim: ${model.encoder.model_dim}
   pose_embedding_dim: 200
   hidden_size: 1024
@@ -53,7 +60,3 @@ cuda_graph_cache: 32
 # training, the curriculum's look-ahead and inference agree): ieee (full float32) or tf32
 # (TensorFloat-32 on Ampere and later: faster, about 1e-3 relative). No effect on CPU.
 float32_precision: ieee
-
-# Validation also generates free-running on data.val_free_run_sentences fixed val sentences
-# (L1 + a figure of this joint's height).
-figure_joint: b_r_wrist

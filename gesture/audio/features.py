@@ -33,6 +33,11 @@ DELTA_WIDTH = 9
 """Frames of the delta window (librosa's default): frame k's delta reads MFCC frames k-4..k+4."""
 
 
+def audio_width(n_mfcc: int) -> int:
+    """The width of the audio features: `n_mfcc` MFCCs, then their deltas."""
+    return 2 * int(n_mfcc)
+
+
 def feature_frame_count(num_samples: int, sample_rate: int, fps: int) -> int:
     """Feature (and motion) frames in ``num_samples`` of audio at ``sample_rate`` Hz:
     ``floor(num_samples * fps / sample_rate)``, in exact integer arithmetic."""

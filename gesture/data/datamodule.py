@@ -1,17 +1,16 @@
 """`GestureDataModule`: GENEA-layout folders -> cached features -> sentence batches.
 
-`prepare_data` makes sure the dataset exists (building the demo dataset when a builder is
-configured) and fills the feature cache; `setup` reads the cache, segments the transcripts into
-sentences, and standardises with statistics of the training samples, which are saved next to the
-cache and travel in the checkpoint. The training samples are the sentences (the paper) or crops of
-whole recordings (`training_samples="crops"`, `gesture.data.crops`); the whole val and test
-recordings with motion are kept for the whole-recording metrics (`evaluation_recordings`).
+`prepare_data` writes files only: the dataset (when a builder is configured), the feature cache and
+the training statistics (`gesture.data.statistics`). `setup` reads them back, segments the
+transcripts into sentences and standardises with the training statistics, the one copy of them
+that the run holds (a resumed or tested run takes the checkpoint's: `restore`). The training
+samples are the sentences (the paper) or crops of whole recordings (`training_samples="crops"`,
+`gesture.data.crops`); the whole val and test recordings with motion are kept for the
+whole-recording metrics (`evaluation_recordings`).
 """
 
 from __future__ import annotations
 
-import io
-import itertools
 import logging
 import zlib
 from collections.abc import Callable
@@ -22,6 +21,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from gesture.audio.features import audio_width
 from gesture.data.batching import (
     BucketBatchSampler,
     Normalisation,
@@ -29,29 +29,24 @@ from gesture.data.batching import (
     SentenceSample,
     collate_sentences,
 )
-from gesture.data.cache import (
-    CachedRecording,
-    available_cores,
-    cached_recordings,
-    release_pages,
-    settings_digest,
-)
+from gesture.data.cache import CachedRecording, available_cores, cached_recordings
 from gesture.data.crops import CropBatchSampler, CropDataset
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording, scan_split
 from gesture.data.ranks import build_then_wait, several_processes
-from gesture.data.segmentation import segment_sentences, sentence_frame_spans
-from gesture.data.statistics import ColumnMoments
+from gesture.data.samples import check_training_samples, sentence_samples, shuffled_audio, whole_recordings
+from gesture.data.statistics import load_statistics, save_statistics, statistics_file
 from gesture.errors import DataNotFoundError, InputError
-from gesture.files import atomic_write_bytes
-from gesture.motion import GENEA_56, format_bvh, read_bvh
-from gesture.motion.representation import FEATURES_PER_JOINT
+from gesture.motion import GENEA_56
+from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
 
 
 class GestureDataModule(L.LightningDataModule):
-    """Sentence samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout dataset.
+    """Sentence samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout
+    dataset. The settings are kept as `hparams` (Lightning's `save_hyperparameters`; plain
+    containers, as conf/data's `_convert_: all` passes them).
 
     Args:
         root: folder with the split folders (`splits` names them).
@@ -67,18 +62,16 @@ class GestureDataModule(L.LightningDataModule):
         batch_size, bucket_factor: see `BucketBatchSampler`.
         num_workers, pin_memory: DataLoader settings.
         val_free_run_sentences: how many fixed val sentences the model generates free-running.
-        val_recordings: how many val recordings (spread over the split) the whole-recording
-            metric decodes at each validation; None: all of them.
-        training_samples: "sentences" (the paper: each training sample is one sentence of the
-            transcript) or "crops" (crops of `crop_frames` frames of whole recordings, pauses
-            included, cut anew every epoch; `gesture.data.crops`).
-        crop_frames: the length of a crop (the encoder window's, by default in conf).
         builder: called as `builder(root)` to create the dataset when root is missing (the demo).
         missing_hint: the message when root is missing and there is no builder.
-        shuffle_train_audio: a control experiment: pair each training sentence's poses with the audio
-            of another sentence (cut to the shorter), so the audio carries no information.
+        shuffle_train_audio: a control experiment (`gesture.data.samples.shuffled_audio`).
         seed: the batch order's (and the control's) seed.
         cache_workers: processes that compute missing cache entries at once; None: one per core.
+        val_recordings: how many val recordings (spread over the split) the whole-recording
+            metric decodes at each validation; None: all of them.
+        training_samples: "sentences" (the paper: one transcript sentence each) or "crops" (crops
+            of `crop_frames` frames of whole recordings, cut anew every epoch; `gesture.data.crops`).
+        crop_frames: the length of a crop (the encoder window's, by default in conf).
     """
 
     def __init__(
@@ -108,39 +101,29 @@ class GestureDataModule(L.LightningDataModule):
         crop_frames: int | None = None,
     ):
         super().__init__()
-        self.root = Path(root)
-        self.cache_dir = Path(cache_dir)
-        self.splits = dict(splits)
-        self.fps = int(fps)
-        self.audio_settings = dict(audio)
-        self.segmentation = dict(segmentation)
-        self.pose_joints = tuple(pose_joints) if pose_joints else GENEA_56
-        self.std_floor = float(std_floor)
-        self.max_audio_shortfall_s = float(max_audio_shortfall_s)
-        self.min_sentence_frames = int(min_sentence_frames)
-        self.batch_size = int(batch_size)
-        self.bucket_factor = int(bucket_factor)
-        self.num_workers = int(num_workers)
-        self.pin_memory = bool(pin_memory)
-        self.val_free_run_sentences = int(val_free_run_sentences)
+        self.save_hyperparameters(ignore=["builder"], logger=False)
         self.builder = builder
-        self.missing_hint = missing_hint
-        self.shuffle_train_audio = bool(shuffle_train_audio)
-        self.seed = int(seed)
-        self.cache_workers = int(cache_workers) if cache_workers is not None else available_cores()
-        self.val_recordings = None if val_recordings is None else int(val_recordings)
-        self.training_samples = check_training_samples(training_samples, crop_frames)
-        if self.training_samples == "crops" and self.shuffle_train_audio:
-            raise InputError(
-                "data.shuffle_train_audio shuffles sentences: use it with data.training_samples=sentences"
-            )
-        self.crop_frames = None if crop_frames is None else int(crop_frames)
+        check_training_samples(training_samples, crop_frames, shuffle_train_audio)
         self.recordings: dict[str, list[SentenceSample]] = {}
-        self.datasets: dict[str, SentenceDataset] = {}
+        self.datasets: dict[str, SentenceDataset | CropDataset] = {}
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
-        self._samples: dict[str, dict[str, list[SentenceSample]]] | None = None
-        self._prepare_error: Exception | None = None
+
+    @property
+    def root(self) -> Path:
+        return Path(self.hparams.root)
+
+    @property
+    def pose_joints(self) -> tuple[str, ...]:
+        return tuple(self.hparams.pose_joints or GENEA_56)
+
+    @property
+    def audio_dim(self) -> int:
+        return audio_width(self.hparams.audio["n_mfcc"])
+
+    @property
+    def pose_dim(self) -> int:
+        return pose_width(self.pose_joints)
 
     # ----- files -> cache ---------------------------------------------------------------------
 
@@ -149,275 +132,177 @@ class GestureDataModule(L.LightningDataModule):
         if self.builder is not None:
             self.builder(self.root)
         if not self.root.is_dir():
-            hint = f" {self.missing_hint}" if self.missing_hint else ""
+            hint = f" {self.hparams.missing_hint}" if self.hparams.missing_hint else ""
             raise DataNotFoundError(f"dataset folder {self.root} does not exist.{hint}")
 
     def cache_settings(self) -> dict:
         """Every setting that changes a cache entry."""
         return {
-            "fps": self.fps,
-            "audio": self.audio_settings,
+            "fps": self.hparams.fps,
+            "audio": self.hparams.audio,
             "pose_joints": list(self.pose_joints),
             # An entry is made only if the audio fits the motion and words within this tolerance.
-            "max_audio_shortfall_s": self.max_audio_shortfall_s,
+            "max_audio_shortfall_s": self.hparams.max_audio_shortfall_s,
         }
-
-    def _split_recordings(self, split: str) -> list[Recording]:
-        folder = self.root / self.splits[split]
-        scan = scan_split(folder, require_motion=split != "test")
-        log.info("%s split: %s", split, scan.summary())
-        return scan.recordings
 
     def features(self) -> RecordingFeatures:
         """What computes one recording's cache entry (picklable, for the caching workers)."""
-        return RecordingFeatures(self.fps, self.audio_settings, self.pose_joints, self.max_audio_shortfall_s)
+        hparams = self.hparams
+        return RecordingFeatures(hparams.fps, hparams.audio, self.pose_joints, hparams.max_audio_shortfall_s)
 
-    def _load_splits(self, build: bool = True) -> dict[str, list[CachedRecording]]:
+    def split_recordings(self, split: str, build: bool) -> list[Recording]:
+        """The recordings of `split`'s folder (their scan logged when `build`)."""
+        scan = scan_split(self.root / self.hparams.splits[split], require_motion=split != "test")
+        if build:
+            log.info("%s split: %s", split, scan.summary())
+        return scan.recordings
+
+    def cached_splits(
+        self, recordings: dict[str, list[Recording]], build: bool
+    ) -> dict[str, list[CachedRecording]]:
         """Every split's cache entries (cached together, so that workers share the whole cold start);
         `build`: compute the missing ones, else a missing one is an error."""
-        recordings = {split: self._split_recordings(split) for split in self.splits}
         entries = cached_recordings(
-            [r for split in self.splits for r in recordings[split]],
-            self.cache_dir,
+            [r for split in recordings for r in recordings[split]],
+            Path(self.hparams.cache_dir),
             self.cache_settings(),
             self.features() if build else None,
-            workers=self.cache_workers,
+            workers=available_cores() if self.hparams.cache_workers is None else self.hparams.cache_workers,
         )
         result, start = {}, 0
-        for split in self.splits:
-            result[split] = entries[start : start + len(recordings[split])]
-            start += len(recordings[split])
+        for split, listed in recordings.items():
+            result[split] = entries[start : start + len(listed)]
+            start += len(listed)
         return result
 
     def prepare_data(self) -> None:
+        """`write_files` in a single process; under DDP `setup` does it, in the first process of each
+        machine, so that its error reaches every process (`build_then_wait`)."""
+        if not several_processes():
+            self.write_files()
+
+    def write_files(self) -> None:
         """Make sure the dataset exists, every split's features are cached and the training split's
-        statistics are saved. Lightning calls it in the first process of each machine only; `setup`
-        calls it there when it has not run, and the other processes only read what it wrote. Under
-        DDP its error is raised in `setup`, where every process learns of it (`build_then_wait`)."""
-        try:
-            self._prepare()
-        except Exception as error:
-            if not several_processes():
-                raise
-            self._prepare_error = error
-
-    def _prepare(self) -> None:
+        statistics are saved (files only: `setup` reads them)."""
         self.check_root()
-        self._samples = self._read_samples(build=True)
-
-    def _prepare_once(self) -> None:
-        """What `prepare_data` did in this process (Lightning calls it before `setup`), its error
-        raised, or `prepare_data` now."""
-        if self._prepare_error is not None:
-            raise self._prepare_error
-        if self._samples is None:
-            self._prepare()
+        recordings = {split: self.split_recordings(split, build=True) for split in self.hparams.splits}
+        entries = self.cached_splits(recordings, build=True)
+        path = self.statistics_file(entries["train"])
+        if not path.exists():
+            train = entries["train"]
+            if self.hparams.training_samples == "crops":
+                samples = whole_recordings(train)
+            else:
+                samples = self.training_sentences(train)
+            save_statistics(path, train, samples, self.hparams.std_floor, recordings["train"][0].bvh)
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 
-    def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
-        """Sentence samples of the given recordings, in recording order. A recording whose
-        transcript holds no words (silence only) gives none, with a warning naming it."""
-        samples = []
-        max_duration_s = self.segmentation["max_duration_s"]
-        for entry in entries:
-            frames = len(entry.audio)
-            if not entry.words:
-                log.warning(
-                    "%s: its transcript holds no words (silence only): no sentences from it", entry.name
-                )
-                continue
-            sentences = segment_sentences(list(entry.words), **self.segmentation)
-            for start, end in sentence_frame_spans(sentences, self.fps, max_duration_s):
-                end = min(end, frames)
-                if end - start < max(self.min_sentence_frames, 1):
-                    continue
-                poses = previous = None
-                if entry.poses is not None:
-                    poses = entry.poses[start:end]
-                    previous = entry.poses[start - 1] if start > 0 else None
-                samples.append(
-                    SentenceSample(entry.name, start, end, entry.audio[start:end], poses, previous)
-                )
-        return samples
-
     def setup(self, stage: str | None = None) -> None:
-        """Datasets of every split. Under DDP, the first process of each machine fills the cache
-        (`prepare_data`) while the others wait, then they read it: no process computes twice."""
+        """Datasets of every split from the files `prepare_data` wrote (written first when there is
+        no Trainer); under DDP the first process of each machine writes them while the others wait."""
         if self.datasets:
             return
-        first = self.trainer is None or self.trainer.local_rank == 0
-        build_then_wait(self._prepare_once, builds=first)
-        samples = self._samples if first else self._read_samples(build=False)
-        self._samples = None
-        self.recordings = samples["recordings"]
-        self.datasets = {
-            split: SentenceDataset(s, self.normalisation) for split, s in samples["sentences"].items() if s
+        if self.trainer is None:
+            self.prepare_data()
+        elif several_processes():
+            build_then_wait(self.write_files, builds=self.trainer.local_rank == 0)
+        hparams = self.hparams
+        recordings = {split: self.split_recordings(split, build=False) for split in hparams.splits}
+        entries = self.cached_splits(recordings, build=False)
+        sentences = {
+            split: self.training_sentences(entries[split])
+            if split == "train"
+            else self.sentences(entries[split])
+            for split in hparams.splits
         }
-        if self.training_samples == "crops":
+        if not sentences.get("val"):
+            raise no_sentences(self.root / hparams.splits["val"], hparams.min_sentence_frames)
+        self.recordings = {split: whole_recordings(entries[split]) for split in hparams.splits}
+        self.normalisation, self.template_bvh = load_statistics(self.statistics_file(entries["train"]))
+        self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in sentences.items() if s}
+        if hparams.training_samples == "crops":
             self.datasets["train"] = CropDataset(
-                self.recordings["train"], self.crop_frames, self.normalisation
+                self.recordings["train"], hparams.crop_frames, self.normalisation
             )
         for split, dataset in self.datasets.items():
             kind = "crops" if isinstance(dataset, CropDataset) else "sentences"
-            log.info("%s: %d %s, %.1f min", split, len(dataset), kind, sum(dataset.lengths) / self.fps / 60)
-
-    def _read_samples(self, build: bool) -> dict[str, dict[str, list[SentenceSample]]]:
-        """Every split's sentence samples and whole recordings with motion (views into the cache),
-        as `{"sentences": {split: ...}, "recordings": {split: ...}}`, and the training statistics
-        (`self.normalisation`, `self.template_bvh`); `build`: compute what the cache lacks."""
-        entries = self._load_splits(build)
-        samples = {split: self.sentences(entries[split]) for split in self.splits}
-        recordings = {split: whole_recordings(entries[split]) for split in self.splits}
-        for split in ("train", "val"):
-            if not samples.get(split):
-                folder = self.root / self.splits[split]
-                raise InputError(
-                    f"{folder}: no usable sentences (need transcripts with words and at least "
-                    f"{self.min_sentence_frames} frames per sentence)"
-                )
-        if self.shuffle_train_audio:
-            samples["train"] = self._shuffled_audio(samples["train"])
-        statistics_of = recordings["train"] if self.training_samples == "crops" else samples["train"]
-        self.normalisation, self.template_bvh = self._normalisation(entries["train"], statistics_of, build)
-        return {"sentences": samples, "recordings": recordings}
-
-    def _shuffled_audio(self, samples: list[SentenceSample]) -> list[SentenceSample]:
-        """Each sample's poses with another sample's audio, both cut to the shorter length."""
-        log.warning("control experiment: training audio is shuffled across sentences")
-        order = np.random.default_rng(self.seed).permutation(len(samples))
-        shuffled = []
-        for sample, donor in zip(samples, (samples[i] for i in order), strict=True):
-            frames = min(sample.length, donor.length)
-            shuffled.append(
-                SentenceSample(
-                    sample.recording,
-                    sample.start,
-                    sample.start + frames,
-                    donor.audio[:frames],
-                    sample.poses[:frames],
-                    sample.previous_pose,
-                )
+            log.info(
+                "%s: %d %s, %.1f min", split, len(dataset), kind, sum(dataset.lengths) / hparams.fps / 60
             )
-        return shuffled
 
-    def _normalisation(
-        self, train: list[CachedRecording], samples: list[SentenceSample], build: bool
-    ) -> tuple[Normalisation, str]:
-        """Statistics of the training sentences and a one-frame template BVH, cached by content;
-        `build`: compute them when they are not cached, else that is an error."""
-        key = settings_digest(
-            {
-                "entries": [e.key for e in train],
-                "floor": self.std_floor,
-                "seg": self.segmentation,
-                "min_frames": self.min_sentence_frames,
-                "shuffled_audio_seed": self.seed if self.shuffle_train_audio else None,
-                # Sentence statistics keep the key they had before crops existed.
-                **({"samples": "crops"} if self.training_samples == "crops" else {}),
-            }
-        )
-        path = self.cache_dir / f"normalisation-{key}.npz"
-        if path.exists():
-            with np.load(path, allow_pickle=False) as data:
-                norm = Normalisation(*(data[k] for k in ("audio_mean", "audio_std", "pose_mean", "pose_std")))
-                return norm, str(data["template_bvh"])
-        if not build:
-            raise InputError(
-                f"{path}: normalisation statistics missing after the first process of this machine "
-                "computed them; data.cache_dir must be one folder all of them see"
-            )
-        audio, poses = ColumnMoments(), ColumnMoments()
-        entries = {entry.name: entry for entry in train}
-        for name, group in itertools.groupby(samples, key=lambda sample: sample.recording):
-            for sample in group:
-                audio.add(sample.audio)
-                poses.add(sample.poses)
-            release_pages(entries[name])  # so the pass holds one recording's pages at a time
-        for entry in train:  # and the shuffled-audio control's donors
-            release_pages(entry)
-        norm = Normalisation(
-            audio_mean=audio.mean.astype(np.float32),
-            audio_std=np.maximum(audio.std, self.std_floor).astype(np.float32),
-            pose_mean=poses.mean.astype(np.float32),
-            pose_std=np.maximum(poses.std, self.std_floor).astype(np.float32),
-        )
-        template = self._template_text(self._split_recordings("train")[0].bvh)
-        buffer = io.BytesIO()
-        np.savez(buffer, template_bvh=np.array(template), **norm.__dict__)
-        atomic_write_bytes(path, buffer.getvalue())
-        return norm, template
+    def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
+        """Sentence samples of the given recordings (`gesture.data.samples.sentence_samples`)."""
+        hparams = self.hparams
+        return sentence_samples(entries, hparams.segmentation, hparams.fps, hparams.min_sentence_frames)
 
-    # ----- checkpoint state ---------------------------------------------------------------------
+    def training_sentences(self, train: list[CachedRecording]) -> list[SentenceSample]:
+        """The training split's sentence samples, shuffled-audio control applied; InputError when
+        there are none."""
+        samples = self.sentences(train)
+        if not samples:
+            raise no_sentences(self.root / self.hparams.splits["train"], self.hparams.min_sentence_frames)
+        return shuffled_audio(samples, self.hparams.seed) if self.hparams.shuffle_train_audio else samples
 
-    def state_dict(self) -> dict:
-        """What a checkpoint keeps of the data: the normalisation statistics it is standardised with."""
-        if self.normalisation is None:
-            return {}
-        return {"normalisation": {k: torch.from_numpy(v) for k, v in self.normalisation.__dict__.items()}}
-
-    def load_state_dict(self, state_dict: dict) -> None:
-        """Resuming (Lightning calls this after `setup`): standardise with the checkpoint's statistics,
-        which the net was trained on and the module carries, also when the training data or
-        `std_floor` changed since (logged as a warning naming the largest change)."""
-        saved = state_dict.get("normalisation")
-        if saved is None or self.normalisation is None:
-            return
-        restored = Normalisation(**{k: v.numpy() for k, v in saved.items()})
-        changes = {
-            name: float(np.abs(getattr(restored, name) - getattr(self.normalisation, name)).max())
-            for name in restored.__dict__
-            if getattr(restored, name).shape == getattr(self.normalisation, name).shape
+    def statistics_file(self, train: list[CachedRecording]) -> Path:
+        """The cache file of the statistics of the training entries `train` (`gesture.data.statistics`)."""
+        hparams = self.hparams
+        key = {
+            "entries": [e.key for e in train],
+            "floor": hparams.std_floor,
+            "seg": hparams.segmentation,
+            "min_frames": hparams.min_sentence_frames,
+            "shuffled_audio_seed": hparams.seed if hparams.shuffle_train_audio else None,
+            # Sentence statistics keep the key they had before crops existed.
+            **({"samples": "crops"} if hparams.training_samples == "crops" else {}),
         }
-        if any(changes.values()):
-            largest = max(changes, key=changes.get)
-            log.warning(
-                "resuming with the checkpoint's normalisation statistics: the current training data gives "
-                "other ones (the data or data.std_floor changed since it was saved; largest change: %s by %.3g)",
-                largest,
-                changes[largest],
-            )
-        self.normalisation = restored
-        for dataset in self.datasets.values():
-            dataset.norm = restored
+        return statistics_file(Path(hparams.cache_dir), key)
 
-    def _template_text(self, bvh: Path) -> str:
-        """The first frame of a training BVH, as BVH text (the skeleton generated motion is written on)."""
-        motion = read_bvh(bvh)
-        motion.values = motion.values[:1]
-        return format_bvh(motion)
+    def restore(self, normalisation: Normalisation, template_bvh: str) -> None:
+        """Standardise with a checkpoint's statistics and write on its skeleton template (a resumed or
+        tested run: the net was trained on them), also when the training data or `std_floor` changed
+        since (logged as a warning naming the largest change)."""
+        if self.normalisation is not None:
+            changes = {
+                name: float(np.abs(getattr(normalisation, name) - getattr(self.normalisation, name)).max())
+                for name in normalisation.__dict__
+                if getattr(normalisation, name).shape == getattr(self.normalisation, name).shape
+            }
+            if any(changes.values()):
+                largest = max(changes, key=changes.get)
+                log.warning(
+                    "resuming with the checkpoint's normalisation statistics: the current training data "
+                    "gives other ones (the data or data.std_floor changed since it was saved; largest "
+                    "change: %s by %.3g)",
+                    largest,
+                    changes[largest],
+                )
+        self.normalisation, self.template_bvh = normalisation, template_bvh
+        for dataset in self.datasets.values():
+            dataset.norm = normalisation
 
     # ----- loaders ---------------------------------------------------------------------------------
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         dataset = self.datasets[split]
+        hparams = self.hparams
         world, rank = 1, 0
         if self.trainer is not None:
             world, rank = self.trainer.world_size, self.trainer.global_rank
+        shards = {"seed": hparams.seed, "num_replicas": world, "rank": rank}
         try:
             if isinstance(dataset, CropDataset):
+                lengths = [r.length for r in dataset.recordings]
                 sampler = CropBatchSampler(
-                    [r.length for r in dataset.recordings],
-                    dataset.crop_frames,
-                    self.batch_size,
-                    self.bucket_factor,
-                    seed=self.seed,
-                    num_replicas=world,
-                    rank=rank,
+                    lengths, dataset.crop_frames, hparams.batch_size, hparams.bucket_factor, **shards
                 )
             else:
                 sampler = BucketBatchSampler(
-                    dataset.lengths,
-                    self.batch_size,
-                    self.bucket_factor,
-                    shuffle=shuffle,
-                    seed=self.seed,
-                    num_replicas=world,
-                    rank=rank,
+                    dataset.lengths, hparams.batch_size, hparams.bucket_factor, shuffle=shuffle, **shards
                 )
         except ValueError as error:
             raise InputError(
-                f"{self.root / self.splits[split]}: {error} (data.batch_size, trainer.devices)"
+                f"{self.root / hparams.splits[split]}: {error} (data.batch_size, trainer.devices)"
             ) from None
         if self.trainer is not None:
             # Lightning sets the epoch when each epoch starts, but a loader with workers fetches its
@@ -428,18 +313,19 @@ class GestureDataModule(L.LightningDataModule):
             dataset,
             batch_sampler=sampler,
             collate_fn=collate_sentences,
-            num_workers=self.num_workers,
-            pin_memory=self.pin_memory,
-            persistent_workers=self.num_workers > 0,
+            num_workers=hparams.num_workers,
+            pin_memory=hparams.pin_memory,
+            persistent_workers=hparams.num_workers > 0,
             generator=self._loader_generator(split),
         )
 
     def _loader_generator(self, split: str) -> torch.Generator:
         """The generator a DataLoader of `split` draws its workers' base seed from, seeded from
-        (`seed`, split). A DataLoader without one draws from torch's global generator, which dropout
-        uses: once per iteration, so persistent workers (one draw in a run, made again when a run
-        resumes) would shift the dropout stream of a resumed run against the uninterrupted one."""
-        state = np.random.SeedSequence([self.seed, zlib.crc32(split.encode())]).generate_state(1, np.uint64)
+        (`seed`, split), so that dropout's draws from torch's global generator do not depend on
+        when loader workers start (a resumed run starts them again)."""
+        state = np.random.SeedSequence([self.hparams.seed, zlib.crc32(split.encode())]).generate_state(
+            1, np.uint64
+        )
         return torch.Generator().manual_seed(int(state[0]))
 
     def train_dataloader(self) -> DataLoader:
@@ -450,13 +336,15 @@ class GestureDataModule(L.LightningDataModule):
 
     def test_dataloader(self) -> DataLoader:
         if "test" not in self.datasets:
-            raise InputError(f"{self.root / self.splits.get('test', 'tst')}: no test sentences with motion")
+            test = self.hparams.splits.get("test", "tst")
+            raise InputError(f"{self.root / test}: no test sentences with motion")
         return self._loader("test", shuffle=False)
 
-    def free_run_batch(self) -> dict:
-        """A fixed batch of `val_free_run_sentences` val sentences spread over the split."""
+    def free_run_batch(self, count: int | None = None) -> dict:
+        """A fixed batch of `count` (None: `val_free_run_sentences`) val sentences spread over the
+        split, the first one first."""
         dataset = self.datasets["val"]
-        count = min(self.val_free_run_sentences, len(dataset))
+        count = min(self.hparams.val_free_run_sentences if count is None else count, len(dataset))
         picks = np.linspace(0, len(dataset) - 1, count).round().astype(int)
         return collate_sentences([dataset[int(i)] for i in picks])
 
@@ -464,43 +352,18 @@ class GestureDataModule(L.LightningDataModule):
         """The whole recordings with motion that the whole-recording metric of `split` decodes:
         for "val", `val_recordings` of them spread over the split (all when None), else all."""
         recordings = self.recordings.get(split, [])
-        if split != "val" or self.val_recordings is None or self.val_recordings >= len(recordings):
+        wanted = self.hparams.val_recordings
+        if split != "val" or wanted is None or wanted >= len(recordings):
             return list(recordings)
-        if self.val_recordings <= 0:
+        if wanted <= 0:
             return []
-        picks = np.linspace(0, len(recordings) - 1, self.val_recordings).round().astype(int)
+        picks = np.linspace(0, len(recordings) - 1, wanted).round().astype(int)
         return [recordings[int(i)] for i in picks]
 
-    @property
-    def audio_dim(self) -> int:
-        return 2 * int(self.audio_settings["n_mfcc"])
 
-    @property
-    def pose_dim(self) -> int:
-        return FEATURES_PER_JOINT * len(self.pose_joints)
-
-
-TRAINING_SAMPLES = ("sentences", "crops")
-
-
-def check_training_samples(kind: str, crop_frames: int | None) -> str:
-    """`data.training_samples`, checked: InputError unless it is one of `TRAINING_SAMPLES`, and for
-    crops unless `data.crop_frames` is a whole number >= 1."""
-    if kind not in TRAINING_SAMPLES:
-        raise InputError(f"data.training_samples must be one of {list(TRAINING_SAMPLES)}, got {kind!r}")
-    if kind == "crops" and (
-        isinstance(crop_frames, bool) or not isinstance(crop_frames, int) or crop_frames < 1
-    ):
-        raise InputError(
-            f"data.training_samples=crops needs data.crop_frames, a whole number >= 1, got {crop_frames!r}"
-        )
-    return kind
-
-
-def whole_recordings(entries: list[CachedRecording]) -> list[SentenceSample]:
-    """Every recording with motion as one sample of all its frames (views into the cache)."""
-    return [
-        SentenceSample(entry.name, 0, len(entry.audio), entry.audio, entry.poses, None)
-        for entry in entries
-        if entry.poses is not None and len(entry.audio) > 0
-    ]
+def no_sentences(folder: Path, min_sentence_frames: int) -> InputError:
+    """The refusal of a train or val split folder that gives no sentence samples."""
+    return InputError(
+        f"{folder}: no usable sentences (need transcripts with words and at least "
+        f"{min_sentence_frames} frames per sentence)"
+    )

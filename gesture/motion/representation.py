@@ -20,6 +20,11 @@ from gesture.motion.skeleton import Motion, Skeleton
 FEATURES_PER_JOINT = 12
 
 
+def pose_width(joints: Sequence[str] | None) -> int:
+    """The width of the pose features of `joints` (None: `GENEA_56`): 12 per joint."""
+    return FEATURES_PER_JOINT * len(GENEA_56 if joints is None else joints)
+
+
 def to_pose_features(motion: Motion, joints: Sequence[str] = GENEA_56) -> np.ndarray:
     """`(frames, 12 * len(joints))` float32: translations in file units, then rotation-matrix entries."""
     indices = _rotating_joints(motion.skeleton, joints)

@@ -4,8 +4,8 @@
 recordings (`Generator.generate_features`: each encoded on its own, in windows, decoded in one
 batch from the mean pose after the pre-roll), projects the poses onto BVH values
 (`Generator.to_motion`) and reads them back as pose features, as a written BVH file gives them;
-then scores every frame that has natural motion. `live_generator(module)` is the `Generator` of a
-training module as it stands, so that validation scores what a checkpoint written now generates.
+then scores every frame that has natural motion. `live_generator(net, datamodule)` is the `Generator`
+of a training as it stands, so that validation scores what a checkpoint written now generates.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from gesture.checkpoint import STATISTICS
 from gesture.data.batching import SentenceSample
 from gesture.decoding import build_decoding
 from gesture.generator import Generator
+from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import from_pose_features, joint_positions, parse_bvh, to_pose_features
 
 
@@ -37,22 +38,22 @@ class RecordingScore:
     joint_cm: float
 
 
-def live_generator(module: torch.nn.Module, fps: int, audio_settings: dict) -> Generator:
-    """The `Generator` of a `GestureModule` (its net as it is now, in float32: a float32 copy when
-    a true-precision run holds it in another dtype), decoding with float32 decoder weights and no
-    CUDA graphs. The module must carry its statistics, pose joints and template (set up by a
-    Trainer with a DataModule)."""
-    net = module.net
+def live_generator(net: HybridSeq2Seq, datamodule) -> Generator:
+    """The `Generator` of a training's net as it is now (in float32: a float32 copy when a
+    true-precision run holds it in another dtype) and of its set-up `GestureDataModule`'s
+    statistics, pose joints, skeleton template and feature settings, decoding with float32
+    decoder weights and no CUDA graphs."""
     if any(parameter.dtype != torch.float32 for parameter in net.parameters()):
         net = copy.deepcopy(net).float()
-    statistics = {name: getattr(module, name).float() for name in STATISTICS}
-    template = parse_bvh(module.template_bvh, source="the module's skeleton template")
+    device = next(net.parameters()).device
+    norm = datamodule.normalisation
+    statistics = {name: torch.tensor(getattr(norm, name), device=device) for name in STATISTICS}
     return Generator(
         net=net,
-        pose_joints=tuple(module.pose_joints),
-        template=template,
-        fps=fps,
-        audio_settings=audio_settings,
+        pose_joints=tuple(datamodule.pose_joints),
+        template=parse_bvh(datamodule.template_bvh, source="the data's skeleton template"),
+        fps=datamodule.hparams.fps,
+        audio_settings=datamodule.hparams.audio,
         decoding=build_decoding(net, "float32"),
         **statistics,
     )
