@@ -28,8 +28,8 @@ from omegaconf import DictConfig
 from experiments.configs import build_demo_dataset, demo_data_config
 from experiments.targets import BenchReport, Target
 from gesture.audio import extract_audio_features
-from gesture.data.cache import FileDigests
 from gesture.data.datamodule import GestureDataModule
+from gesture.data.digests import FileDigests
 
 DEMO_MINUTES = 4.0
 WARM_REPEATS = 3

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import gesture.data.cache as cache_module
+import gesture.data.mapped as mapped_module
 from gesture.data.cache import CachedRecording, cached_recordings, load_entry
 from gesture.data.genea import Recording
 from gesture.data.transcripts import Word
@@ -180,7 +180,7 @@ def test_a_low_open_file_limit_is_raised_for_the_mapped_entries(warm_cache):
 
 def test_too_few_open_files_is_a_one_line_error_not_a_rebuild(warm_cache, monkeypatch):
     inputs, cache = warm_cache
-    monkeypatch.setattr(cache_module.resource, "getrlimit", lambda which: (24, 24))
+    monkeypatch.setattr(mapped_module.resource, "getrlimit", lambda which: (24, 24))
     with pytest.raises(InputError, match=r"open files are needed.*\(ulimit -n \d+\)"):
         cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
     monkeypatch.undo()
@@ -189,7 +189,7 @@ def test_too_few_open_files_is_a_one_line_error_not_a_rebuild(warm_cache, monkey
         raise OSError(errno.EMFILE, "Too many open files")
 
     before = {path: path.stat().st_mtime_ns for path in cache.glob("rec*.npz")}
-    monkeypatch.setattr(cache_module.mmap, "mmap", out_of_files)
+    monkeypatch.setattr(mapped_module.mmap, "mmap", out_of_files)
     with pytest.raises(InputError, match=r"rec0-\w+\.npz: .*too many open files.*ulimit -n"):
         cached_recordings(inputs, cache, SETTINGS, synthetic, progress=False)
     assert {path: path.stat().st_mtime_ns for path in cache.glob("rec*.npz")} == before, "no entry rebuilt"

@@ -21,7 +21,8 @@ import gesture.data.statistics as statistics_module
 from experiments.configs import demo_data_config
 from gesture.config import compose_config
 from gesture.data.batching import SentenceDataset
-from gesture.data.cache import CachedRecording, FileDigests
+from gesture.data.cache import CachedRecording
+from gesture.data.digests import FileDigests
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
 
@@ -205,7 +206,7 @@ def count_feature_calls(monkeypatch) -> list[Path]:
 
 def test_changed_contents_with_the_same_size_and_mtime_are_noticed(demo_dataset, tmp_path, monkeypatch):
     """`cp -p`, `rsync -t` and `tar x` keep the mtime; same-size WAVs are common (all demo WAVs are)."""
-    monkeypatch.setattr("gesture.data.cache.RACY_S", 0.0)
+    monkeypatch.setattr("gesture.data.digests.RACY_S", 0.0)
     root, cache = copy_dataset(demo_dataset, tmp_path / "data"), tmp_path / "cache"
     make_datamodule(root, cache).setup("fit")
     wav, other = _first(root, "trn", "wav", ".wav"), _first(root, "val", "wav", ".wav")

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, Sampler
 
-from gesture.data.cache import shareable, unshared
+from gesture.data.mapped import shareable, unshared
 
 
 @dataclass(frozen=True)

@@ -5,22 +5,10 @@ recording's WAV, BVH and TSV and every setting that changes the result (feature 
 joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
 run leaves either a whole entry or none (and a hidden temporary file, deleted by the next run once
 it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code, and reads
-no features: its audio and poses are memory-mapped (`map_member`), so a process holds only the
-pages it touches, and the processes of one machine (DDP ranks, DataLoader workers) share them.
+no features: its audio and poses are memory-mapped, so a process holds only the pages it touches,
+and the processes of one machine (DDP ranks, DataLoader workers) share them.
 
-File contents are hashed once per (path, size, mtime, ctime, inode): the digests are remembered in
-`digests.json` in the cache folder, so a warm start reads only small files. Size and mtime alone
-miss changed contents (same-size WAVs are common, and `cp -p`, `rsync -t` and `tar x` set the
-mtime); the ctime cannot be set, and any write or `utime` moves it, so such a copy is hashed again.
-A file changed less than `RACY_S` before it is hashed could change again within the file system's
-timestamp granularity unnoticed: its digest is not remembered, so it is hashed at every start
-until it is that old.
-
-Each mapped entry holds one open file (CPython's mmap keeps a duplicate of its descriptor): the
-soft limit on open files is raised toward the hard one when the entries need it. Arrays viewing
-an entry pickle by reference (`MappedSlice`: the entry's path and where the array lies in it), so
-a process started by 'spawn' or 'forkserver' (DataLoader workers) maps the entry again instead of
-receiving a copy.
+File digests: `gesture.data.digests`; the memory maps and pickling by reference: `gesture.data.mapped`.
 """
 
 from __future__ import annotations
@@ -30,14 +18,10 @@ import hashlib
 import io
 import json
 import logging
-import math
 import mmap
 import os
-import resource
-import struct
 import threading
 import time
-import weakref
 import zipfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -46,7 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gesture.data.digests import FileDigests
 from gesture.data.genea import Recording
+from gesture.data.mapped import allow_open_files, map_entry, map_member
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir, remove_stale_temporaries
@@ -54,17 +40,6 @@ from gesture.files import atomic_write_bytes, ensure_dir, remove_stale_temporari
 log = logging.getLogger(__name__)
 
 CACHE_VERSION = 1
-_DIGEST_INDEX = "digests.json"
-RACY_S = 2.0
-"""Seconds since a file's last change (ctime or mtime) below which its digest is not remembered:
-coarser than any file system's timestamps (FAT's mtime: 2 s)."""
-_ZIP_LOCAL_HEADER = 30
-"""Bytes of a zip local file header before its file name and extra field (PKWARE APPNOTE 4.3.7)."""
-_NPY_HEADER_MAX = 1 << 16
-"""Bytes that hold any `.npy` header of a cache array (a version 1.0 header is at most 65 KiB)."""
-_OPEN_FILES_SPARE = 256
-"""Open files a process needs besides its mapped cache entries (interpreter, libraries, loader
-workers' pipes), kept free when the open-file limit is checked."""
 _PARENT_POLL_S = 0.5
 """Seconds between a caching worker's checks that the process that started it is alive."""
 CACHE_FOLDER = "feature cache folder (data.cache_dir)"
@@ -90,46 +65,6 @@ class CachedRecording:
     poses: np.ndarray | None
     words: tuple[Word, ...]
     mapping: mmap.mmap | None = None
-
-
-class FileDigests:
-    """Content digests of input files, remembered per (path, size, mtime_ns, ctime_ns, inode) in
-    the cache folder."""
-
-    def __init__(self, cache_dir: Path):
-        self._path = cache_dir / _DIGEST_INDEX
-        self._known: dict[str, list] = {}
-        if self._path.exists():
-            try:
-                self._known = json.loads(self._path.read_text())
-            except (OSError, json.JSONDecodeError):
-                log.warning("%s is unreadable; input files will be hashed again", self._path)
-        self._dirty = False
-
-    def digest(self, path: Path) -> str:
-        """blake2b hex digest of the file's bytes."""
-        stat = path.stat()
-        key = str(path.resolve())
-        stamp = [stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns, stat.st_ino]
-        known = self._known.get(key)
-        if known is not None and known[:-1] == stamp:
-            return known[-1]
-        h = hashlib.blake2b(digest_size=20)
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 22), b""):
-                h.update(block)
-        value = h.hexdigest()
-        if time.time_ns() - max(stat.st_mtime_ns, stat.st_ctime_ns) >= RACY_S * 1e9:
-            self._known[key] = [*stamp, value]
-            self._dirty = True
-        elif self._known.pop(key, None) is not None:
-            self._dirty = True
-        return value
-
-    def save(self) -> None:
-        if self._dirty:
-            atomic_write_bytes(self._path, json.dumps(self._known).encode())
-            self._dirty = False
 
 
 def available_cores() -> int:
@@ -199,123 +134,6 @@ def load_entry(path: Path, name: str, key: str) -> CachedRecording | None:
     except (ValueError, KeyError, zipfile.BadZipFile) as error:
         log.warning("cache entry %s is unreadable (%s); it will be rebuilt", path, error)
         return None
-
-
-_MAPPED: dict[int, tuple[weakref.ref, Path, int]] = {}
-"""id(mapping) -> (the mapping, the entry file it maps, its first byte's address), for every entry
-this process mapped: what `MappedSlice` pickles arrays by."""
-
-
-def map_entry(path: Path) -> mmap.mmap:
-    """A read-only memory map of the whole entry file, remembered (while it lives) for `MappedSlice`."""
-    with open(path, "rb") as file:
-        mapping = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
-    address = np.frombuffer(mapping, np.uint8, count=1).ctypes.data
-    _MAPPED[id(mapping)] = (weakref.ref(mapping), path, address)
-    weakref.finalize(mapping, _MAPPED.pop, id(mapping), None)
-    return mapping
-
-
-@dataclass(frozen=True)
-class MappedSlice:
-    """Where an array viewing a mapped cache entry lies: the entry file, the byte offset of its first
-    element, its shape, strides (bytes) and dtype. `array()` maps the file in this process (once per
-    file) and returns the same view; pickling one costs bytes, not the array's contents."""
-
-    path: Path
-    offset: int
-    shape: tuple[int, ...]
-    strides: tuple[int, ...]
-    dtype: str
-
-    @staticmethod
-    def of(array: np.ndarray) -> MappedSlice | None:
-        """The slice `array` views, or None when its memory is not a mapped entry's."""
-        base = array
-        while isinstance(base, np.ndarray):
-            base = base.base
-        if isinstance(base, memoryview):
-            base = base.obj
-        known = _MAPPED.get(id(base))
-        if known is None or known[0]() is not base:
-            return None
-        _, path, address = known
-        return MappedSlice(path, array.ctypes.data - address, array.shape, array.strides, array.dtype.str)
-
-    def array(self) -> np.ndarray:
-        mapping = _remapped(self.path)
-        return np.ndarray(self.shape, self.dtype, buffer=mapping, offset=self.offset, strides=self.strides)
-
-
-_REMAPPED: dict[Path, mmap.mmap] = {}
-"""The entries this process mapped to unpickle `MappedSlice`s, by file."""
-
-
-def _remapped(path: Path) -> mmap.mmap:
-    if path not in _REMAPPED:
-        _REMAPPED[path] = map_entry(path)
-    return _REMAPPED[path]
-
-
-def shareable(value: np.ndarray | None) -> np.ndarray | MappedSlice | None:
-    """`value` as its `MappedSlice` when it views a mapped entry (to pickle by reference), else itself."""
-    if isinstance(value, np.ndarray):
-        return MappedSlice.of(value) or value
-    return value
-
-
-def unshared(value: np.ndarray | MappedSlice | None) -> np.ndarray | None:
-    """The inverse of `shareable`: the array a `MappedSlice` names (mapped here), else `value`."""
-    return value.array() if isinstance(value, MappedSlice) else value
-
-
-def allow_open_files(entries: int) -> None:
-    """Make sure this process may keep `entries` mapped entries open besides `_OPEN_FILES_SPARE` other
-    files: raise the soft limit toward the hard one when needed (logged), else an InputError that
-    says how many are needed."""
-    needed = entries + _OPEN_FILES_SPARE
-    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
-    if soft == resource.RLIM_INFINITY or soft >= needed:
-        return
-    if hard == resource.RLIM_INFINITY or hard >= needed:
-        try:
-            resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
-            log.info(
-                "raised the open-file limit from %d to %d for %d cached recordings", soft, needed, entries
-            )
-            return
-        except (ValueError, OSError):  # e.g. macOS caps the soft limit below an unlimited hard one
-            pass
-    raise InputError(
-        f"the feature cache keeps {entries} recordings open: {needed} open files are needed, but this "
-        f"process may open {soft} (hard limit {hard}); raise the limit (ulimit -n {needed})"
-    )
-
-
-def map_member(mapping: mmap.mmap, info: zipfile.ZipInfo) -> np.ndarray:
-    """The `.npy` member `info` of the uncompressed `.npz` (as `np.savez` writes it) that `mapping`
-    maps, as a read-only array over the mapped bytes where the member lies in the file: reading a
-    slice reads only those pages, and every process that maps the entry shares one copy through the
-    page cache. ValueError for a compressed or malformed member."""
-    if info.compress_type != zipfile.ZIP_STORED:
-        raise ValueError(f"member {info.filename} is compressed")
-    start = info.header_offset
-    local = mapping[start : start + _ZIP_LOCAL_HEADER]
-    if local[:4] != b"PK\x03\x04":
-        raise ValueError(f"member {info.filename} has no local zip header")
-    name_length, extra_length = struct.unpack("<HH", local[26:30])
-    data_start = start + _ZIP_LOCAL_HEADER + name_length + extra_length
-    member = io.BytesIO(mapping[data_start : data_start + _NPY_HEADER_MAX])  # the header's pages only
-    version = np.lib.format.read_magic(member)
-    if version == (1, 0):
-        shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(member)
-    elif version == (2, 0):
-        shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(member)
-    else:
-        raise ValueError(f"member {info.filename} has .npy version {version}")
-    offset = data_start + member.tell()
-    values = np.frombuffer(mapping, dtype=dtype, count=math.prod(shape), offset=offset)
-    return values.reshape(shape, order="F" if fortran_order else "C")
 
 
 def release_pages(entry: CachedRecording) -> None:
