@@ -1,6 +1,7 @@
 """Motion data: BVH files, forward kinematics, rotations and the paper's 672-d pose features."""
 
-from gesture.motion.bvh import BVHError, format_bvh, parse_bvh, read_bvh, write_bvh
+from gesture.motion.bvh import format_bvh, read_bvh, write_bvh
+from gesture.motion.bvh_parse import BVHError, parse_bvh
 from gesture.motion.joint_sets import GENEA_56
 from gesture.motion.kinematics import CONVENTIONS, joint_positions
 from gesture.motion.representation import PoseChannels, from_pose_features, to_pose_features
