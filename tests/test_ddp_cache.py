@@ -19,8 +19,8 @@ import soundfile as sf
 import torch
 from lightning.pytorch.strategies import DDPStrategy
 
-import gesture.data.datamodule as datamodule_module
 import gesture.data.features as features_module
+import gesture.data.statistics as statistics_module
 from gesture.data.cache import CachedRecording
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import Recording
@@ -77,8 +77,8 @@ def rank_process(rank: int, port: int, root: Path, cache: Path, out: Path) -> No
     os.environ |= {"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "WORLD_SIZE": str(WORLD),
                    "NODE_RANK": "0", "LOCAL_RANK": str(rank), "RANK": str(rank)}  # fmt: skip
     features_module.RecordingFeatures.__call__ = counted(quick_entry, out / f"features-rank{rank}.log")
-    datamodule_module.ColumnMoments = counted(
-        datamodule_module.ColumnMoments, out / f"statistics-rank{rank}.log"
+    statistics_module.ColumnMoments = counted(
+        statistics_module.ColumnMoments, out / f"statistics-rank{rank}.log"
     )
     result: dict = {}
     dm = make_datamodule(root, cache, "data.cache_workers=2")
