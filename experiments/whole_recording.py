@@ -119,7 +119,6 @@ def demo_datamodule():
     """The demo DataModule (sentences), set up: its val/test recordings and sentences."""
     cfg = compose_config("train", ["+experiment=demo", "paths.output_dir=unused"])
     datamodule = hydra.utils.instantiate(cfg.data)
-    datamodule.prepare_data()
     datamodule.setup("fit")
     return datamodule
 
@@ -174,7 +173,7 @@ def evaluate(checkpoint: Path, candidate: Candidate, datamodule) -> dict:
         for sample in datamodule.datasets[split].samples:
             spans.setdefault(sample.recording, []).append((sample.start, sample.end))
     # One divisor for every candidate: the spread of the whole training recordings.
-    pose_std = recording_pose_std(datamodule.recordings["train"], datamodule.std_floor)
+    pose_std = recording_pose_std(datamodule.recordings["train"], datamodule.hparams.std_floor)
     variants = dict(candidate.variants)
     variants["per sentence"] = {"preroll_frames": 0}
     variants[f"per sentence, pre-roll {PREROLL}"] = {"preroll_frames": PREROLL}

@@ -1,21 +1,12 @@
 """The generator: a trained checkpoint that turns speech into full-skeleton motion.
 
-`load_generator(checkpoint)` gives a `Generator` (the net in eval mode, the training statistics,
-the skeleton template and the feature settings, all read from the checkpoint by
-`gesture.checkpoint`). It generates fully autoregressively from the training mean pose over audio
-of any length: one decoder state runs through the whole file (after the net's pre-roll,
-`HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion.
-
-Speed: the per-frame loop is the cost (`gesture.decoding`: one-frame steps on a snapshot of
-the decoder's weights, built once per Generator); at batch 1 it is bounded by reading every decoder
-weight once per frame (about 90 MB at paper size), and batching files shares those reads.
-`decoder_weights="int8"` reads about 3x fewer bytes per frame on CPU, with results close to, not
-equal to, float32; on CUDA, `cuda_graph_frames` frame steps are replayed as one CUDA graph.
-
-Batches: each input is encoded on its own (its own encoder windows), then a batch of inputs is
-decoded together, padded to the longest and cut back. An input's motion depends on which inputs
-share its batch only through float rounding that differs with the batch size, which int8's
-quantization steps can carry further (experiments/compare_decoding.py measures both on every file).
+`load_generator(checkpoint)` gives a `Generator`: the net in eval mode, the training statistics,
+the skeleton template and the feature settings, all read from the checkpoint by `gesture.checkpoint`,
+and the decoding loop of `gesture.decoding`. It generates fully autoregressively from the training
+mean pose over audio of any length: one decoder state runs through the whole file (after the net's
+pre-roll, `HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion. Each
+input is encoded on its own (its own encoder windows); a batch of inputs is decoded together, padded
+to the longest and cut back, so an input's motion depends on its batch only through float rounding.
 """
 
 from __future__ import annotations
@@ -49,9 +40,9 @@ class Generator:
     `net` is in eval mode on `audio_mean`'s device; the statistics are `(audio_dim,)` and
     `(pose_dim,)` float32 tensors; `template` is the one-frame skeleton motion that unselected
     joints copy; `audio_settings` are `extract_audio_features`' keyword settings;
-    `smoothing_sigma` > 0 smooths the pose features over time with a Gaussian of that standard
-    deviation in frames before they become joint rotations; `decoding` runs the autoregressive
-    loop (`gesture.decoding.build_decoding`; None: `net.decode` in float32).
+    `decoding` runs the autoregressive loop (`gesture.decoding.build_decoding`); `smoothing_sigma`
+    > 0 smooths the pose features over time with a Gaussian of that standard deviation in frames
+    before they become joint rotations.
     """
 
     net: HybridSeq2Seq
@@ -63,8 +54,8 @@ class Generator:
     template: Motion
     fps: int
     audio_settings: dict
+    decoding: Decoding
     smoothing_sigma: float = 0.0
-    decoding: Decoding | None = None
 
     def audio_features(self, audio_path: Path | str) -> np.ndarray:
         """Raw (unstandardised) speech features of a file: `(frames, audio_dim)` float32, frames =
@@ -85,8 +76,7 @@ class Generator:
             encodings = [self.net.with_preroll(self.encode(features)[None])[0] for features in audio_features]
             padded = torch.nn.utils.rnn.pad_sequence(encodings, batch_first=True)
             start = padded.new_zeros(len(encodings), self.net.decoder.pose_dim)
-            decode = self.net.decode if self.decoding is None else self.decoding
-            poses = decode(padded, start) * self.pose_std + self.pose_mean
+            poses = self.decoding(padded, start) * self.pose_std + self.pose_mean
         return [poses[i, preroll : preroll + len(f)].cpu().numpy() for i, f in enumerate(audio_features)]
 
     def encode(self, audio_features: np.ndarray) -> torch.Tensor:

@@ -19,6 +19,9 @@ from gesture.audio.features import feature_frame_count
 from gesture.checkpoint import read_checkpoint
 from gesture.config import compose_config
 from gesture.data.crops import CropBatchSampler, crop_count, crop_starts
+from gesture.decoding import build_decoding
+from gesture.decoding.float_step import FrameStepper
+from gesture.decoding.frame_loop import decode
 from gesture.errors import InputError
 from gesture.generate import generate
 from gesture.model.seq2seq import HybridSeq2Seq
@@ -143,11 +146,11 @@ def test_the_pre_roll_steps_on_the_first_encoding_and_drops_those_poses():
     start = torch.zeros(2, net.decoder.pose_dim)
     encoding = net.encode(audio)
     prerolled = torch.cat([encoding[:, :1].expand(-1, 6, -1), encoding], dim=1)
-    expected = plain.decode(prerolled, start)[:, 6:]
-    generated = net.generate(audio, start)
+    expected = decode(FrameStepper(plain.decoder), prerolled, start)[:, 6:]
+    generated = net.generate(audio, start, build_decoding(net))
     assert generated.shape == (2, 50, net.decoder.pose_dim)
     torch.testing.assert_close(generated, expected, atol=0, rtol=0)
-    assert not torch.allclose(generated, plain.generate(audio, start))
+    assert not torch.allclose(generated, plain.generate(audio, start, build_decoding(plain)))
 
 
 @pytest.mark.parametrize("frames", [1, 299, 300, 301, 600, 1800, 1801, 5000])
@@ -244,7 +247,7 @@ def test_crops_train_on_recordings_whose_transcripts_are_silent(demo_dataset, tm
     datamodule = demo_data(root, tmp_path / "cache", "data.cache_workers=1")
     datamodule.setup("fit")
     assert len(datamodule.datasets["train"]) == sum(
-        crop_count(r.length, datamodule.crop_frames) for r in datamodule.recordings["train"]
+        crop_count(r.length, datamodule.hparams.crop_frames) for r in datamodule.recordings["train"]
     )
     with pytest.raises(InputError, match="trn: no usable sentences"):
         demo_data(root, tmp_path / "c2", "data.cache_workers=1", "data.training_samples=sentences").setup(
@@ -266,13 +269,13 @@ def test_the_relative_curriculum_reaches_its_cap_at_that_fraction_of_the_epochs(
 
 
 def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
-    from gesture.config import updated_run_config
+    from gesture.checkpoint import NET_TARGET, updated_run_config
 
     old = {"model": {"encoder_window": 900}, "data": {"fps": 30}, "seed": 1}
     assert updated_run_config(old) == {
-        "model": {"preroll_frames": 0, "encoder_window": 900},
+        "model": {"preroll_frames": 0, "net": NET_TARGET, "encoder_window": 900},
         "data": {"training_samples": "sentences", "fps": 30},
         "seed": 1,
     }
-    new = {"model": {"preroll_frames": 30}, "data": {"training_samples": "crops"}}
+    new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": {"training_samples": "crops"}}
     assert updated_run_config(new) == new
