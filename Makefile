@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: install demo test test-real test-fast bench lint clean
+.PHONY: install demo test test-real test-fast bench bench-quick lint clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -29,6 +29,10 @@ test-fast:
 
 bench:
 	$(PY) -m experiments.run_benchmarks $(BENCH_ARGS)
+
+# Every benchmark once at reduced sizes (each module's QUICK), into outputs/bench_quick/RESULTS.md.
+bench-quick:
+	$(PY) -m experiments.run_benchmarks --quick $(BENCH_ARGS)
 
 lint:
 	$(PY) -m ruff check gesture tests experiments

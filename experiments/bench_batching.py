@@ -31,6 +31,8 @@ TRANSCRIPTS = SHARED_DATA / "genea2023_bvhview"
 POOLED_SENTENCES = 2000
 POOL_SEED = 0
 EPOCHS = 10
+QUICK: dict = {}
+"""`main`'s sizes in `make bench-quick`: already small."""
 
 
 def padding_fraction(batches: Sequence[Sequence[int]], lengths: Sequence[int]) -> float:

@@ -18,6 +18,8 @@ from gesture.motion import joint_positions, read_bvh
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SAMPLE = SHARED_DATA / "zeggs_unifiedgesture" / "067_Speech_2_x_1_0.bvh"
 OUR_REPEATS = 3
+QUICK = {"repeats": 1}
+"""`main`'s sizes in `make bench-quick`."""
 SPEED_UP_TARGET = 5.0
 """Parse + FK should be at least this many times faster than bvhio (issue 8)."""
 
@@ -37,10 +39,10 @@ def bvhio_positions(path: Path) -> tuple[np.ndarray, float, float]:
     return positions, parsed - start, time.perf_counter() - parsed
 
 
-def our_positions(path: Path) -> tuple[np.ndarray, float, float]:
-    """Our `(frames, joints, 3)` positions, with the best of `OUR_REPEATS` parse and FK wall times."""
+def our_positions(path: Path, repeats: int) -> tuple[np.ndarray, float, float]:
+    """Our `(frames, joints, 3)` positions, with the best of `repeats` parse and FK wall times."""
     parse_times, fk_times = [], []
-    for _ in range(OUR_REPEATS):
+    for _ in range(repeats):
         start = time.perf_counter()
         motion = read_bvh(path)
         parsed = time.perf_counter()
@@ -50,13 +52,14 @@ def our_positions(path: Path) -> tuple[np.ndarray, float, float]:
     return positions, min(parse_times), min(fk_times)
 
 
-def main() -> BenchReport:
-    """Run the measurement; a Markdown table of wall times and the speed-up over bvhio."""
+def main(repeats: int = OUR_REPEATS) -> BenchReport:
+    """Run the measurement (ours best of `repeats`); a Markdown table of wall times and the speed-up
+    over bvhio."""
     if not SAMPLE.is_file():
         return BenchReport(
             f"bench_bvh: SKIPPED, sample file not found at {SAMPLE} (it lives in ../shared/data beside the checkout)"
         )
-    ours, our_parse, our_fk = our_positions(SAMPLE)
+    ours, our_parse, our_fk = our_positions(SAMPLE, repeats)
     theirs, their_parse, their_fk = bvhio_positions(SAMPLE)
     difference = float(np.abs(ours - theirs).max())
     rows = [
@@ -66,7 +69,7 @@ def main() -> BenchReport:
     ]
     lines = [
         f"BVH read + FK of `{SAMPLE.name}` ({SAMPLE.stat().st_size / 1e6:.2f} MB, {ours.shape[0]} frames, "
-        f"{ours.shape[1]} joints); ours best of {OUR_REPEATS}, bvhio once; max position difference {difference:.2e}",
+        f"{ours.shape[1]} joints); ours best of {repeats}, bvhio once; max position difference {difference:.2e}",
         "",
         "| step | ours (s) | bvhio (s) | speed-up |",
         "|---|---|---|---|",

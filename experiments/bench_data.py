@@ -33,6 +33,8 @@ from gesture.data.digests import FileDigests
 
 DEMO_MINUTES = 4.0
 WARM_REPEATS = 3
+QUICK = {"minutes": 1.0, "warm_repeats": 1}
+"""`main`'s sizes in `make bench-quick`."""
 WARM_TARGET = 0.02
 """Warm setup should take at most this fraction of the cold setup's wall time (issue 3)."""
 PROFILE_ROWS = 5
@@ -86,19 +88,20 @@ def hashing_every_file(root: Path, index_dir: Path) -> float:
     return time.perf_counter() - start
 
 
-def main() -> BenchReport:
-    """Run the measurement; a Markdown table of cold/warm setup and feature-extraction wall times."""
+def main(minutes: float = DEMO_MINUTES, warm_repeats: int = WARM_REPEATS) -> BenchReport:
+    """Run the measurement (a demo dataset of `minutes`, `warm_repeats` warm setups); a Markdown
+    table of cold/warm setup and feature-extraction wall times."""
     with tempfile.TemporaryDirectory(prefix="bench-data-") as folder:
         tmp = Path(folder)
         start = time.perf_counter()
-        root = build_demo_dataset(tmp / "demo", DEMO_MINUTES)
+        root = build_demo_dataset(tmp / "demo", minutes)
         build = time.perf_counter() - start
         cfg = demo_data_config(root, tmp / "cache")
         wavs = sorted(root.glob("*/wav/*.wav"))
         hours = sum(soundfile.info(wav).duration for wav in wavs) / 3600
         first_call, extraction = feature_timings(wavs, cfg)
         cold = timed_setup(cfg)
-        warm = [timed_setup(cfg) for _ in range(WARM_REPEATS)]
+        warm = [timed_setup(cfg) for _ in range(warm_repeats)]
         ratio = warm[0] / cold
         hashing = hashing_every_file(root, tmp / "no_index")
         notes = [
@@ -113,7 +116,7 @@ def main() -> BenchReport:
     rows = [
         ("setup(), cold cache (features computed and cached)", f"{cold:.3f} s"),
         ("setup(), warm cache (a new DataModule, first time)", f"{warm[0]:.3f} s"),
-        (f"setup(), warm cache (best of {WARM_REPEATS} new DataModules)", f"{min(warm):.3f} s"),
+        (f"setup(), warm cache (best of {warm_repeats} new DataModules)", f"{min(warm):.3f} s"),
         ("first warm / cold", f"{ratio:.2%} (target <= {WARM_TARGET:.0%}: {verdict})"),
         (
             "hashing every input file's bytes (what a warm start would add without the digest index)",

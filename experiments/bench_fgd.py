@@ -26,6 +26,8 @@ COMPARE_SECONDS = 20
 FULL_FILES = 40  # GENEA 2022's test split: 40 files of 1 min
 FULL_SECONDS = 60
 FULL_LENGTHS = (30, 60, 90)
+QUICK = {"full_files": 10, "full_lengths": (30,)}
+"""`main`'s sizes in `make bench-quick`."""
 AGREEMENT_TARGET = 1e-4
 """Relative difference to the dense formula must stay below this."""
 SPEED_UP_TARGET = 10.0
@@ -69,8 +71,9 @@ def flat_chunks(files: list[np.ndarray], length: int) -> np.ndarray:
     return chunks.reshape(chunks.shape[0], -1)
 
 
-def main() -> BenchReport:
-    """Time both routes at the comparison size, the low-rank one at full size; a Markdown table."""
+def main(full_files: int = FULL_FILES, full_lengths: tuple[int, ...] = FULL_LENGTHS) -> BenchReport:
+    """Time both routes at the comparison size, the low-rank one at full size (`full_files` files of
+    FULL_SECONDS, chunks of each of `full_lengths` frames); a Markdown table."""
     rng = np.random.default_rng(0)
     frames = COMPARE_SECONDS * FPS
     natural = flat_chunks(synthetic_files(rng, COMPARE_FILES, frames, 5.0), COMPARE_FRAMES)
@@ -90,9 +93,9 @@ def main() -> BenchReport:
         f"{dense_s:.2f} | {dense_s / exact_s:.0f}x |",
     ]
     full_frames = FULL_SECONDS * FPS
-    natural_files = synthetic_files(rng, FULL_FILES, full_frames, 5.0)
-    generated_files = synthetic_files(rng, FULL_FILES, full_frames, 4.0)
-    for length in FULL_LENGTHS:
+    natural_files = synthetic_files(rng, full_files, full_frames, 5.0)
+    generated_files = synthetic_files(rng, full_files, full_frames, 4.0)
+    for length in full_lengths:
         a, b = flat_chunks(generated_files, length), flat_chunks(natural_files, length)
         _, seconds = timed(frechet_distance_of_samples, a, b)
         estimate = dense_s * (a.shape[1] / width) ** 3

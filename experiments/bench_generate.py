@@ -38,6 +38,8 @@ from gesture.decoding.int8_step import Int8FrameStepper, full_range_is_exact, in
 from gesture.model.seq2seq import HybridSeq2Seq
 
 FPS, SECONDS, FILES, NAIVE_SECONDS, ROUNDS = 30, 60, 16, 5, 3
+QUICK = {"seconds": 10, "files": 4, "naive_seconds": 2, "rounds": 1}
+"""`main`'s sizes in `make bench-quick`."""
 PROBE, PROBE_PRODUCTS = "bandwidth probe", 20
 """The run that measures memory bandwidth in every round, and its number of matrix-vector products."""
 RTF_TARGET, BATCHED_TARGET = 0.03, 0.01
@@ -156,8 +158,16 @@ def relative_rms(poses: torch.Tensor, reference: torch.Tensor) -> float:
     return float((poses - reference).pow(2).mean().sqrt() / spread)
 
 
-def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
-    """Run the measurement (on `threads` torch threads, None: the default; on `device`); a
+def main(
+    threads: int | None = None,
+    device: str = "cpu",
+    seconds: int = SECONDS,
+    files: int = FILES,
+    naive_seconds: int = NAIVE_SECONDS,
+    rounds: int = ROUNDS,
+) -> BenchReport:
+    """Run the measurement (on `threads` torch threads, None: the default; on `device`; inputs of
+    `seconds`, `files` of them batched, the naive loop over `naive_seconds`, best of `rounds`); a
     Markdown table of wall times, RTF per file and speed-ups, and the RTF targets."""
     if device == "cuda" and not torch.cuda.is_available():
         return BenchReport("bench_generate: SKIPPED, --device cuda asked for but no CUDA device is available")
@@ -165,11 +175,11 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
         torch.set_num_threads(threads)
     torch.manual_seed(0)
     net = paper_net().eval().to(device)
-    frames, naive_frames = SECONDS * FPS, NAIVE_SECONDS * FPS
+    frames, naive_frames = seconds * FPS, naive_seconds * FPS
     one = torch.randn(1, frames, net.encoder.audio_dim, device=device)
-    many = torch.randn(FILES, frames, net.encoder.audio_dim, device=device)
+    many = torch.randn(files, frames, net.encoder.audio_dim, device=device)
     start_one = torch.zeros(1, net.decoder.pose_dim, device=device)
-    start_many = torch.zeros(FILES, net.decoder.pose_dim, device=device)
+    start_many = torch.zeros(files, net.decoder.pose_dim, device=device)
     cases = decodings(net, device)
 
     def generate(decode: Decoding, audio: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
@@ -184,36 +194,36 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
         runs[f"{name}, batched"] = lambda decode=decode: generate(decode, many, start_many)
     float32_bytes = cases["float32"][1]
     runs[PROBE] = bandwidth_probe(float32_bytes, device, PROBE_PRODUCTS)
-    round_seconds, results = timed_rounds(runs, ROUNDS)
+    round_seconds, results = timed_rounds(runs, rounds)
     times = {name: min(seconds) for name, seconds in round_seconds.items()}
     round_bandwidths = [float32_bytes * PROBE_PRODUCTS / seconds for seconds in round_seconds[PROBE]]
     bytes_per_second = max(round_bandwidths)
 
-    def rtf(name: str, audio_seconds: float = SECONDS, files: int = 1) -> float:
-        return times[name] / (audio_seconds * files)
+    def rtf(name: str, audio_seconds: float = seconds, inputs: int = 1) -> float:
+        return times[name] / (audio_seconds * inputs)
 
-    def round_rtfs(name: str, files: int = 1) -> tuple[float, ...]:
-        return tuple(seconds / (SECONDS * files) for seconds in round_seconds[name])
+    def round_rtfs(name: str, inputs: int = 1) -> tuple[float, ...]:
+        return tuple(wall / (seconds * inputs) for wall in round_seconds[name])
 
     def floor_rtf(weight_bytes: int) -> float:
         return weight_bytes / bytes_per_second * FPS
 
-    baseline = rtf("naive", NAIVE_SECONDS)
+    baseline = rtf("naive", naive_seconds)
     lines = [
         "| decoding | files | audio per file (s) | wall (s) | RTF per file | speed-up vs naive loop "
         "| weights read per frame | batch-1 floor RTF | one-step error | free-running difference |",
         "|---|---|---|---|---|---|---|---|---|---|",
-        f"| naive loop, oneDNN on (baseline) | 1 | {NAIVE_SECONDS} | {times['naive']:.2f} | {baseline:.4f} | 1.00x | "
+        f"| naive loop, oneDNN on (baseline) | 1 | {naive_seconds} | {times['naive']:.2f} | {baseline:.4f} | 1.00x | "
         f"{float32_bytes / 1e6:.1f} MB | | | {relative_rms(results['naive'], results['float32'][:, :naive_frames]):.1e} |",
     ]
     for name, (_, weight_bytes, weights) in cases.items():
         step_error = one_step_error(net, weights, one[:, :naive_frames], start_one)
-        for label, files in ((name, 1), (f"{name}, batched", FILES)):
-            value = rtf(label, files=files)
-            floor = f"{floor_rtf(weight_bytes):.4f}" if files == 1 else ""
-            reference = results["float32" if files == 1 else "float32, batched"]
+        for label, inputs in ((name, 1), (f"{name}, batched", files)):
+            value = rtf(label, inputs=inputs)
+            floor = f"{floor_rtf(weight_bytes):.4f}" if inputs == 1 else ""
+            reference = results["float32" if inputs == 1 else "float32, batched"]
             lines.append(
-                f"| {label} | {files} | {SECONDS} | {times[label]:.2f} | {value:.4f} | {baseline / value:.2f}x | "
+                f"| {label} | {inputs} | {seconds} | {times[label]:.2f} | {value:.4f} | {baseline / value:.2f}x | "
                 f"{weight_bytes / 1e6:.1f} MB | {floor} | {step_error:.1e} | {relative_rms(results[label], reference):.1e} |"
             )
     lines += [
@@ -244,13 +254,13 @@ def main(threads: int | None = None, device: str = "cpu") -> BenchReport:
     for name, operators in profiles.items():
         lines += [
             "",
-            f"Where batch-1 generation of {NAIVE_SECONDS} s with {name} decoding spends its time (torch.profiler):",
+            f"Where batch-1 generation of {naive_seconds} s with {name} decoding spends its time (torch.profiler):",
             "",
             operator_table(operators),
         ]
     return BenchReport(
         "\n".join(lines),
-        generation_targets(cases, rtf, round_rtfs, floor_rtf, bytes_per_second, profiles, device),
+        generation_targets(cases, rtf, round_rtfs, floor_rtf, bytes_per_second, profiles, device, files),
     )
 
 
@@ -275,9 +285,10 @@ def generation_targets(
     bytes_per_second: float,
     profiles: dict,
     device: str,
+    files: int,
 ) -> list[Target]:
     """The batch-1 and batched RTF targets of every decoding (the best round, and every round's
-    value), each with what bounds it."""
+    value; batched: `files` inputs), each with what bounds it."""
     targets = []
     multiply_adds = cases["float32"][1] / 4  # per frame and file: one per float32 weight
     for name, (_, weight_bytes, _) in cases.items():
@@ -287,7 +298,7 @@ def generation_targets(
             f"sets a floor of RTF {floor:.4f}; {above_floor(rtf(name), floor)}; "
             f"profile: {operator_summary(profiles[name])}"
         )
-        batched_rtf = rtf(f"{name}, batched", files=FILES)
+        batched_rtf = rtf(f"{name}, batched", inputs=files)
         operations = 2 * multiply_adds * FPS / batched_rtf  # per second of wall time
         if device == "cpu":
             bound = (
@@ -298,7 +309,7 @@ def generation_targets(
             bound = f"at {operations / 1e9:.0f} G operations"
             where = torch.cuda.get_device_name()
         batched = (
-            f"{FILES} files share each weight read, {bound} per second (a multiply and an add per weight, "
+            f"{files} files share each weight read, {bound} per second (a multiply and an add per weight, "
             f"file and frame) on {where}, {batched_rtf / rtf(name):.2f}x the batch-1 cost per file"
         )
         targets += [
@@ -316,7 +327,7 @@ def generation_targets(
                 BATCHED_TARGET,
                 "{:.4f}",
                 limit=batched,
-                rounds=round_rtfs(f"{name}, batched", files=FILES),
+                rounds=round_rtfs(f"{name}, batched", inputs=files),
             ),
         ]
     return targets

@@ -56,6 +56,8 @@ PHASES = ("cold", "warm", "epoch")
 COLD_RUNS = 3
 """Cold setups per size (each on an empty cache): the fastest counts, the others' time went to other
 jobs on the shared cores; memory peaks are the highest of them."""
+QUICK = {"sizes_min": (2.0, 4.0), "long_recording_min": 3.0, "cold_runs": 1}
+"""`main`'s sizes in `make bench-quick`."""
 
 
 def data_config(root: Path, cache: Path, loader_workers: int):
@@ -185,20 +187,26 @@ def build_demo(root: Path, *settings: str) -> None:
     )  # fmt: skip
 
 
-def main() -> BenchReport:
+def main(
+    sizes_min: tuple[float, ...] = SIZES_MIN,
+    long_recording_min: float = LONG_RECORDING_MIN,
+    cold_runs: int = COLD_RUNS,
+) -> BenchReport:
+    """Measure demo datasets of `sizes_min` minutes of training audio (at least two: the lines need
+    them), cold runs on recordings of `long_recording_min`, the fastest of `cold_runs` cold setups."""
     rows: dict[str, list[float]] = {}
     hours: list[float] = []
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as scratch:
         long_root = Path(scratch) / "demo_long"
-        build_demo(long_root, f"minutes={LONG_RECORDING_MIN}", f"recording_minutes={LONG_RECORDING_MIN}",
+        build_demo(long_root, f"minutes={long_recording_min}", f"recording_minutes={long_recording_min}",
                    "eval_recordings=1")  # fmt: skip
         long = run_phase("cold", long_root, Path(scratch) / "cache_long")
-        for minutes in SIZES_MIN:
+        for minutes in sizes_min:
             root, cache = Path(scratch) / f"demo_{minutes:g}", Path(scratch) / f"cache_{minutes:g}"
             build_demo(root, f"minutes={minutes}")
             hours.append(training_hours(root))
-            colds = [run_phase("cold", root, cache, fresh=True) for _ in range(COLD_RUNS)]
+            colds = [run_phase("cold", root, cache, fresh=True) for _ in range(cold_runs)]
             measured = {"cold": fastest(colds)} | {
                 phase: run_phase(phase, root, cache) for phase in PHASES[1:]
             }
@@ -225,19 +233,19 @@ def main() -> BenchReport:
              rows["cold: peak private memory, all processes (GB)"][0])  # fmt: skip
     lines += [
         "",
-        f"Cold setup against recording length (3 recordings of {LONG_RECORDING_MIN:g} minutes: trn, val, tst; "
+        f"Cold setup against recording length (3 recordings of {long_recording_min:g} minutes: trn, val, tst; "
         f"{available_workers()} caching workers):",
         "",
         "| recordings | cold setup (s) | cold: peak RSS of one process (GB) | cold: peak private memory, all processes (GB) |",
         "|---|---|---|---|",
-        f"| 1 minute ({SIZES_MIN[0]:g} min of training audio) | {short[0]:.3g} | {short[1]:.3g} | {short[2]:.3g} |",
-        f"| {LONG_RECORDING_MIN:g} minutes | {long.setup_s:.3g} | {long.peak_rss_gb:.3g} | {long.peak_private_gb:.3g} |",
+        f"| 1 minute ({sizes_min[0]:g} min of training audio) | {short[0]:.3g} | {short[1]:.3g} | {short[2]:.3g} |",
+        f"| {long_recording_min:g} minutes | {long.setup_s:.3g} | {long.peak_rss_gb:.3g} | {long.peak_private_gb:.3g} |",
         "",
         f"(run {datetime.date.today().isoformat()} on {os.cpu_count()} cores, 1-minute load average "
         f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after; OMP_NUM_THREADS="
         f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; `python -m experiments.run_benchmarks scale`)",
     ]  # fmt: skip
-    return BenchReport("\n".join(lines), targets(fits, long, short[1]))
+    return BenchReport("\n".join(lines), targets(fits, long, short[1], long_recording_min))
 
 
 def available_workers() -> int:
@@ -247,9 +255,11 @@ def available_workers() -> int:
     return available_cores()
 
 
-def targets(fits: dict[str, tuple[float, float]], long: Measurement, short_rss_gb: float) -> list[Target]:
-    """The goals against the projections to 18 hours, and the cold run on long recordings (`long`;
-    `short_rss_gb`: the same peak on 1-minute recordings)."""
+def targets(
+    fits: dict[str, tuple[float, float]], long: Measurement, short_rss_gb: float, long_minutes: float
+) -> list[Target]:
+    """The goals against the projections to 18 hours, and the cold run on recordings of
+    `long_minutes` (`long`; `short_rss_gb`: the same peak on 1-minute recordings)."""
     at = {name: value for name, (_, value) in fits.items()}
     slope = {name: value for name, (value, _) in fits.items()}
     private, cache = at["epoch: peak private memory, all processes (GB)"], at["cache size (GB)"]
@@ -268,7 +278,7 @@ def targets(fits: dict[str, tuple[float, float]], long: Measurement, short_rss_g
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
         Target("18 h projected: peak RSS of one process, warm setup (GB)", at["warm: peak RSS of one process (GB)"],
                GOAL_RSS_GB, "{:.2f}", limit=rss_note),
-        Target(f"cold: peak RSS of one process, {LONG_RECORDING_MIN:g}-minute recordings (GB)", long.peak_rss_gb,
+        Target(f"cold: peak RSS of one process, {long_minutes:g}-minute recordings (GB)", long.peak_rss_gb,
                GOAL_RSS_GB, "{:.2f}",
                limit=f"a caching worker holds one recording's audio, features and motion at once: {short_rss_gb:.2f} GB "
                      f"at 1-minute recordings; x {workers} workers (one per core) = {workers * long.peak_rss_gb:.2f} GB "

@@ -74,6 +74,8 @@ a server that drifts behind real time to show it)."""
 ROUNDS = 2
 """Rounds of the whole count sequence per precision: on cores that other jobs share, one round can
 meet a burst of theirs; the target reports the best round and every round's count."""
+QUICK = {"seconds": 5.0, "rounds": 1}
+"""`main`'s sizes in `make bench-quick`."""
 SERVER_START_S, SERVER_STOP_S, DRAIN_S = 120.0, 10.0, 15.0
 """Seconds a server may take to start listening and to stop after Ctrl-C (then it is killed), and
 that N streams may take past CONCURRENT_S to connect, catch up and end (then they count as not
@@ -308,15 +310,16 @@ def sustained_streams(
     return lags, sustained, difference
 
 
-def main(seconds: float = SECONDS) -> BenchReport:
+def main(seconds: float = SECONDS, rounds: int = ROUNDS) -> BenchReport:
+    """The benchmark: `seconds` of audio per single-stream case, `rounds` rounds of stream counts."""
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:  # until the servers are done
-        return measure(Path(folder), seconds)
+        return measure(Path(folder), seconds, rounds)
 
 
-def measure(folder: Path, seconds: float) -> BenchReport:
-    """The benchmark (`seconds` of audio per single-stream case), its checkpoint and the servers'
-    run folders in `folder`."""
+def measure(folder: Path, seconds: float, rounds: int) -> BenchReport:
+    """The benchmark (`seconds` of audio per single-stream case, `rounds` rounds of stream counts),
+    its checkpoint and the servers' run folders in `folder`."""
     load_before = os.getloadavg()[0]
     path = paper_checkpoint(folder / "paper_streaming.ckpt", EXPERIMENT)
     models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
@@ -349,14 +352,14 @@ def measure(folder: Path, seconds: float) -> BenchReport:
         p50, p95, p99 = np.percentile(latencies, [50, 95, 99]) * 1e3
         alone = StreamingGenerator(each).push(streamed[0])
         with serving(path, weights, folder) as url:
-            rounds = [
+            measured = [
                 sustained_streams(url, streamed, alone, chunk, model.sample_rate, latency_s)
-                for _ in range(ROUNDS)
+                for _ in range(rounds)
             ]
-        lags, sustained, difference = max(rounds, key=lambda round_: round_[1])
-        difference = max(round_[2] for round_ in rounds)
+        lags, sustained, difference = max(measured, key=lambda round_: round_[1])
+        difference = max(round_[2] for round_ in measured)
         rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
-        each_round = ", ".join(str(round_[1]) for round_ in rounds)
+        each_round = ", ".join(str(round_[1]) for round_ in measured)
         cells = " | ".join(lags[n].cell() if n in lags else "not run" for n in STREAM_COUNTS)
         stages = stage_costs(each, audio, chunk)
         split = ", ".join(f"{name} {ms:.1f}" for name, ms in stages.items())
@@ -389,7 +392,7 @@ def measure(folder: Path, seconds: float) -> BenchReport:
                 fmt="{:.0f}",
                 higher_is_better=True,
                 limit=limit,
-                rounds=tuple(round_[1] for round_ in rounds),
+                rounds=tuple(round_[1] for round_ in measured),
             )  # fmt: skip
         )
     markdown = (
@@ -406,7 +409,7 @@ def measure(folder: Path, seconds: float) -> BenchReport:
         "latency / of the lag's growth from the first quarter of the frames to the last; sustained: for "
         f"every stream p95 beyond the latency within a chunk plus {LATENESS_BOUND_S * 1e3:.0f} ms "
         f"({(chunk_s + LATENESS_BOUND_S) * 1e3:.1f} ms) and growth within {GROWTH_BOUND_S * 1e3:.0f} ms, "
-        f"at every count up to N (counts after the first failure not run); {ROUNDS} rounds, cells from "
+        f"at every count up to N (counts after the first failure not run); {rounds} rounds, cells from "
         "the best."
         "\n\n" + "\n".join(rows)
     )

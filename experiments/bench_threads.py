@@ -33,6 +33,8 @@ BUSY_LIMIT_S = 600
 """The busy loop ends by itself after this long, even if the benchmark dies."""
 SLOWDOWN_TARGET = 1.25
 """The default thread count should be at most this much slower than the better count in every case."""
+QUICK: dict = {}
+"""`main`'s sizes in `make bench-quick`: already small."""
 
 
 def busy_core() -> subprocess.Popen:

@@ -50,6 +50,8 @@ RECORDING_SECONDS = 60.0
 GENEA_TRAIN_HOURS = 18.0
 VALIDATION_TARGET = 0.1
 """The whole-recording validation should cost at most this fraction of a training epoch."""
+QUICK = {"steps": 1, "recording_seconds": 10.0}
+"""`main`'s sizes in `make bench-quick`."""
 
 
 def naive_curriculum_forward(
@@ -130,15 +132,15 @@ def look_ahead_seconds(
     return time.perf_counter() - start
 
 
-def validation_seconds(device: str) -> tuple[float, int, int]:
+def validation_seconds(device: str, recording_seconds: float) -> tuple[float, int, int]:
     """`(seconds, recordings, batch size)` of one whole-recording validation as the genea22 config
-    runs it (its `data.val_recordings` recordings of RECORDING_SECONDS each, decoded
+    runs it (its `data.val_recordings` recordings of `recording_seconds` each, decoded
     `data.batch_size` at a time), by a paper-size checkpoint with random weights."""
     cfg = compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"])
     recordings, batch_size = int(cfg.data.val_recordings), int(cfg.data.batch_size)
     with tempfile.TemporaryDirectory() as folder:
         generator = load_generator(paper_checkpoint(Path(folder) / "paper.ckpt", "genea22"), device)
-    frames = int(RECORDING_SECONDS * cfg.data.fps)
+    frames = int(recording_seconds * cfg.data.fps)
     rng = np.random.default_rng(0)
     poses = np.tile(generator.pose_mean.cpu().numpy(), (frames, 1))
     samples = [
@@ -158,8 +160,10 @@ def validation_seconds(device: str) -> tuple[float, int, int]:
     return time.perf_counter() - started, recordings, batch_size
 
 
-def main(device: str = "cpu", steps: int = 5) -> BenchReport:
-    """Run the measurement; a Markdown table of seconds per step and ratios to teacher forcing."""
+def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDING_SECONDS) -> BenchReport:
+    """Run the measurement (`steps` timed steps per mode; validation recordings of
+    `recording_seconds`, scaled to one minute in the epoch share); a Markdown table of seconds per
+    step and ratios to teacher forcing."""
     if device == "cuda" and not torch.cuda.is_available():
         return BenchReport("bench_train: SKIPPED, --device cuda asked for but no CUDA device is available")
     set_float32_precision(compose_config("train", ["paths.output_dir=unused"]).model.float32_precision)
@@ -250,13 +254,15 @@ def main(device: str = "cpu", steps: int = 5) -> BenchReport:
     # Each round's curriculum step against that round's teacher-forced step.
     rounds = tuple(c / t for c, t in zip(times[modes[1][0]], times[modes[0][0]], strict=True))
     target = Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit, rounds=rounds)
-    seconds, recordings, batch_size = validation_seconds(device)
+    measured, recordings, batch_size = validation_seconds(device, recording_seconds)
+    seconds = measured * RECORDING_SECONDS / recording_seconds
     epoch_steps = GENEA_TRAIN_HOURS * 3600 * 30 / (BATCH * FRAMES)
     share = seconds / (epoch_steps * baseline)
     lines += [
         "",
         f"Whole-recording validation (val/recording_l1), genea22 defaults: {recordings} recordings of "
         f"{RECORDING_SECONDS:.0f} s decoded {batch_size} at a time: {seconds:.1f} s = {seconds / baseline:.1f} "
+        f"(measured on recordings of {recording_seconds:.0f} s: {measured:.1f} s, scaled by the frame count) "
         f"teacher-forced steps; a GENEA training epoch holds at most {epoch_steps:.0f} such steps, so "
         f"validating every epoch costs at most {share:.1%} of its training time (fewer recordings: "
         "data.val_recordings; less often: trainer.check_val_every_n_epoch).",

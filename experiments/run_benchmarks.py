@@ -6,6 +6,9 @@ with every target of the run (goal, measured value, met or missed, and what limi
 from the same run), then one section per benchmark. Pass names to run a subset:
 `python -m experiments.run_benchmarks bvh train`. `--device cuda` runs the benchmarks that take a
 device (training step, generation) on the GPU; each says SKIPPED when no CUDA device is present.
+`--quick` (`make bench-quick`) runs each benchmark once at the reduced sizes of its module's `QUICK`
+(keyword arguments of its `main`), with the same tables and ratios, into `QUICK_OUTPUT` unless
+`--output` says otherwise: a check that every benchmark runs, not numbers to compare with a full run.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import torch
 from experiments.targets import Target, targets_table
 
 HERE = Path(__file__).resolve().parent
+QUICK_OUTPUT = HERE.parent / "outputs" / "bench_quick" / "RESULTS.md"
 
 
 def machine_summary() -> str:
@@ -57,11 +61,14 @@ def kept_sections(results: Path, rewritten: set[str]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("names", nargs="*", help="benchmarks to run (default: all), e.g. bvh train")
-    parser.add_argument("--output", type=Path, default=HERE / "RESULTS.md")
+    parser.add_argument("--output", type=Path, default=None, help="default: RESULTS.md, or QUICK_OUTPUT")
     parser.add_argument(
         "--device", choices=["cpu", "cuda"], default="cpu", help="for the benchmarks that take one"
     )
+    parser.add_argument("--quick", action="store_true", help="one round at each benchmark's QUICK sizes")
     args = parser.parse_args()
+    output = args.output or (QUICK_OUTPUT if args.quick else HERE / "RESULTS.md")
+    started = time.perf_counter()
     names = args.names or sorted(p.stem.removeprefix("bench_") for p in HERE.glob("bench_*.py"))
     sections: list[str] = []
     targets: list[Target] = []
@@ -69,7 +76,11 @@ def main() -> None:
         start = time.perf_counter()
         module = importlib.import_module(f"experiments.bench_{name}")
         takes_device = "device" in inspect.signature(module.main).parameters
-        report = module.main(device=args.device) if takes_device else module.main()
+        settings = {
+            **(module.QUICK if args.quick else {}),
+            **({"device": args.device} if takes_device else {}),
+        }
+        report = module.main(**settings)
         took = time.perf_counter() - start
         print(f"## {name} ({took:.0f} s)\n{report}\n", flush=True)
         targets += report.targets
@@ -77,11 +88,15 @@ def main() -> None:
             f"## {name}\n\n{module.__doc__.strip()}\n\n{report}\n\n(benchmark took {took:.0f} s)\n"
         )
     summary = f"## Targets\n\nWritten from this run's measurements; the sections below hold the tables and profiles.\n\n{targets_table(targets)}\n"
-    kept = kept_sections(args.output, {"Targets", *names})
-    args.output.write_text(
-        "\n".join([f"# Benchmark results\n\n{machine_summary()}", summary, *sections, *kept])
+    took = time.perf_counter() - started
+    title = (
+        "# Benchmark results, quick run (reduced sizes, one round)" if args.quick else "# Benchmark results"
     )
-    print(f"wrote {args.output}", file=sys.stderr)
+    run = f"- {'quick' if args.quick else 'full'} run of {len(names)} benchmarks: {took / 60:.1f} min\n"
+    kept = kept_sections(output, {"Targets", *names})
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text("\n".join([f"{title}\n\n{machine_summary()}{run}", summary, *sections, *kept]))
+    print(f"wrote {output} ({took / 60:.1f} min)", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import sys
 import types
+from pathlib import Path
 
 import torch
 
@@ -75,11 +78,39 @@ def test_results_open_with_the_targets_of_every_benchmark(tmp_path, monkeypatch)
     assert "its table" in again
 
 
-def test_training_benchmark_times_the_whole_recording_validation(monkeypatch) -> None:
+def test_every_benchmark_has_quick_sizes_that_its_main_takes() -> None:
+    """`make bench-quick` passes each module's QUICK to its `main`: a key that `main` does not take
+    would fail only there, minutes into the run."""
+    names = sorted(path.stem for path in Path(run_benchmarks.HERE).glob("bench_*.py"))
+    assert len(names) >= 10
+    for name in names:
+        module = importlib.import_module(f"experiments.{name}")
+        parameters = inspect.signature(module.main).parameters
+        assert isinstance(module.QUICK, dict), name
+        assert set(module.QUICK) <= set(parameters), (name, set(module.QUICK) - set(parameters))
+        for key, value in module.QUICK.items():
+            default = parameters[key].default
+            assert type(value) is type(default) and value != default, (name, key)
+
+
+def test_a_quick_run_passes_the_quick_sizes_and_writes_its_own_file(tmp_path, monkeypatch) -> None:
+    module = types.ModuleType("experiments.bench_sized")
+    module.__doc__ = "Benchmark: sized."
+    module.QUICK = {"seconds": 2}
+    module.main = lambda seconds=60, device="cpu": BenchReport(f"{seconds} s on {device}", [])
+    monkeypatch.setitem(sys.modules, "experiments.bench_sized", module)
+    monkeypatch.setattr(run_benchmarks, "QUICK_OUTPUT", tmp_path / "quick" / "RESULTS.md")
+    monkeypatch.setattr(sys, "argv", ["run_benchmarks", "sized", "--quick"])
+    run_benchmarks.main()
+    text = (tmp_path / "quick" / "RESULTS.md").read_text()
+    assert "quick run (reduced sizes, one round)" in text and "2 s on cpu" in text
+    assert "quick run of 1 benchmarks" in text
+
+
+def test_training_benchmark_times_the_whole_recording_validation() -> None:
     from experiments import bench_train
 
-    monkeypatch.setattr(bench_train, "RECORDING_SECONDS", 0.2)
-    seconds, recordings, batch_size = bench_train.validation_seconds("cpu")
+    seconds, recordings, batch_size = bench_train.validation_seconds("cpu", 0.2)
     assert seconds > 0 and recordings == 8 and batch_size == 16
 
 
