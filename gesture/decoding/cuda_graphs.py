@@ -1,24 +1,14 @@
 """CUDA-graph runners of the per-frame loop (`gesture.decoding.frame_loop.step_frames`).
 
-- `GraphedSteps`: as `frame_loop.EagerSteps` (the n frames' encoder gates, the pose fed to the
-  first step and the LSTM state before it -> the n predicted poses and the state after the last
-  step), with the n steps recorded once as a CUDA graph (per batch size and n) and replayed, so
-  that a frame costs no Python or kernel-launch overhead. The graph reads the stepper's weight
-  tensors in place: after the weights change, `stepper.refresh(decoder)` updates them and the
-  recorded graph stays valid. `capture=False` runs the same static-tensor block eagerly (any
-  device); tests check it against `EagerSteps` on CPU.
-- `GraphedDecoding`: free-running decoding over any length in blocks of a fixed number of
-  steps, each block one replay.
-
-A graph is recorded on the device of its tensors (whichever device is current), in thread-local
-capture mode, so that CUDA calls of other threads (the DataLoader's pin-memory thread, a
-communication watchdog) cannot break a capture that starts mid-epoch. If a capture or a replay
-fails all the same with an error raised at capture or launch, the runner logs one warning (naming
-the first error) and steps without graphs from then on: the results are the same, only slower.
-A CUDA error that leaves the device's context unusable (an illegal memory access or a device-side
-assert of any earlier kernel, which surfaces at the next CUDA call) cannot be stepped around: it
-is raised again, with a note saying so. At most `max_graphs` blocks are kept; other shapes step
-without graphs.
+`GraphedSteps.run(gates (B, n, 4H), start_pose (B, P), lstm_state) -> (poses (B, n, P), lstm_state)`,
+as `frame_loop.EagerSteps`, with the n steps recorded once per (batch size, n) as a CUDA graph and
+replayed; the graph reads the stepper's weights in place, so `stepper.refresh(decoder)` keeps it
+valid. `GraphedDecoding`: free-running decoding of any length in blocks of a fixed number of steps.
+`capture=False` runs the same blocks eagerly, on any device. Graphs are captured in thread-local mode
+(docs/internals.md, 'CUDA graphs'). A capture or replay that fails logs one warning naming the first
+error and steps without graphs from then on (same results); an error that leaves the CUDA context
+unusable (`CONTEXT_FATAL_CUDA_ERRORS`) is raised again, with a note. At most `max_graphs` blocks are
+kept; other shapes step without graphs.
 """
 
 from __future__ import annotations
@@ -219,11 +209,10 @@ class GraphedDecoding:
     """Autoregressive decoding in blocks of `frames` steps, each block one replay of a CUDA graph.
 
     Per batch size, one `StepBlock` of `frames` steps carries the pose and LSTM state from block
-    to block. A last, partial block runs on zero gates past the input's end, whose poses are
-    dropped. `capture=False` runs the same blocks eagerly instead of recording them (any device):
-    tests check it against `frame_loop.decode` on CPU. A capture
-    or replay that fails falls back to plain stepping (`GraphedSteps`). There is one block per
-    batch size, so the cache needs no bound.
+    to block; a last, partial block runs on zero gates past the input's end and its extra poses are
+    dropped. `capture=False` runs the same blocks eagerly (any device). A failed capture or replay
+    falls back to plain stepping (`GraphedSteps`). One block per batch size: the cache is unbounded.
+    ValueError for `frames < 1`.
     """
 
     def __init__(self, stepper: FrameStepper, frames: int, capture: bool = True) -> None:

@@ -43,21 +43,16 @@ def _copy_into(target: object, source: object) -> None:
 
 class FrameStepper:
     """One-frame decoder steps without gradients, on a snapshot of a decoder's weights in their
-    dtype (`dtype`: float32 but in a true-precision run, `bf16-true` or `64-true`).
+    dtype (`dtype`: float32, or bfloat16 / float64 in a `bf16-true` / `64-true` run); the decoder's
+    own LSTM arithmetic up to float rounding.
 
-    Same arithmetic as the decoder's own LSTM (PyTorch's LSTM cell) up to float rounding, but
-    faster on CPU. Inside a step every activation is a column block `(features, B)`, so each product is a
-    contiguous weight `(out, in)` times activations `(in, B)`, the layout in which MKL ran the
-    batch-16 products fastest (experiments/bench_generate.py's batched rows show the result).
-    The state stays in such blocks (`StepState`); poses go in and out as `(B, pose_dim)` views. The encoder's share of the
-    first layer's gates is computed for all frames in one product (`encoder_gates`). Build a new
-    stepper after the weights change (e.g. every training step), or `refresh` it.
-
-    The snapshot keeps the gates in the order input, forget, output, cell (`gate_rows`), so that
-    one sigmoid call covers three of them. Subclasses change how the LSTM layers' matrices are
-    stored and multiplied by overriding `_build_layers` and `_layer_gates`; the
-    embedding, the encoder's and the previous pose's shares of the first layer's gates and the
-    read-out stay in `dtype`.
+    `encoder_gates` computes the encoder's share of the first layer's gates for a span of frames in
+    one product, then `step` runs one frame. Activations and the state (`StepState`) are column
+    blocks `(features, B)` (docs/internals.md, 'The float stepper'); poses go in and out as
+    `(B, pose_dim)` views. Gates are kept in the order input, forget, output, cell (`gate_rows`).
+    Build a new stepper after the weights change, or `refresh` it. Subclasses store and multiply
+    the LSTM matrices otherwise by overriding `_build_layers` and `_layer_gates`; the rest stays in
+    `dtype`.
     """
 
     @torch.no_grad()

@@ -1,27 +1,12 @@
-"""Decoder steps with the LSTM matrices in int8: about 3x fewer bytes read per frame, CPU only.
+"""Decoder steps with the LSTM matrices in int8, CPU only: `Int8FrameStepper`, a `FrameStepper`.
 
-Batch-1 decoding reads every decoder weight once per frame, so in float32 it is bound by memory
-bandwidth (experiments/RESULTS.md). This stepper stores the LSTM's recurrent and upper input
-matrices as int8 with one scale per output row, and multiplies them with PyTorch's dynamically
-quantized linear kernel (fbgemm), which quantizes the activations per call (to 8 or 7 bits, below). The
-embedding, the first layer's input products, the encoder's gates and the read-out stay float32.
-
-The results are close to float32, not equal: one step's hidden and cell states are off by about
-0.3% of their size with 8-bit activations and 0.5% with 7-bit ones (tests/test_model_decoding.py
-sets its bounds from these), and autoregressive decoding compounds that over frames
-(experiments/compare_decoding.py measures it on real output). Every quantized product multiplies
-LSTM hidden states only, which lie in (-1, 1): two extra input columns holding +1 and -1 (meeting
-zero weights) pin each call's activation range to [-1, 1], so a product's quantization does not
-depend on the other files of its batch, and one step of a file gives the same result alone or in
-a batch, up to float rounding. Over many frames a file's motion still depends a little on its batch: the float32 parts
-(the encoder over padded inputs, the float products) round differently with the batch size, and
-where such a rounding difference moves an activation across a quantization step, free-running
-decoding carries the difference on; compare_decoding reports it for every file, beside
-float32's own.
-
-Which activation path runs depends on the CPU: with VNNI instructions (AVX-512 VNNI or AVX-VNNI)
-8 bits; without them (e.g. AVX2-only AMD EPYC) fbgemm's 16-bit intermediate sums overflow on
-8-bit activations, so 7 bits (`Int8FrameStepper.activation_bits` says which ran).
+The LSTM's recurrent and upper input matrices are int8 with one scale per output row, multiplied by
+PyTorch's dynamically quantized linear kernel (fbgemm), which quantizes the activations per call to
+8 bits with VNNI instructions and to 7 without (`Int8FrameStepper.activation_bits`); the embedding,
+the first layer's input products, the encoder's gates and the read-out stay float32. Results are
+close to float32's, not equal. Two pinned input columns (+1 and -1, meeting zero weights) fix every
+call's activation range to [-1, 1], so one step of a file is the same alone or in a batch, up to
+float rounding (docs/internals.md, 'int8 decoding').
 """
 
 from __future__ import annotations
@@ -67,11 +52,10 @@ class Int8FrameStepper(FrameStepper):
     """A `FrameStepper` whose LSTM matrices are int8: layer 0's recurrent matrix, and for each layer
     above one matrix over `[hidden below, own hidden]` (input and recurrent weights side by side).
 
-    `reduce_range=True` quantizes activations to 7 bits, as PyTorch does by default on x86 so that
-    CPUs without VNNI instructions cannot overflow their 16-bit intermediate sums; False keeps 8
-    bits (about half the error; safe on CPUs with AVX-512 VNNI or AVX-VNNI, refused elsewhere);
-    None chooses False when `full_range_is_exact()` finds this CPU's kernel does not overflow.
-    CPU tensors only.
+    `reduce_range`: True quantizes activations to 7 bits (safe on every x86 CPU); False to 8 bits
+    (about half the error; needs AVX-512 VNNI or AVX-VNNI); None: False when `full_range_is_exact()`.
+    CPU tensors only. RuntimeError when this PyTorch build has no quantized CPU engine; ValueError
+    for a decoder off the CPU, or for `reduce_range=False` on a CPU whose kernel overflows.
     """
 
     def __init__(self, decoder: StepDecoder, reduce_range: bool | None = None) -> None:
