@@ -1,14 +1,11 @@
-"""Objective evaluation entry point (GENEA 2022 metrics): `python -m gesture.evaluate natural=DIR
-generated=DIR output=DIR` (see conf/evaluate.yaml). Writes metrics.json / .csv / .md and plots to
-`output` and prints the Markdown table.
+"""Objective evaluation entry point (GENEA 2022 metrics; conf/evaluate.yaml):
 
-Raw-space FGD needs no model (`raw_fgd=null` skips it). Feature-space FGD: with `fgd_model=FILE`
-that model is used (it must have been trained on the same position convention and joints);
-otherwise one is trained on the natural folder (logged) and saved as `output/fgd_autoencoder.pt`;
-`fgd=null` skips it. `export_positions=DIR` also writes the positions evaluated as `.npy` files in
-the organisers' layout, with `positions.json` recording their convention and whether they kept their
-BVH files' last frame (`official_drop_last_frame`). The report says which of its numbers can be set
-beside the paper's (`beside_paper`).
+    python -m gesture.evaluate natural=DIR generated=DIR output=DIR [fgd_model=FILE]
+
+Writes metrics.json / .csv / .md and plots to `output` and prints the Markdown table. Feature-space
+FGD uses `fgd_model`, or trains one on the natural folder and saves it as `output/fgd_autoencoder.pt`;
+`raw_fgd=null` / `fgd=null` skip the two FGDs; `export_positions=DIR` writes the positions evaluated
+as the organisers' `.npy` files (docs/evaluation.md).
 """
 
 from __future__ import annotations

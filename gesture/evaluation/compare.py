@@ -202,21 +202,20 @@ def evaluate_folders(
 ) -> dict:
     """Metrics of natural motion against itself and of each generated folder against it.
 
-    natural: folder of NAME.bvh or NAME.npy files; generated: condition name -> folder whose files
-    pair with natural ones by NAME. joints: evaluation joint list for BVH files (`.npy` files
-    carry their own); positions: `fk` or `genea_official` (which drops each BVH file's last frame
-    when `drop_last_frame`, as the organisers' pipeline does); npy_positions: the convention of
-    `.npy` files that no export record describes. paper_joints: `joints` are the paper's
-    (full-body tier), for the report's `beside_paper` (which also says no when positions in the
-    organisers' convention keep their BVH files' last frame, also when read from an export).
-    Raw-space FGD with the `raw_fgd` chunking (skipped when None); both FGDs normalise chunks by the organisers' statistics file
-    `fgd_statistics` for positions in their convention when it has these joints (InputError when
-    it is missing), else by natural motion's own (logged, and said in `beside_paper`).
-    Feature-space FGD uses `fgd_model` (it must match the convention and joints), else one trained
-    on the natural folder with `fgd_training` (saved to `fgd_save_path` when given), else is
-    skipped. With `export_positions` every set's positions are written there (`export_layout`).
-    Returns a JSON-ready dict: `conditions` (name -> metrics, natural first) and the settings
-    (`official_drop_last_frame`: `drop_last_frame`).
+    natural: folder of NAME.bvh or NAME.npy files. generated: condition name -> folder whose files
+    pair with natural ones by NAME. joints: evaluation joints of BVH files (`.npy` files carry
+    their own). positions: `fk` or `genea_official`; drop_last_frame: the latter drops each BVH
+    file's last frame. npy_positions: the convention of `.npy` files without an export record.
+    paper_joints: `joints` are the paper's full-body tier (for `beside_paper`).
+    raw_fgd: raw-space FGD chunking, None skips it. fgd_statistics: the organisers' statistics
+    file, which normalises both FGDs for positions in their convention with these joints (else
+    natural motion's own, logged). fgd_model: feature-space FGD model (must match convention and
+    joints); else one is trained with `fgd_training` (saved to `fgd_save_path` if given); neither:
+    skipped. export_positions, export_layout: where and how every set's positions are written.
+
+    Returns a JSON-ready dict: `conditions` (name -> metrics, natural first), the settings
+    (`official_drop_last_frame`: `drop_last_frame`) and `beside_paper`. InputError for unpaired
+    files, a model that does not match, or a missing `fgd_statistics` in the organisers' convention.
     """
     sets = load_sets(
         natural,

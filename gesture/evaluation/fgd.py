@@ -1,25 +1,14 @@
 """Fréchet Gesture Distance in feature space: an autoencoder per chunk length over normalised position
-chunks, and the Fréchet distance between the latent codes of generated and natural chunks.
+chunks (`frechet.make_chunks`), and the Fréchet distance between the latent codes of generated and
+natural chunks.
 
-The default net and recipe are the GENEA 2022 organisers' (genea_numerical_evaluations `FGD/`):
-their autoencoder (`fgd_nets.Genea2022Architecture`), 50 epochs of Adam (lr 5e-4, betas 0.5 and
-0.999) over shuffled batches of 64 with the last short batch dropped, and per chunk the mean L1
-reconstruction error plus the mean L1 error of frame differences, summed over the batch. Chunks
-and their normalisation are as in `frechet` (the organisers' published statistics when the
-evaluation joints are theirs). Their checkpoints were never published, so feature-space FGD is
-comparable with published numbers in method only; raw-space FGD (`frechet.raw_fgd`) needs no model.
-
-A model records the position convention, the joint list and the chunk lengths it was trained on,
-and refuses other positions. Train and save one (conf/fgd.yaml: the settings of conf/evaluate.yaml,
-`fgd:` among them, and a run folder of its own, `outputs/fgd/<time>`):
+`train_fgd` trains the models (by default the GENEA 2022 organisers' net and recipe,
+`fgd_nets.Genea2022Architecture`; docs/evaluation.md, 'Feature-space FGD'), `save_fgd` writes them
+atomically, `load_fgd` reads them back (`weights_only=True`), `fgd_scores` scores. A model records
+the position convention, joint list and chunk lengths it was trained on and refuses other positions.
+Train and save one (conf/fgd.yaml; `positions=` for BVH files, `npy_positions=` for `.npy` files):
 
     python -m gesture.evaluation.fgd natural=DIR fgd_model=FILE [positions=genea_official]
-
-(`positions=` for BVH files; `.npy` position files are taken to be in `npy_positions=`, by default
-the organisers' `genea_official`, unless `export_positions` recorded otherwise.)
-
-`python -m gesture.evaluate ... fgd_model=FILE` then reads it. The file is written atomically and
-loads with `torch.load(..., weights_only=True)`.
 """
 
 from __future__ import annotations
@@ -143,11 +132,8 @@ def check_model_matches(model: FGDModel, positions: str, joints: list[str], what
 
 @contextmanager
 def single_torch_thread() -> Iterator[None]:
-    """Run torch on one intra-op thread, then restore the previous count.
-
-    The autoencoder is small: extra threads only add synchronisation, and on shared CPU cores
-    they made training 10-20x slower (measured on our 2-core machines).
-    """
+    """Run torch on one intra-op thread, then restore the previous count (the autoencoder is
+    small: more threads only add synchronisation, costly on shared cores)."""
     previous = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -1,13 +1,9 @@
 """FGD autoencoders over position chunks `(batch, frames, dims)`, each built from a settings dataclass
 whose numbers live in conf/evaluate.yaml (`fgd.genea2022`, `fgd.small`).
 
-`Genea2022Architecture` is the GENEA 2022 organisers' net (genea_numerical_evaluations
-`FGD/embedding_net.py`): unpadded conv blocks (conv, BatchNorm, LeakyReLU 0.2), the last one
-downsampling, a conv to `code_channels`, then an MLP with BatchNorm to the latent code; the
-decoder an MLP to `seed_channels x frames`, transposed convs growing the time axis back and plain
-convs to the pose columns. Their MLP activations are written `LeakyReLU(True)`, which passes True
-as the negative slope: slope 1.0, the identity (`mlp_negative_slope: 1.0` reproduces it).
-`SmallArchitecture` is a lighter net with strided convs, kept as an option.
+`Genea2022Architecture`: the GENEA 2022 organisers' net (genea_numerical_evaluations
+`FGD/embedding_net.py`); their MLP activations `LeakyReLU(True)` have slope 1.0, the identity,
+which `mlp_negative_slope: 1.0` reproduces. `SmallArchitecture`: a lighter net with strided convs.
 """
 
 from __future__ import annotations

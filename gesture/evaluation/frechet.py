@@ -1,23 +1,11 @@
 """Motion chunks and the Fréchet distance between two sets of samples, as GENEA 2022's FGD takes them.
 
-Chunks follow the organisers' `FGD/train_AE.py`: per file, `chunk_length` frames starting at
-`range(0, frames - chunk_length, stride)` (so a chunk ending exactly at the file's end is never
-taken), each column normalised by a fixed mean and std, cast to float32. Raw-space FGD is the
-Fréchet distance between the flattened chunks of generated and of natural motion.
-
-The Fréchet distance is pytorch-fid's formula, d^2 = |mu_a - mu_b|^2 + tr(C_a) + tr(C_b)
-- 2 tr((C_a C_b)^(1/2)), with `np.cov(rowvar=False)` covariances, computed exactly without ever
-forming a `(dims, dims)` matrix: with centred samples X_a `(n_a, dims)`, C_a = X_a^T X_a / (n_a - 1),
-the non-zero eigenvalues of C_a C_b are the squared singular values of
-X_a X_b^T / sqrt((n_a - 1)(n_b - 1)), so tr((C_a C_b)^(1/2)) is that matrix's nuclear norm. A
-thin QR factor stands in for X when it has more rows than columns (singular values are unchanged),
-so the cost is that of an eigendecomposition of size min(n_a, n_b, dims). At n = 90 frames of 58 joints
-(15,660 columns) this takes seconds where the dense `sqrtm` takes hours (experiments/bench_fgd.py).
-pytorch-fid adds eps = 1e-6 to both diagonals only when its numerical `sqrtm` fails; the exact value
-needs no such offset, and agrees with the dense formula to about 1e-7 relative wherever both run.
-Rounding can take the distance of (near-)identical sets a little below 0 (natural motion against
-itself: about -1e-5 where the traces are about 1e5); a negative value within `ROUNDING_TOLERANCE` of
-tr(C_a) + tr(C_b) is reported as 0, a larger one is kept and logged.
+`make_chunks`: per file, `chunk_length` frames at the organisers' starts (`chunk_starts`), each
+column normalised by a fixed mean and std (`fgd_normalisation`), float32. `raw_fgd`: the Fréchet
+distance between the flattened chunks of generated and natural motion.
+`frechet_distance_of_samples`: pytorch-fid's d^2 = |mu_a - mu_b|^2 + tr(C_a) + tr(C_b)
+- 2 tr((C_a C_b)^(1/2)), computed exactly without forming a `(dims, dims)` matrix; a negative result
+within `ROUNDING_TOLERANCE` is reported as 0 (docs/internals.md, 'The Fréchet distance').
 """
 
 from __future__ import annotations
@@ -131,8 +119,8 @@ def frechet_distance_of_samples(samples_a: np.ndarray, samples_b: np.ndarray) ->
     trace_a = float(np.einsum("ij,ij->", centred_a, centred_a)) / scale_a
     trace_b = float(np.einsum("ij,ij->", centred_b, centred_b)) / scale_b
     cross = _row_space_factor(centred_a) @ _row_space_factor(centred_b).T
-    # its singular values as square roots of the eigenvalues of the smaller Gram matrix: a symmetric
-    # eigensolver is about 2.5x faster than an SVD here, and the clipped rounding is far below 1e-4
+    # its singular values as square roots of the eigenvalues of the smaller Gram matrix (a symmetric
+    # eigensolver costs less than an SVD; the clipped rounding is far below 1e-4)
     gram = cross @ cross.T if cross.shape[0] <= cross.shape[1] else cross.T @ cross
     singular_values = np.sqrt(np.clip(np.linalg.eigvalsh(gram), 0.0, None))
     cross_trace = float(singular_values.sum()) / np.sqrt(scale_a * scale_b)

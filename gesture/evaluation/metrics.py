@@ -1,23 +1,10 @@
-"""The GENEA 2022 objective metrics on joint-position arrays.
+"""The GENEA 2022 objective metrics on joint-position arrays, as the organisers' numerical
+evaluation computes them (docs/evaluation.md, 'How the metrics are computed').
 
-Every function takes positions as `(frames, joints, 3)` arrays in cm (float64 is fine, any float
-works) sampled at `fps` frames per second, and follows the organisers' numerical evaluation:
-
-- average jerk / acceleration: per joint, the mean over frames of the norm of the 3rd / 2nd finite
-  difference (`np.diff` with n=3 / n=2) times fps^3 / fps^2; a file's value is the mean over its
-  joints; a condition reports the mean and (population) std over its files.
-- speed histograms: per joint, the norm of the 1st difference times fps (cm/s), counted in bins of
-  `bin_width` from 0 to `max_speed` and summed over joints and files. Speeds above `max_speed` are
-  not counted at all (as in the official script), so the histogram is normalised over the speeds
-  that fall inside the range. The Hellinger distance is H = sqrt(1 - sum(sqrt(p * q))).
-  Two ways to form the "joints": `joints` groups the 3 coordinates of each real joint;
-  `genea_official` reproduces the official script, which flattens each file to
-  `(frames, 3 * joints)`, drops the first `official_drop_columns` columns and groups the rest by 3
-  (its groups straddle real joints; a trailing incomplete group is ignored).
-- CCA: a 1-component `sklearn.cross_decomposition.CCA` fitted on the two `(frames, 3 * joints)`
-  arrays with their constant columns dropped; the score is the Pearson r of the first canonical
-  pair. Global CCA fits it on all frames of all file pairs concatenated (each pair cut to the
-  shorter length); per-file CCA fits one model per pair.
+Every function takes positions `(frames, joints, 3)` in cm (any float dtype) at `fps` frames per
+second: jerk and acceleration (`per_joint_jerk`, `per_joint_acceleration`), the speed histograms
+(`condition_histogram`) and their `hellinger_distance`, global and per-file CCA (`cca_score`);
+`condition_metrics` gives them all for one condition against natural motion.
 """
 
 from __future__ import annotations
@@ -47,8 +34,8 @@ class MetricSettings:
     official_drop_columns: flattened columns the official mode drops first (GENEA: 8).
     constant_std: a column whose std is at or below this is constant and left out of CCA.
     cca_max_iter: iteration cap of sklearn's CCA.
-    cca_blas_threads: BLAS threads while fitting CCA, or None for the library default. On shared
-        CPU cores the default oversubscribes them (measured: a 2-thread SVD 2.5x to 200x slower).
+    cca_blas_threads: BLAS threads while fitting CCA, or None for the library default (which
+        oversubscribes shared cores).
     """
 
     fps: float

@@ -1,20 +1,11 @@
-"""Folders of motion files -> joint-position arrays for the metrics.
+"""Folders of motion files -> joint-position arrays for the metrics (`load_positions_folder`).
 
-A folder holds either BVH files (`NAME.bvh`, positions by `gesture.motion.joint_positions` on the
-evaluation joint list, in the `fk` or `genea_official` convention) or position files as the
-official GENEA tools write them (`NAME.npy`, `(frames, 3 * joints)` or `(frames, joints, 3)`,
-cm, already restricted to the evaluation joints). Every array comes back as
-`(frames, joints, 3)` float64, keyed by NAME (the file stem) so that folders pair by name.
-
-Position files carry no convention of their own: a folder of them is in `npy_convention`
-(`genea_official` by default, as the organisers' files are), unless the folders were written by
-`export_positions`, which records their convention in `positions.json` beside them
-(`EXPORT_RECORD`); that record wins.
-
-BVH files in the `genea_official` convention also lose their last frame (`drop_last_frame`): the
-organisers' position files come from PyMO, whose DownSampler keeps frames `[0:-1]` even from 30 to
-30 fps, so this makes BVH input give the numbers their `.npy` files give. Whether a folder's
-positions kept that frame is `PositionSet.last_frame_kept`; the export record keeps it per folder.
+A folder holds BVH files (`NAME.bvh`: `gesture.motion.joint_positions` on the evaluation joints, in
+the `fk` or `genea_official` convention; the latter drops each file's last frame with
+`drop_last_frame`, as the organisers' PyMO pipeline does) or position files (`NAME.npy`,
+`(frames, 3 * joints)` or `(frames, joints, 3)` cm, already the evaluation joints; in `npy_convention`
+unless an export record, `EXPORT_RECORD`, says otherwise). Every array comes back `(frames, joints,
+3)` float64, keyed by NAME (the file stem) so that folders pair by name.
 """
 
 from __future__ import annotations
@@ -34,8 +25,8 @@ log = logging.getLogger(__name__)
 MOTION_SUFFIXES = (".bvh", ".npy")
 OFFICIAL = "genea_official"
 # Written by export_positions beside the exported folders: {"positions": convention, "folders": [...],
-# "last_frame_kept": {folder: true, false or null}} (`PositionSet.last_frame_kept`; records written
-# before it was recorded lack it).
+# "last_frame_kept": {folder: true, false or null}} (`PositionSet.last_frame_kept`; older records lack
+# the field).
 EXPORT_RECORD = "positions.json"
 MIN_FRAMES = 4  # the 3rd finite difference (jerk) needs at least 4 frames
 
