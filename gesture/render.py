@@ -1,18 +1,9 @@
 """Stick-figure renderings of motion: an MP4 with the speech, and a PNG contact sheet.
 
-Front view: world x to the right and y up, seen from +z (the GENEA and demo skeletons face +z, so
-the person's left hand is on the viewer's right; for GENEA 2022 the organisers' mean positions of
-the natural test motion show it, tests/test_render.py). A skeleton that faces elsewhere is drawn
-from the side or the back. Each joint is joined to its parent (true forward
-kinematics, `gesture.motion.joint_positions`); a root with a single child is a world reference
-node (GENEA's `body_world`) and its bone is not drawn. Bones below the hands and the head are drawn
-thinner. The camera framing is fixed for the whole clip (and shared by both panels when natural
-motion is shown beside the generated one), so every pose of both hands stays in view.
-
-Video frames are drawn on one reused matplotlib figure (only the line segments change) and piped as
-raw RGB into the ffmpeg binary that imageio-ffmpeg ships; the audio is muxed in and cut (or padded
-with silence) to the motion's duration. Outputs are written under a temporary name in the target
-folder and renamed into place.
+`render_video` and `render_contact_sheet` draw a `Motion` (optionally beside natural motion) from the
+front, world x to the right and y up, seen from +z, with a camera framing fixed for the whole clip;
+the audio is cut or padded to the motion's duration. Outputs are written under a temporary name in
+the target folder and renamed into place (docs/generation.md, 'Rendering').
 
     python -m gesture.render motion=MOTION.bvh [audio=SPEECH.wav] [natural=NATURAL.bvh]
                              [video=OUT.mp4] [sheet=OUT.png] [frames=N] [debug=true]

@@ -1,21 +1,13 @@
 """Speech features aligned to the motion frames: librosa MFCC + delta, exactly ``fps`` per second.
 
-Alignment rule: feature frame k is centred on time ``k / fps`` seconds, the time of motion frame k.
-The audio is resampled to ``sample_rate`` (which must be a multiple of ``fps``, e.g. 24000 Hz for
-30 fps, hop 800 samples; 16000 / 30 is not an integer and would drift), and librosa's centred STFT
-with hop ``sample_rate // fps`` places window k on sample ``k * hop``.
-
-Frame count: a recording of ``num_samples`` at ``rate`` Hz yields exactly
-``feature_frame_count(num_samples, rate, fps) = floor(num_samples * fps / rate)`` frames, computed
-from the file's own samples and rate (resampling can add a fraction of a sample, never a frame).
-That is the number of motion frames the same span of time holds, so features and poses line up
-frame for frame.
-
-Columns: ``n_mfcc`` MFCCs then their ``n_mfcc`` deltas (``DELTA_WIDTH`` frames, edges padded by
-repetition so that short inputs work). Silence is valid: librosa floors the mel power before the
-logarithm, so every value stays finite. ``top_db`` (``data.audio.top_db``) floors the log-mel
-power at the recording's loudest frame minus ``top_db`` dB: a whole-file statistic; ``None`` leaves
-each frame on its own, which a stream needs (gesture.streaming).
+Feature frame k is centred on time ``k / fps`` seconds, the time of motion frame k: the audio is
+resampled to ``sample_rate`` (a multiple of ``fps``, e.g. 24000 Hz for 30 fps) and analysed by
+librosa's centred STFT with hop ``sample_rate // fps``. A recording of ``num_samples`` at ``rate`` Hz
+gives ``feature_frame_count(num_samples, rate, fps) = floor(num_samples * fps / rate)`` frames, as
+many as the motion frames of the same span. Columns: ``n_mfcc`` MFCCs then their ``n_mfcc`` deltas
+(``DELTA_WIDTH`` frames, edges repeated). Silence gives finite values. ``top_db`` floors the log-mel
+power at the recording's loudest frame minus ``top_db`` dB (a whole-file statistic); ``None`` leaves
+each frame on its own, as a stream needs.
 """
 
 from __future__ import annotations

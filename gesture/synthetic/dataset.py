@@ -1,7 +1,5 @@
-"""Building the demo dataset: synthetic speech, word transcripts and gesture motion in the GENEA layout.
-
-The real GENEA 2022 data has to be requested from its organisers, so the framework generates a
-small dataset of its own in exactly that layout to run anywhere:
+"""Building the demo dataset (`ensure_demo_dataset`): synthetic speech, word transcripts and gesture
+motion in the GENEA layout, deterministic for a seed:
 
     ROOT/demo.json                       manifest: format version and settings
     ROOT/{trn,val,tst}/wav/NAME.wav      44.1 kHz mono 16-bit speech-like audio
@@ -9,11 +7,7 @@ small dataset of its own in exactly that layout to run anywhere:
     ROOT/{trn,val,tst}/bvh/NAME.bvh      30 fps motion on the demo skeleton (GENEA hierarchy, cm)
 
 NAME is ``<split>_demo_<index>`` (``trn_demo_000``). The training split holds ``minutes`` of audio
-in recordings of about ``recording_minutes``; validation and test hold ``eval_recordings`` each
-(the test split has motion too, so that evaluation can compare). The motion is a smooth, mostly
-deterministic function of the audio (see `gesture.synthetic.motion`), so a small model can learn
-that motion follows speech. Everything is deterministic for a seed. The command that builds one is
-`python -m gesture.synthetic` (`gesture/synthetic/__main__.py`).
+in recordings of about ``recording_minutes``; val and tst hold ``eval_recordings`` each, with motion.
 """
 
 from __future__ import annotations

@@ -1,17 +1,10 @@
 """Demo motion driven by the demo audio: gestures that a model can learn to predict from speech.
 
-Four per-frame drivers come from the sound (`speech_drivers`): loudness (frame RMS in dB, which
-MFCC 0 carries), phrase-level activity, stressed-syllable emphasis and loudness onsets, plus the
-pitch of voiced frames. `gesture_motion` turns them into joint rotations, a smooth and nearly
-deterministic function of the drivers with a lag of a few frames: the arms hang 80 degrees below the
-T-pose at rest and rise, swing forward and bend at the elbow while speaking, more on emphasis; the
-wrists flick and the head nods on onsets; palms turn and the upper spine leans back with pitch;
-the fingers curl with loudness. The left arm follows the same drivers more weakly and a little
-later than the right, and beats mostly on high-pitched (accented) syllables. On top, a small, slow, random idle sway (stronger in pauses) is the part of
-the motion that the audio cannot explain.
-
-Angles are written for the left side; the right side mirrors them (Y and Z rotations negated), as
-the skeleton mirrors x.
+`speech_drivers` gives per-frame drivers `(frames,)` in [0, 1] (`SpeechDrivers`: loudness, activity,
+emphasis, onsets, pitch); `gesture_motion` turns them into joint rotations, a smooth and nearly
+deterministic function of the drivers, plus a small random idle sway that the audio cannot explain
+(docs/training.md, 'The demo dataset'). Angles are written for the left side; the right side mirrors
+them (Y and Z rotations negated), as the skeleton mirrors x.
 """
 
 from __future__ import annotations
