@@ -1,17 +1,12 @@
 """Banded attention: which keys a query sees, and how a banded encoder covers inputs of any length.
 
-An encoder with `attention_window = (past, future)` lets the query at frame t attend to the keys at
-frames t - past .. t + future only, in every block; after `num_blocks` blocks its output at frame t
-depends on frames t - num_blocks * past .. t + num_blocks * future (`receptive_field`), so it is
-known `num_blocks * future` frames after frame t arrives: a bounded look-ahead, which is what lets a
-banded net stream (gesture.streaming).
-
-Inputs of any length are encoded in windows of `window` frames that start every `window - overlap`
-frames (`banded_windows`), each with positions from 0 as in training, cross-faded over their
-overlaps. Unlike a full-attention encoder's windows (`gesture.model.seq2seq.encoder_windows`), the
-grid and the weights (`banded_window_weights`) do not depend on the input's length: a window starts
-wherever the grid says, also near the end, so frame t's encoding never waits for the end of the
-input, and a sequence encodes the same alone as padded into a batch.
+With `attention_window = (past, future)` the query at frame t attends to frames t - past .. t + future
+in every block, so after `num_blocks` blocks frame t depends on `receptive_field` frames and is known
+`num_blocks * future` frames after it arrives: the bounded look-ahead a stream needs. Inputs of any
+length are encoded in windows of `window` frames starting every `window - overlap` frames
+(`banded_windows`), positions from 0, cross-faded over their overlaps (`banded_window_weights`).
+Unlike `gesture.model.seq2seq.encoder_windows`, the grid and weights do not depend on the input's
+length: frame t's encoding never waits for the end, and a sequence encodes the same alone as padded.
 """
 
 from __future__ import annotations

@@ -1,12 +1,11 @@
 """The audio encoder: a Transformer encoder (Vaswani et al. 2017, post-norm) over audio features.
 
-Frames in, one latent vector z_t per frame out. Multi-head attention is written here rather than
-taken from `nn.MultiheadAttention` because the paper's head width (d_k = d_v = 64 with 8 heads, so an
-inner width of 512) is independent of the model width (128), which the stock layer cannot express.
-With `attention_window` each query attends to a band of frames around its own
-(`gesture.model.banded`). A stream (gesture.streaming) computes new frames from the same
-parts: `keys_values`, `attend` and `around_attention`. With full attention (the default) `forward`
-runs the paper net's operations in their original order, so training is bitwise unchanged.
+`TransformerEncoder`: frames `(B, T, audio_dim)` in, one latent vector z_t per frame out. Attention is
+written here, not taken from `nn.MultiheadAttention`, because the paper's head width (d_k = d_v = 64,
+8 heads: inner width 512) is independent of the model width (128). With `attention_window` each query
+attends to a band of frames (`gesture.model.banded`); a stream computes new frames from the same
+parts (`keys_values`, `attend`, `around_attention`). With full attention (the default) `forward` runs
+the paper net's operations in their original order.
 """
 
 from __future__ import annotations

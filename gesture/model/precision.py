@@ -1,11 +1,9 @@
 """Numeric precision of the net: how float32 arithmetic runs on CUDA (one policy for the fused LSTM
 and for every matrix product), and which optimizer settings a weight dtype can hold.
 
-PyTorch's defaults differ between the two: cuDNN (the fused LSTM of training and of the exact
-look-ahead's teacher-forced spans) may use TensorFloat-32, cuBLAS (the frame stepper's products,
-the encoder, the read-outs) may not, so training, the look-ahead's stepped frames and inference
-would compute in two precisions (about 1e-3 apart). `set_float32_precision` sets both to one policy.
-On CPU none of these settings has an effect.
+By PyTorch's defaults cuDNN (the fused LSTM) may use TensorFloat-32 and cuBLAS (the stepper's
+products, the encoder, the read-outs) may not, so training, the look-ahead and inference would
+compute in two precisions; `set_float32_precision` sets both to one policy. No effect on CPU.
 """
 
 from __future__ import annotations

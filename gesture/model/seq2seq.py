@@ -156,15 +156,14 @@ class HybridSeq2Seq(nn.Module):
         `start_pose (B, pose_dim)` or None (zeros) -> predicted poses `(B, T, pose_dim)`.
 
         The decoder input at frame t is `poses[:, t-1]` where `teacher_mask[:, t]` is True, else the
-        model's own prediction for frame t-1, detached; at t = 0 it is the start pose. The mask must
-        be the same for every sequence of the batch (the curriculum pattern); None means all True.
-        It is only read on the host, to plan the look-ahead: given on the CPU (as `GestureModule`
-        gives it), no check of it waits for the GPU. The self-fed predictions are found first without
-        gradients (`_with_self_fed_poses`, its stepped runs by `look_ahead`'s runner, needed when the
-        mask has self-fed frames), then the whole sequence runs in one fused LSTM call: outputs and
-        gradients equal frame-by-frame stepping up to float rounding. Inputs longer than
-        `encoder_window` are encoded in windows, as in `generate`. Predictions at padding frames are
-        unspecified. ValueError for inputs of other shapes or dtypes.
+        model's own prediction for frame t-1, detached; at t = 0 the start pose. The mask is the
+        same for every sequence (the curriculum pattern; None: all True) and is read on the host
+        only: pass it on the CPU so that no check waits for the GPU. Self-fed predictions come from a
+        no-grad pass first (`_with_self_fed_poses`, stepped by `look_ahead`, which the mask needs
+        when it has self-fed frames); then one fused LSTM call runs the sequence, equal to
+        frame-by-frame stepping up to float rounding. Inputs longer than `encoder_window` are
+        encoded in windows. Predictions at padding frames are unspecified. ValueError for inputs of
+        other shapes or dtypes.
         """
         teacher_mask = None if teacher_mask is None else teacher_mask.cpu()
         self._check_batch(audio, poses, padding_mask, teacher_mask, start_pose)
