@@ -1,16 +1,10 @@
 """Checkpoints written atomically: a killed run leaves the previous checkpoint or the whole new one.
 
-Lightning's own `TorchCheckpointIO` writes through an fsspec transaction whose temporary file lies
-in the system temp folder; when that is on another filesystem than the run folder (a tmpfs /tmp,
-a cluster's scratch disk) the final move is a copy into the checkpoint path, which a kill can cut
-short. `AtomicCheckpointIO` writes to a temporary file in the checkpoint's own folder, syncs it
-and renames it into place (`gesture.files.atomic_write_bytes`). The trainer configs pass it to the
-Trainer as a plugin (conf/trainer/default.yaml).
-
-A write killed midway leaves its hidden temporary (`.last.ckpt.XXXX.tmp`). Such leftovers are
-deleted from the checkpoint's folder when a checkpoint is saved there and from the resumed
-checkpoint's folder when a run resumes, once untouched for `stale_temporary_s` seconds (a younger
-one may be a write in progress).
+`AtomicCheckpointIO` (a Trainer plugin, conf/trainer/default.yaml) writes to a temporary file in the
+checkpoint's own folder, syncs it and renames it into place (`gesture.files.atomic_write_bytes`),
+also where the system temp folder is on another filesystem (docs/bad_input.md, 'Killed runs'). A
+killed write's hidden temporary (`.last.ckpt.XXXX.tmp`) is deleted once untouched for
+`stale_temporary_s` seconds, from the folder a checkpoint is saved in and the one a run resumes from.
 """
 
 from __future__ import annotations

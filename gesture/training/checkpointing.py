@@ -1,13 +1,12 @@
 """Checkpoint callbacks that make a resume continue the run it resumes (conf/callbacks/default.yaml).
 
-- `ResumableModelCheckpoint` keeps the best score, best path and top-k record of the checkpoint it
-  resumes from although the resumed run writes into a new folder (Lightning's `ModelCheckpoint`
-  drops them when its folder changed, so a worse resumed epoch became "best"). The kept best file
-  stays where it was written; files outside this run's folder are never deleted. A checkpoint
-  written by Lightning's own `ModelCheckpoint` (its state under `ModelCheckpoint{...}`) is read too.
-- `RngStateCallback` saves the random number generators' states (Python, NumPy, torch, CUDA) in
-  every checkpoint and restores them on resume, so dropout and the DataLoader's seeds continue the
-  stream of the uninterrupted run instead of restarting from `seed`.
+- `ResumableModelCheckpoint`: a `ModelCheckpoint` that keeps the best score, best path and top-k
+  record of the checkpoint it resumes from although the resumed run writes into a new folder; the
+  kept best file stays where it was written, and files outside this run's folder are never deleted.
+  It also reads the state of Lightning's own `ModelCheckpoint` (under `ModelCheckpoint{...}`).
+- `RngStateCallback` saves the random generators' states (Python, NumPy, torch, CUDA) in every
+  checkpoint and restores them on resume, so dropout and the DataLoader's seeds continue the
+  uninterrupted run's streams.
 """
 
 from __future__ import annotations

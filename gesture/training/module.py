@@ -45,9 +45,7 @@ def masked_l1(prediction: torch.Tensor, target: torch.Tensor, padding_mask: torc
     float64 `prediction`, as in a `64-true` run).
 
     prediction, target: (B, T, D) of any float dtype; padding_mask: (B, T) bool, True on padded
-    frames. The sum and the element count are at least float32 whatever the inputs' dtype (under
-    float16 autocast either would pass float16's largest value, 65504, in a batch of a few hundred
-    frames).
+    frames. The sum and the element count are at least float32 (in float16 either could pass 65504).
     """
     dtype = torch.promote_types(prediction.dtype, torch.float32)
     error = (prediction.to(dtype) - target.to(dtype)).abs().masked_fill(padding_mask.unsqueeze(-1), 0.0)

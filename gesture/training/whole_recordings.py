@@ -1,14 +1,11 @@
 """Whole-recording scores: recordings decoded as `gesture.generate` decodes them, against natural motion.
 
 `score_recordings(generator, recordings, pose_std)` runs a `Generator` over the raw audio features of
-whole recordings (`Generator.generate_features`: each encoded on its own, in windows, decoded in one
-batch from the mean pose after the pre-roll), projects the poses onto BVH values
-(`Generator.to_motion`) and reads them back as pose features, as a written BVH file gives them;
-then scores every frame that has natural motion. The L1 is in units of `recording_pose_std`, the
-spread of the whole training recordings, which does not depend on what a run trained on (sentence
-statistics would make runs of other `data.training_samples` incomparable). `live_generator(net,
-datamodule)` is the `Generator` of a training as it stands, so that validation scores what a
-checkpoint written now generates.
+whole recordings (`Generator.generate_features`), passes the poses through BVH values
+(`Generator.to_motion`) and back to pose features, as a written BVH file gives them, and scores every
+frame that has natural motion: L1 in units of `recording_pose_std`, the spread of the whole training
+recordings (the same whatever `data.training_samples` a run trains on). `live_generator(net,
+datamodule)` is the `Generator` of a training as it stands: what a checkpoint written now generates.
 """
 
 from __future__ import annotations
