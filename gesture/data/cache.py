@@ -1,14 +1,11 @@
 """Per-recording feature cache: audio features, pose features and words, keyed by content.
 
-An entry is one `.npz` file named `<recording>-<key>.npz`, where the key hashes the bytes of the
-recording's WAV, BVH and TSV and every setting that changes the result (feature settings, pose
-joints, fps, `CACHE_VERSION`). Entries are written to a temporary name and renamed, so a killed
-run leaves either a whole entry or none (and a hidden temporary file, deleted by the next run once
-it is `STALE_TEMPORARY_S` old). Reading an entry calls no audio, BVH or transcript code, and reads
-no features: its audio and poses are memory-mapped, so a process holds only the pages it touches,
-and the processes of one machine (DDP ranks, DataLoader workers) share them.
-
-File digests: `gesture.data.digests`; the memory maps and pickling by reference: `gesture.data.mapped`.
+`cached_recordings` returns one `CachedRecording` per recording, computing only the missing entries.
+An entry is one `.npz` file `<recording>-<key>.npz`, the key hashing the bytes of the recording's
+WAV, BVH and TSV and every setting that changes the result (feature settings, pose joints, fps,
+`CACHE_VERSION`). Entries are written atomically (a killed run's hidden temporary is deleted once
+`STALE_TEMPORARY_S` old); reading one runs no audio, BVH or transcript code, and its audio and poses
+are memory-mapped (`gesture.data.mapped`). File digests: `gesture.data.digests`.
 """
 
 from __future__ import annotations

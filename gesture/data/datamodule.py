@@ -50,20 +50,21 @@ log = logging.getLogger(__name__)
 
 
 class GestureDataModule(L.LightningDataModule):
-    """Sentence samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout
-    dataset. The settings are kept as `hparams` (Lightning's `save_hyperparameters`; plain
-    containers, as conf/data's `_convert_: all` passes them).
+    """Training samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout
+    dataset, standardised; the settings are kept as `hparams` (plain containers: conf/data's
+    `_convert_: all`). InputError for `training_samples`, `crop_frames` or `val_recordings` that do
+    not fit together.
 
     Args:
         root: folder with the split folders (`splits` names them).
         cache_dir: where cached features and normalisation statistics go.
         splits: {"train": ..., "val": ..., "test": ...} split folder names; test may be absent.
         fps: motion and feature frame rate.
-        audio: feature settings passed to `gesture.audio.extract_audio_features` (sample_rate, n_mfcc, n_fft).
+        audio: `gesture.audio.extract_audio_features` settings (sample_rate, n_mfcc, n_fft, ...).
         segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
         pose_joints: the joints of the pose features, None for GENEA_56.
         std_floor: lower bound of the per-column std used to standardise.
-        max_audio_shortfall_s: how much shorter than the motion the audio may be.
+        max_audio_shortfall_s: how much shorter than the motion the audio may be, seconds.
         min_sentence_frames: shorter sentences are left out.
         batch_size, bucket_factor: see `BucketBatchSampler`.
         num_workers, pin_memory: DataLoader settings.
@@ -260,7 +261,7 @@ class GestureDataModule(L.LightningDataModule):
             "seg": hparams.segmentation,
             "min_frames": hparams.min_sentence_frames,
             "shuffled_audio_seed": hparams.seed if hparams.shuffle_train_audio else None,
-            # Sentence statistics keep the key they had before crops existed.
+            # Sentences add no `samples` entry, so their statistics files keep their existing keys.
             **({"samples": "crops"} if hparams.training_samples == "crops" else {}),
         }
         return statistics_file(Path(hparams.cache_dir), key)

@@ -1,12 +1,10 @@
 """Content digests of input files, remembered in the cache folder so that a warm start reads only
 small files.
 
-File contents are hashed once per (path, size, mtime, ctime, inode): the digests are remembered in
-`digests.json` in the cache folder. Size and mtime alone miss changed contents (same-size WAVs are
-common, and `cp -p`, `rsync -t` and `tar x` set the mtime); the ctime cannot be set, and any write
-or `utime` moves it, so such a copy is hashed again. A file changed less than `RACY_S` before it is
-hashed could change again within the file system's timestamp granularity unnoticed: its digest is
-not remembered, so it is hashed at every start until it is that old.
+A file is hashed once per (path, size, mtime, ctime, inode), remembered in `digests.json` in the
+cache folder: the ctime cannot be set and moves on any write or `utime`, so a same-size copy with its
+mtime kept (`cp -p`, `rsync -t`, `tar x`) is hashed again. A file changed less than `RACY_S` before
+it is hashed is not remembered (it could change again within the timestamp granularity unnoticed).
 """
 
 from __future__ import annotations

@@ -1,12 +1,10 @@
 """Cache entries memory-mapped: arrays that view the entry files, shared by the processes of a machine.
 
-An entry's audio and poses are read as views over a read-only memory map of its file
-(`map_member`), so a process holds only the pages it touches and the processes of one machine (DDP
-ranks, DataLoader workers) share them. Each mapped entry holds one open file (CPython's mmap keeps
-a duplicate of its descriptor): the soft limit on open files is raised toward the hard one when the
-entries need it (`allow_open_files`). Arrays viewing an entry pickle by reference (`MappedSlice`:
-the entry's path and where the array lies in it), so a process started by 'spawn' or 'forkserver'
-(DataLoader workers) maps the entry again instead of receiving a copy.
+`map_member` gives an entry's audio and poses as views over a read-only memory map of its file, so a
+process holds only the pages it touches. Each mapped entry holds one open file: `allow_open_files`
+raises the soft limit on open files toward the hard one when needed. Arrays viewing an entry pickle
+by reference (`MappedSlice`: the entry's path and the array's place in it), so a 'spawn' or
+'forkserver' process (DataLoader workers) maps the entry again instead of receiving a copy.
 """
 
 from __future__ import annotations

@@ -1,11 +1,10 @@
 """Which process of a machine fills the shared feature cache, and how the others wait for it.
 
-Under DDP the first process of each machine (local rank 0) builds the cache and the statistics
-while the others wait; then every process reads the same files (memory-mapped, so they share one
-copy). A failure in the building process stops every process, each with a one-line error, instead
-of leaving the others waiting. Lightning calls `prepare_data` inside a barrier of its own, where a
-failure would only drop the others' connection: there the error is kept (`several_processes`) and
-raised by `build_then_wait` in `setup`, which every process reaches.
+Under DDP local rank 0 of each machine builds the cache and the statistics while the others wait,
+then every process reads the same (memory-mapped) files. A failure in the building process stops
+every process with a one-line error: Lightning's `prepare_data` runs inside a barrier where a failure
+would only drop the others' connection, so the error is kept there (`several_processes`) and raised
+by `build_then_wait` in `setup`, which every process reaches.
 """
 
 from __future__ import annotations
