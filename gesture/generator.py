@@ -1,12 +1,11 @@
 """The generator: a trained checkpoint that turns speech into full-skeleton motion.
 
-`load_generator(checkpoint)` gives a `Generator`: the net in eval mode, the training statistics,
-the skeleton template and the feature settings, all read from the checkpoint by `gesture.checkpoint`,
-and the decoding loop of `gesture.decoding`. It generates fully autoregressively from the training
-mean pose over audio of any length: one decoder state runs through the whole file (after the net's
-pre-roll, `HybridSeq2Seq.with_preroll`), so long inputs come out as one continuous motion. Each
-input is encoded on its own (its own encoder windows); a batch of inputs is decoded together, padded
-to the longest and cut back, so an input's motion depends on its batch only through float rounding.
+`load_generator(checkpoint) -> Generator`: the net in eval mode, the training statistics, the
+skeleton template and the feature settings read from the checkpoint (`gesture.checkpoint`), and the
+decoding loop of `gesture.decoding`. It decodes fully autoregressively from the training mean pose,
+one decoder state through each whole file after the pre-roll (`HybridSeq2Seq.with_preroll`); each
+input is encoded on its own, and a batch is decoded together, padded to the longest and cut back,
+so an input's motion depends on its batch only through float rounding.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """Config choices that need a Hydra plugin from one of the package's extras (pyproject.toml).
 
-Hydra composes the config before any of our code runs, so a choice whose plugin is not installed
-(`hparams_search=optuna` without the Optuna sweeper, `hydra/launcher=slurm` without submitit)
-would end in Hydra's "Could not find 'hydra/sweeper/optuna'". `check_plugins` looks at the command
-line first (`gesture.cli.check_command_line`), naming the extra to install.
+`check_plugins` looks at the command line before Hydra composes it (`gesture.cli.check_command_line`)
+and stops a choice whose plugin is missing (`hparams_search=optuna` without the Optuna sweeper,
+`hydra/launcher=slurm` without submitit) with an InputError naming the extra to install.
 """
 
 from __future__ import annotations
