@@ -17,6 +17,7 @@ from tests.test_training_module import compose_and_set_up_data, per_frame_l1
 
 
 @pytest.mark.slow
+@pytest.mark.real
 def test_ddp_val_loss_is_the_l1_over_all_frames(demo_dataset, tmp_path) -> None:
     """lr 0, no dropout: the net is its initial one, identical on both ranks, so val/loss under 2
     gloo processes must be the L1 over every val frame, each sentence run alone (as in 1 process)."""

@@ -17,7 +17,7 @@ from gesture.config import compose_config
 from gesture.motion import joint_positions, read_bvh
 from tests.demo_training import run
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.real]
 
 REAL_SPEECH = [
     "trinity_demo_audio/audio3_20sec.wav",  # 44.1 kHz stereo

@@ -70,6 +70,7 @@ def test_a_resumed_fit_continues_with_its_epochs_order(three_epochs, demo_datase
     assert resumed == {2: three_epochs[2]}
 
 
+@pytest.mark.real
 def test_two_ddp_processes_train_on_disjoint_batches_and_evaluate_every_sentence_once(
     demo_dataset, cache, tmp_path
 ):

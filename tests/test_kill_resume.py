@@ -72,6 +72,7 @@ def last_checkpoint(run: Path) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.real
 def test_killed_training_resumes_equal_to_an_uninterrupted_run(demo_dataset, tmp_path):
     """SIGKILL after the first last.ckpt, then `ckpt_path=last test=true`: the epochs, global step
     and curriculum continue from the saved ones, and with dropout on the weights and every resumed

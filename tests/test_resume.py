@@ -142,6 +142,7 @@ def test_ckpt_path_last_resumes_this_runs_own_checkpoint(demo_dataset, cache, tm
         fit(demo_dataset, cache, fresh_job, "ckpt_path=last", multirun=True)
 
 
+@pytest.mark.real
 def test_a_killed_sequential_sweep_can_be_resumed_to_the_end(demo_dataset, cache, tmp_path, caplog):
     """The basic launcher runs jobs one after another: a sweep killed in job 0 never started job 1.
     Resumed (`-m ... hydra.sweep.dir=THAT ckpt_path=last`), job 0 resumes and job 1, which has no
@@ -272,6 +273,7 @@ def test_test_on_a_split_without_motion_stops_before_training(demo_dataset, cach
     assert not (run_dir / "checkpoints").exists(), "nothing was trained"
 
 
+@pytest.mark.real
 def test_a_resume_with_dataloader_workers_equals_an_uninterrupted_run(demo_dataset, cache, tmp_path):
     """With persistent DataLoader workers (genea22 has two), the resumed run's loaders start their
     workers at its first epoch, the uninterrupted run's at epoch 0: the weights still end equal, bit

@@ -60,6 +60,7 @@ def free_running_l1(checkpoint: Path, demo_dataset: Path, cache: Path) -> tuple[
     return model_error / count, mean_error / count
 
 
+@pytest.mark.real
 def test_demo_model_learns_from_the_audio(demo_checkpoint, shuffled_run, demo_dataset, tmp_path):
     real, mean_pose = free_running_l1(demo_checkpoint, demo_dataset, tmp_path / "cache")
     shuffled, _ = free_running_l1(best_checkpoint(shuffled_run), demo_dataset, tmp_path / "cache")
@@ -115,6 +116,7 @@ def test_two_value_multirun_gives_two_result_folders(demo_dataset, tmp_path):
         assert list(job.glob("checkpoints/last.ckpt"))
 
 
+@pytest.mark.real
 def test_ddp_with_two_cpu_processes(demo_dataset, tmp_path):
     """Two gloo processes train, and every epoch-level value is synchronised across them (Lightning
     warns, naming `sync_dist`, about any that is not)."""
