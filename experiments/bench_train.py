@@ -213,7 +213,7 @@ def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDI
             after_look_ahead.append(teacher_part)
     baseline = statistics.median(times[modes[0][0]])
     curriculum = statistics.median(times[modes[1][0]]) / baseline
-    look_ahead = statistics.median(look_aheads)
+    look_ahead_s = statistics.median(look_aheads)
     slower_after = statistics.median(after_look_ahead) / baseline - 1
     lines = [
         f"Training step, paper-size net ({sum(p.numel() for p in net.parameters()) / 1e6:.1f} M parameters), "
@@ -233,15 +233,15 @@ def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDI
     limit = (
         f"the exact look-ahead, a no-grad pass that steps {stepped} self-fed frames one at a time at batch {BATCH} "
         f"(each step reads every decoder weight) and runs {len(segments) - stepped} teacher-forced spans fused, "
-        f"takes {look_ahead:.2f} s = {look_ahead / baseline:.2f} teacher-forced steps, and a teacher-forced step "
+        f"takes {look_ahead_s:.2f} s = {look_ahead_s / baseline:.2f} teacher-forced steps, and a teacher-forced step "
         f"right after a look-ahead differs from one alone by {slower_after:+.2f} teacher-forced steps "
-        f"(together {look_ahead / baseline + slower_after:.2f} teacher-forced steps against the measured "
+        f"(together {look_ahead_s / baseline + slower_after:.2f} teacher-forced steps against the measured "
         f"{curriculum - 1:.2f} extra: medians of separate timings, which need not add up exactly); "
         f"profile: {operator_summary(operators)}"
     )
     lines += [
         "",
-        f"The no-grad look-ahead alone (median of {steps}): {look_ahead:.3f} s, {look_ahead / baseline:.2f}x a "
+        f"The no-grad look-ahead alone (median of {steps}): {look_ahead_s:.3f} s, {look_ahead_s / baseline:.2f}x a "
         f"teacher-forced step; {stepped} frames stepped one at a time, {len(segments) - stepped} fused spans. "
         f"A teacher-forced step run right after it (median of {steps}): {statistics.median(after_look_ahead):.3f} s, "
         f"{1 + slower_after:.2f}x one run after other steps.",

@@ -84,10 +84,19 @@ def main() -> None:
         took = time.perf_counter() - start
         print(f"## {name} ({took:.0f} s)\n{report}\n", flush=True)
         targets += report.targets
-        sections.append(
-            f"## {name}\n\n{module.__doc__.strip()}\n\n{report}\n\n(benchmark took {took:.0f} s)\n"
+        sizes = (
+            f"Quick run: `main` with {module.QUICK or 'its full sizes'}, not the sizes the text above gives.\n\n"
+            if args.quick
+            else ""
         )
-    summary = f"## Targets\n\nWritten from this run's measurements; the sections below hold the tables and profiles.\n\n{targets_table(targets)}\n"
+        sections.append(
+            f"## {name}\n\n{module.__doc__.strip()}\n\n{sizes}{report}\n\n(benchmark took {took:.0f} s)\n"
+        )
+    verdicts = " Quick run: the verdicts hold at the reduced sizes only." if args.quick else ""
+    summary = (
+        "## Targets\n\nWritten from this run's measurements; the sections below hold the tables and profiles."
+        f"{verdicts}\n\n{targets_table(targets)}\n"
+    )
     took = time.perf_counter() - started
     title = (
         "# Benchmark results, quick run (reduced sizes, one round)" if args.quick else "# Benchmark results"

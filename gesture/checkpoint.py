@@ -1,18 +1,14 @@
-"""The checkpoint format: what training writes besides the weights, reading it back and checking it,
-bringing older checkpoints to the current format, and which checkpoint a resumed fit starts from.
-
-A checkpoint is Lightning's dict plus `checkpoint["gesture"]` (docs/CONTRACTS.md): the format
-version, the four normalisation statistics, the pose-joint list, a one-frame template BVH and the
-resolved run config, whose `model` part builds the whole trained module. Checkpoints are read with
-`weights_only=True` (no code runs while loading). Every problem is an InputError naming the file.
-The Lightning callbacks that add to a checkpoint live in `gesture.training.checkpointing` and
-`gesture.training.checkpoint_io` (run configs name them by `_target_`).
+"""The checkpoint format (docs/CONTRACTS.md): writing Lightning's dict's "gesture" entry, reading it
+back (`weights_only=True`) and checking it, bringing older checkpoints to the current format, and
+which checkpoint a resumed fit starts from. Every problem is an InputError naming the file. The
+callbacks that add to a checkpoint are `gesture.training.checkpointing` and `.checkpoint_io`.
 """
 
 from __future__ import annotations
 
 import logging
 import pickle
+import re
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,7 +28,10 @@ from gesture.motion.representation import FEATURES_PER_JOINT
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT_VERSION = 1
+CHECKPOINT_FORMAT_VERSION = 2
+READABLE_FORMAT_VERSIONS = (1, 2)
+"""Version 1 has statistics buffers in the state dict and no `model.net`: `upgrade_state_dict` and
+`updated_run_config` bring it to version 2 on load."""
 ENTRY = "gesture"
 """The checkpoint key of everything besides Lightning's own entries."""
 STATISTICS = ("pose_mean", "pose_std", "audio_mean", "audio_std")
@@ -49,6 +48,8 @@ NET_TARGET = {"_target_": "gesture.model.seq2seq.HybridSeq2Seq", "_partial_": Tr
 """`model.net` of a run config written before conf/model named the net's class."""
 COMPARED_SECTIONS = ("model", "data")
 """The settings a resume compares between the checkpoint's config and the run's."""
+INSTANTIATION_KEYS = ("_convert_", "_recursive_")
+"""Hydra's keys of how a config is instantiated, not what it builds: a resume does not compare them."""
 
 # Errors torch.load raises for files that are not (whole) checkpoints.
 _UNREADABLE_CHECKPOINT = (
@@ -86,7 +87,7 @@ def write_payload(
 
 def updated_run_config(config: dict) -> dict:
     """A resolved run config (as a checkpoint carries it) in the current form: without the
-    `MOVED_KEYS` (dropped; such a config holds each setting at its new key too), with the moved
+    `MOVED_KEYS` (dropped: the setting's default at its new key applies), with the moved
     `_target_`s under their new names, with `model.net`, and with the settings it predates at the
     values it implied (`IMPLIED_SETTINGS`)."""
     config = {**config}
@@ -130,6 +131,12 @@ def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
     try:
         checkpoint = torch.load(path, map_location=device, weights_only=True)
     except _UNREADABLE_CHECKPOINT as error:
+        refused = re.search(r"Unsupported global: GLOBAL (\S+)", str(error))
+        if refused:
+            raise InputError(
+                f"{path}: holds a {refused.group(1)} object, which a weights-only load refuses (a "
+                "checkpoint holds tensors and plain containers only)"
+            ) from None
         reason = " ".join(str(error).split())[:200]
         raise InputError(
             f"{path}: not a readable checkpoint (truncated or corrupt file?): {reason}"
@@ -139,10 +146,10 @@ def read_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
             f"{path}: no 'gesture' entry: not a checkpoint written by `python -m gesture.train` (GestureModule)"
         )
     version = checkpoint[ENTRY].get("format_version")
-    if version != CHECKPOINT_FORMAT_VERSION:
+    if version not in READABLE_FORMAT_VERSIONS:
         raise InputError(
-            f"{path}: checkpoint format version {version!r}, but this gesture reads version "
-            f"{CHECKPOINT_FORMAT_VERSION} (use the gesture version that trained it)"
+            f"{path}: checkpoint format version {version!r}, but this gesture reads versions "
+            f"{', '.join(map(str, READABLE_FORMAT_VERSIONS))} (use the gesture version that trained it)"
         )
     return checkpoint
 
@@ -362,11 +369,12 @@ def sweep_job_without_checkpoint(job_dir: Path) -> None:
 
 
 def changed_settings(saved: object, current: object, prefix: str) -> list[str]:
-    """`key=current (checkpoint: saved)` for every leaf where two nested config dicts differ."""
+    """`key=current (checkpoint: saved)` for every leaf where two nested config dicts differ, but
+    for the `INSTANTIATION_KEYS`."""
     if isinstance(saved, dict) and isinstance(current, dict):
         return [
             change
-            for key in sorted(saved.keys() | current.keys(), key=str)
+            for key in sorted((saved.keys() | current.keys()) - set(INSTANTIATION_KEYS), key=str)
             for change in changed_settings(saved.get(key), current.get(key), f"{prefix}.{key}")
         ]
     return [] if saved == current else [f"{prefix}={current} (checkpoint: {saved})"]

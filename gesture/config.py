@@ -9,7 +9,7 @@ from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from gesture.errors import InputError
 
@@ -32,6 +32,21 @@ MOVED_KEYS = {
     "model.figure_joint": "callbacks.free_run_figure.joint",
 }
 """Config keys that moved: old key -> the key that holds the setting now."""
+
+
+def plain(value: object) -> object:
+    """`value` in plain containers, as a weights-only checkpoint load accepts them: OmegaConf
+    containers resolved to dicts and lists, paths to strings, tuples and lists and dicts converted
+    item by item; anything else as it is."""
+    if isinstance(value, DictConfig | ListConfig):
+        value = OmegaConf.to_container(value, resolve=True)
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, dict):
+        return {key: plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(plain(item) for item in value)
+    return value
 
 
 def frame_count(seconds: float, fps: float) -> int:

@@ -104,6 +104,7 @@ def test_a_quick_run_passes_the_quick_sizes_and_writes_its_own_file(tmp_path, mo
     run_benchmarks.main()
     text = (tmp_path / "quick" / "RESULTS.md").read_text()
     assert "quick run (reduced sizes, one round)" in text and "2 s on cpu" in text
+    assert "Quick run: `main` with {'seconds': 2}" in text and "verdicts hold at the reduced sizes" in text
     assert "quick run of 1 benchmarks" in text
 
 

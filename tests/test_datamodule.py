@@ -22,6 +22,7 @@ from experiments.configs import demo_data_config
 from gesture.config import compose_config
 from gesture.data.batching import SentenceDataset
 from gesture.data.cache import CachedRecording
+from gesture.data.datamodule import GestureDataModule
 from gesture.data.digests import FileDigests
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
@@ -312,3 +313,16 @@ def test_a_train_dataset_pickles_by_reference_to_the_mapped_cache(ready):
         assert got["name"] == want["name"]
         for name in ("audio", "poses", "start_pose"):
             assert torch.equal(got[name], want[name]), name
+
+
+def test_settings_given_as_paths_and_omegaconf_containers_save_as_plain_containers(demo_dataset, tmp_path):
+    """Lightning writes the DataModule's hparams into every checkpoint, which loads weights-only:
+    a `Path` root or a DictConfig section (a data config without `_convert_: all`) must not end
+    there as such."""
+    cfg = demo_data_config(demo_dataset, tmp_path / "cache")
+    settings = {k: v for k, v in cfg.items() if k not in ("_target_", "_convert_", "builder")}
+    dm = GestureDataModule(**{**settings, "root": Path(demo_dataset), "cache_dir": tmp_path / "cache"})
+    assert isinstance(dm.hparams.root, str) and type(dm.hparams.audio) is dict
+    torch.save({"datamodule_hyper_parameters": dict(dm.hparams)}, tmp_path / "hparams.pt")
+    loaded = torch.load(tmp_path / "hparams.pt", weights_only=True)["datamodule_hyper_parameters"]
+    assert loaded["splits"] == dict(cfg.splits) and loaded["root"] == str(demo_dataset)

@@ -358,6 +358,12 @@ def _set(path: tuple, value):
             lambda p, stats: save_checkpoint(p, run_config(), stats, _set(("gesture", "template_bvh"), "")),
             "no skeleton template",
         ),
+        (
+            lambda p, stats: save_checkpoint(
+                p, run_config(), stats, _set(("datamodule_hyper_parameters",), {"root": Path("/data")})
+            ),
+            "holds a pathlib.PosixPath object, which a weights-only load refuses",
+        ),
     ],
     ids=[
         "missing",
@@ -367,6 +373,7 @@ def _set(path: tuple, value):
         "other_pose_width",
         "other_stats_width",
         "no_template",
+        "an_object_in_the_hparams",
     ],
 )
 def test_bad_checkpoints_name_the_file_and_problem(make, problem, audio_stats, tmp_path):

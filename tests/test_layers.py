@@ -59,13 +59,25 @@ def layer(name: str) -> int | None:
     return max(matches)[1] if matches else None
 
 
+def is_module(name: str) -> bool:
+    """Whether `name` (`gesture.data.demo`) is a module or package of the source tree."""
+    path = PACKAGE.parent.joinpath(*name.split("."))
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
 def imported(path: Path) -> list[tuple[int, str]]:
     """`(line, module)` of every `gesture` module that `path` imports, at any depth of its code."""
     found = []
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.ImportFrom):
             assert node.level == 0, f"{path}:{node.lineno}: relative import"
-            names = [node.module or ""]
+            # `from gesture.data import demo` imports the module gesture.data.demo.
+            names = [
+                f"{node.module}.{alias.name}"
+                if is_module(f"{node.module}.{alias.name}")
+                else node.module or ""
+                for alias in node.names
+            ]
         elif isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
         else:

@@ -154,6 +154,22 @@ def test_a_run_config_naming_the_builder_at_its_earlier_home_builds_and_resumes(
     assert "differ" not in caplog.text
 
 
+def test_a_resume_does_not_name_how_a_config_is_instantiated(caplog):
+    """A checkpoint written before conf/data said `_convert_: all` has the same settings."""
+    current = OmegaConf.to_container(
+        compose_config("train", ["+experiment=demo", "paths.output_dir=unused"]), resolve=True
+    )
+    assert current["data"]["_convert_"] == "all"
+    old = {**current, "data": {k: v for k, v in current["data"].items() if k != "_convert_"}}
+    with caplog.at_level(logging.WARNING):
+        warn_on_changed_settings({"gesture": {"config": old}}, current, "old.ckpt")
+    assert "differ" not in caplog.text
+    changed = {**old, "data": {**old["data"], "batch_size": 3}}
+    with caplog.at_level(logging.WARNING):
+        warn_on_changed_settings({"gesture": {"config": changed}}, current, "old.ckpt")
+    assert "data.batch_size=" in caplog.text and "_convert_" not in caplog.text
+
+
 def test_full_size_net_has_about_24m_parameters(genea22):
     module = hydra.utils.instantiate(genea22.model)
     count = sum(p.numel() for p in module.net.parameters())

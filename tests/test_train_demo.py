@@ -75,7 +75,7 @@ def test_demo_model_learns_from_the_audio(demo_checkpoint, shuffled_run, demo_da
 def test_checkpoint_carries_what_inference_needs(demo_checkpoint):
     content = torch.load(demo_checkpoint, map_location="cpu", weights_only=True)
     extra = content["gesture"]
-    assert extra["format_version"] == 1
+    assert extra["format_version"] == 2
     assert len(extra["pose_joints"]) == 56 and extra["pose_mean"].shape == (672,)
     assert (
         extra["template_bvh"].startswith("HIERARCHY")

@@ -92,6 +92,7 @@ def test_a_true_precision_conversion_leaves_the_epoch_losses_float32(dtype: torc
     for start in ("on_fit_start", "on_validation_start", "on_test_start"):
         module = tiny_module()
         module.to(dtype)
+        module.to("cpu")  # as the strategy moves it: torchmetrics then reports float32 over converted sums
         getattr(module, start)()
         assert module.net.encoder.embedding.weight.dtype == dtype
         for metric in module.epoch_losses.values():

@@ -22,6 +22,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from gesture.audio.features import audio_width
+from gesture.config import plain
 from gesture.data.batching import (
     BucketBatchSampler,
     Normalisation,
@@ -47,6 +48,9 @@ from gesture.motion import GENEA_56
 from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
+
+HPARAMS_LEFT_OUT = ("self", "__class__", "builder")
+"""`__init__`'s locals that are not settings (the builder is code)."""
 
 
 class GestureDataModule(L.LightningDataModule):
@@ -107,8 +111,9 @@ class GestureDataModule(L.LightningDataModule):
         training_samples: str = "sentences",
         crop_frames: int | None = None,
     ):
+        settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
-        self.save_hyperparameters(ignore=["builder"], logger=False)
+        self.save_hyperparameters(settings, logger=False)
         self.builder = builder
         check_training_samples(training_samples, crop_frames)
         check_val_recordings(val_recordings)
@@ -224,7 +229,6 @@ class GestureDataModule(L.LightningDataModule):
         self.normalisation, self.template_bvh = load_statistics(self.statistics_file(entries["train"]))
         self.datasets = {split: SentenceDataset(s, self.normalisation) for split, s in sentences.items() if s}
         if hparams.training_samples == "crops":
-            self.recordings["train"] = train
             self.datasets["train"] = CropDataset(train, hparams.crop_frames, self.normalisation)
         else:
             self.datasets["train"] = SentenceDataset(train, self.normalisation)

@@ -2,9 +2,9 @@
 
 Under DDP local rank 0 of each machine builds the cache and the statistics while the others wait,
 then every process reads the same (memory-mapped) files. A failure in the building process stops
-every process with a one-line error: Lightning's `prepare_data` runs inside a barrier where a failure
-would only drop the others' connection, so the error is kept there (`several_processes`) and raised
-by `build_then_wait` in `setup`, which every process reaches.
+every process with a one-line error: under DDP the files are built in `setup` (`several_processes`;
+`prepare_data` then does nothing, as a failure inside Lightning's barrier there would only drop the
+others' connection), and `build_then_wait` raises the builder's error in every process.
 """
 
 from __future__ import annotations

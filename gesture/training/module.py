@@ -131,11 +131,11 @@ class GestureModule(L.LightningModule):
         self._keep_epoch_losses_float32()
 
     def _keep_epoch_losses_float32(self) -> None:
-        """The epoch-loss sums back in float32 where a true-precision run (`bf16-true`, `64-true`)
-        converted the module: in bfloat16 a sum past 2**18 would stop growing by small batches."""
+        """The epoch-loss sums in float32, also where a true-precision run (`bf16-true`, `64-true`)
+        converted the module (a later move to a device makes `metric.dtype` say float32 while its
+        sums stay converted, so every metric is cast)."""
         for metric in self.epoch_losses.values():
-            if metric.dtype != torch.float32:
-                metric.set_dtype(torch.float32)
+            metric.set_dtype(torch.float32)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         data = self.trainer.datamodule

@@ -4,7 +4,8 @@
 whole recordings (`Generator.generate_features`), passes the poses through BVH values
 (`Generator.to_motion`) and back to pose features, as a written BVH file gives them, and scores every
 frame that has natural motion: L1 in units of `recording_pose_std`, the spread of the whole training
-recordings (the same whatever `data.training_samples` a run trains on). `live_generator(net,
+recordings as their files hold them (the same whatever a run trains on: `data.training_samples`, the
+shuffled-audio control). `live_generator(net,
 datamodule)` is the `Generator` of a training as it stands: what a checkpoint written now generates.
 """
 
