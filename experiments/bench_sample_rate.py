@@ -42,7 +42,7 @@ SPEECH_SECONDS = 20.0
 REFERENCE_RATE = 44100
 RATES = (8000, 16000, 22050)
 EPOCHS, DEMO_MINUTES = 15, 2.0
-QUICK = {"epochs": 2, "minutes": 1.0}
+QUICK = {"epochs": 1, "minutes": 1.0}
 """`main`'s sizes in `make bench-quick`."""
 BANDS = {"full band (fmax_hz null)": None, "8 kHz (fmax_hz 8000)": 8000}
 TARGET_RATE = 16000

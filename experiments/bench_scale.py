@@ -56,7 +56,7 @@ PHASES = ("cold", "warm", "epoch")
 COLD_RUNS = 3
 """Cold setups per size (each on an empty cache): the fastest counts, the others' time went to other
 jobs on the shared cores; memory peaks are the highest of them."""
-QUICK = {"sizes_min": (2.0, 4.0), "long_recording_min": 3.0, "cold_runs": 1}
+QUICK = {"sizes_min": (1.0, 2.0), "long_recording_min": 2.0, "cold_runs": 1}
 """`main`'s sizes in `make bench-quick`."""
 
 

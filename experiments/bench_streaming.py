@@ -74,7 +74,7 @@ a server that drifts behind real time to show it)."""
 ROUNDS = 2
 """Rounds of the whole count sequence per precision: on cores that other jobs share, one round can
 meet a burst of theirs; the target reports the best round and every round's count."""
-QUICK = {"seconds": 5.0, "rounds": 1}
+QUICK = {"seconds": 5.0, "rounds": 1, "counts": (1, 2, 4), "concurrent_s": 4.0}
 """`main`'s sizes in `make bench-quick`."""
 SERVER_START_S, SERVER_STOP_S, DRAIN_S = 120.0, 10.0, 15.0
 """Seconds a server may take to start listening and to stop after Ctrl-C (then it is killed), and
@@ -293,13 +293,19 @@ def lags_through(
 
 
 def sustained_streams(
-    url: str, streamed: list[np.ndarray], alone: np.ndarray, chunk: int, rate: int, latency_s: float
+    url: str,
+    streamed: list[np.ndarray],
+    alone: np.ndarray,
+    chunk: int,
+    rate: int,
+    latency_s: float,
+    counts: tuple[int, ...],
 ) -> tuple[dict[int, Lags], int, float]:
-    """One round: `STREAM_COUNTS` streams in turn through the server at `url`, up to the first count
+    """One round: `counts` streams in turn through the server at `url`, up to the first count
     not sustained. Returns each count's lags, the most streams sustained at every count up to it,
     and the largest difference of stream 0's values from `alone` (its frames pushed at once)."""
     lags, sustained, difference = {}, 0, 0.0
-    for n in STREAM_COUNTS:  # real time: each count takes CONCURRENT_S seconds
+    for n in counts:  # real time: each count takes as long as the streamed audio
         lags[n], values = lags_through(url, streamed[:n], chunk, rate, latency_s)
         if values is not None:
             shared = min(values.shape[0], alone.shape[0])
@@ -310,16 +316,23 @@ def sustained_streams(
     return lags, sustained, difference
 
 
-def main(seconds: float = SECONDS, rounds: int = ROUNDS) -> BenchReport:
-    """The benchmark: `seconds` of audio per single-stream case, `rounds` rounds of stream counts."""
+def main(
+    seconds: float = SECONDS,
+    rounds: int = ROUNDS,
+    counts: tuple[int, ...] = STREAM_COUNTS,
+    concurrent_s: float = CONCURRENT_S,
+) -> BenchReport:
+    """The benchmark: `seconds` of audio per single-stream case, `rounds` rounds of the stream
+    `counts`, each stream sending `concurrent_s` seconds (at most CONCURRENT_S)."""
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory(prefix="bench-streaming-") as folder:  # until the servers are done
-        return measure(Path(folder), seconds, rounds)
+        return measure(Path(folder), seconds, rounds, counts, min(concurrent_s, CONCURRENT_S))
 
 
-def measure(folder: Path, seconds: float, rounds: int) -> BenchReport:
-    """The benchmark (`seconds` of audio per single-stream case, `rounds` rounds of stream counts),
-    its checkpoint and the servers' run folders in `folder`."""
+def measure(
+    folder: Path, seconds: float, rounds: int, counts: tuple[int, ...], concurrent_s: float
+) -> BenchReport:
+    """The benchmark (see `main`), its checkpoint and the servers' run folders in `folder`."""
     load_before = os.getloadavg()[0]
     path = paper_checkpoint(folder / "paper_streaming.ckpt", EXPERIMENT)
     models = {weights: load_streaming_model(path, weights) for weights in ("float32", "int8")}
@@ -328,9 +341,9 @@ def measure(folder: Path, seconds: float, rounds: int) -> BenchReport:
     chunk_s = chunk / model.sample_rate
     latency_s = model.algorithmic_latency_s
     audio = speech_like(seconds, model.sample_rate, seed=0)
-    streamed = [speech_like(CONCURRENT_S, model.sample_rate, seed) for seed in range(max(STREAM_COUNTS))]
+    streamed = [speech_like(concurrent_s, model.sample_rate, seed) for seed in range(max(counts))]
     warm = speech_like(2.0, model.sample_rate, seed=100)
-    columns = [f"p95 lag beyond latency / growth ms, {n} streams" for n in STREAM_COUNTS]
+    columns = [f"p95 lag beyond latency / growth ms, {n} streams" for n in counts]
     columns += [
         "real-time streams (rounds)",
         "largest difference from one push",
@@ -353,14 +366,14 @@ def measure(folder: Path, seconds: float, rounds: int) -> BenchReport:
         alone = StreamingGenerator(each).push(streamed[0])
         with serving(path, weights, folder) as url:
             measured = [
-                sustained_streams(url, streamed, alone, chunk, model.sample_rate, latency_s)
+                sustained_streams(url, streamed, alone, chunk, model.sample_rate, latency_s, counts)
                 for _ in range(rounds)
             ]
         lags, sustained, difference = max(measured, key=lambda round_: round_[1])
         difference = max(round_[2] for round_ in measured)
         rtf = latencies.sum() / (latencies.shape[0] * chunk_s)
         each_round = ", ".join(str(round_[1]) for round_ in measured)
-        cells = " | ".join(lags[n].cell() if n in lags else "not run" for n in STREAM_COUNTS)
+        cells = " | ".join(lags[n].cell() if n in lags else "not run" for n in counts)
         stages = stage_costs(each, audio, chunk)
         split = ", ".join(f"{name} {ms:.1f}" for name, ms in stages.items())
         rows.append(
@@ -401,7 +414,7 @@ def measure(folder: Path, seconds: float, rounds: int) -> BenchReport:
         f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
         "that other jobs share. N streams: real WebSocket connections on loopback to a `python -m "
         "gesture.serve` process per precision (conf/serve.yaml's settings, one torch thread), from N "
-        f"clients in the benchmark's process (on the same cores), each sending {CONCURRENT_S:.0f} s of audio "
+        f"clients in the benchmark's process (on the same cores), each sending {concurrent_s:.0f} s of audio "
         "as one-chunk messages at real-time pace, phases staggered by 1/N of a chunk, without waiting for "
         "replies; a frame's lag runs from when its speech was sent (the stream's start plus the frame's "
         "time) to its arrival at the client (the frames of the end's reply, determined without "

@@ -33,8 +33,8 @@ BUSY_LIMIT_S = 600
 """The busy loop ends by itself after this long, even if the benchmark dies."""
 SLOWDOWN_TARGET = 1.25
 """The default thread count should be at most this much slower than the better count in every case."""
-QUICK: dict = {}
-"""`main`'s sizes in `make bench-quick`: already small."""
+QUICK = {"seconds": 2}
+"""`main`'s sizes in `make bench-quick`."""
 
 
 def busy_core() -> subprocess.Popen:
@@ -62,12 +62,13 @@ def time_cases(cases: dict[str, Callable[[], torch.Tensor]]) -> dict[tuple[str, 
     return best
 
 
-def main() -> BenchReport:
-    """Measure without and with a busy core; a Markdown table and the default's worst slowdown."""
+def main(seconds: int = SECONDS) -> BenchReport:
+    """Measure `seconds` of input without and with a busy core; a Markdown table and the default's
+    worst slowdown."""
     previous = torch.get_num_threads()
     torch.manual_seed(0)
     net = paper_net().eval()
-    frames = SECONDS * FPS
+    frames = seconds * FPS
     one, many = (
         torch.randn(1, frames, net.encoder.audio_dim),
         torch.randn(FILES, frames, net.encoder.audio_dim),
@@ -103,7 +104,7 @@ def main() -> BenchReport:
         spinner.wait()
     torch.set_num_threads(previous)
     lines = [
-        f"{SECONDS} s of input per file, best of {ROUNDS} rounds; wall seconds per generation "
+        f"{seconds} s of input per file, best of {ROUNDS} rounds; wall seconds per generation "
         f"(encoding + decoding). Machine: {os.cpu_count()} cores; 1-minute load average before each phase: "
         + ", ".join(f"{name} {load:.1f}" for name, load in loads.items())
         + ".",

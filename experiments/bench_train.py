@@ -50,7 +50,7 @@ RECORDING_SECONDS = 60.0
 GENEA_TRAIN_HOURS = 18.0
 VALIDATION_TARGET = 0.1
 """The whole-recording validation should cost at most this fraction of a training epoch."""
-QUICK = {"steps": 1, "recording_seconds": 10.0}
+QUICK = {"steps": 1, "recording_seconds": 10.0, "frames": 100}
 """`main`'s sizes in `make bench-quick`."""
 
 
@@ -160,20 +160,22 @@ def validation_seconds(device: str, recording_seconds: float) -> tuple[float, in
     return time.perf_counter() - started, recordings, batch_size
 
 
-def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDING_SECONDS) -> BenchReport:
-    """Run the measurement (`steps` timed steps per mode; validation recordings of
-    `recording_seconds`, scaled to one minute in the epoch share); a Markdown table of seconds per
-    step and ratios to teacher forcing."""
+def main(
+    device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDING_SECONDS, frames: int = FRAMES
+) -> BenchReport:
+    """Run the measurement (`steps` timed steps per mode on batches of BATCH x `frames`; validation
+    recordings of `recording_seconds`, scaled to one minute in the epoch share); a Markdown table of
+    seconds per step and ratios to teacher forcing."""
     if device == "cuda" and not torch.cuda.is_available():
         return BenchReport("bench_train: SKIPPED, --device cuda asked for but no CUDA device is available")
     set_float32_precision(compose_config("train", ["paths.output_dir=unused"]).model.float32_precision)
     torch.manual_seed(0)
     net = paper_net().to(device).train()
-    audio = torch.randn(BATCH, FRAMES, net.encoder.audio_dim, device=device)
-    poses = torch.randn(BATCH, FRAMES, net.decoder.pose_dim, device=device)
-    padding = torch.zeros(BATCH, FRAMES, dtype=torch.bool, device=device)
-    pattern = curriculum_teacher_mask(FRAMES, SELF_FED, TEACHER)  # on the host, as GestureModule makes it
-    teacher_mask = pattern[None].expand(BATCH, FRAMES)
+    audio = torch.randn(BATCH, frames, net.encoder.audio_dim, device=device)
+    poses = torch.randn(BATCH, frames, net.decoder.pose_dim, device=device)
+    padding = torch.zeros(BATCH, frames, dtype=torch.bool, device=device)
+    pattern = curriculum_teacher_mask(frames, SELF_FED, TEACHER)  # on the host, as GestureModule makes it
+    teacher_mask = pattern[None].expand(BATCH, frames)
     look_ahead = LookAheadSteps()  # as GestureModule keeps one for the whole training
     modes = [
         ("teacher forcing (fused LSTM)", lambda: net(audio, poses, padding)),
@@ -217,7 +219,7 @@ def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDI
     slower_after = statistics.median(after_look_ahead) / baseline - 1
     lines = [
         f"Training step, paper-size net ({sum(p.numel() for p in net.parameters()) / 1e6:.1f} M parameters), "
-        f"batch {BATCH} x {FRAMES} frames, {device}, {torch.get_num_threads()} torch threads; "
+        f"batch {BATCH} x {frames} frames, {device}, {torch.get_num_threads()} torch threads; "
         f"median and min of {steps} steps per mode, run round robin after a warm-up round",
         "",
         "| mode | median s/step | min s/step | x teacher forcing |",
@@ -256,7 +258,7 @@ def main(device: str = "cpu", steps: int = 5, recording_seconds: float = RECORDI
     target = Target(name, curriculum, CURRICULUM_TARGET, "{:.2f}x", limit=limit, rounds=rounds)
     measured, recordings, batch_size = validation_seconds(device, recording_seconds)
     seconds = measured * RECORDING_SECONDS / recording_seconds
-    epoch_steps = GENEA_TRAIN_HOURS * 3600 * 30 / (BATCH * FRAMES)
+    epoch_steps = GENEA_TRAIN_HOURS * 3600 * 30 / (BATCH * frames)
     share = seconds / (epoch_steps * baseline)
     lines += [
         "",
