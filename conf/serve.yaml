@@ -39,21 +39,57 @@ close_timeout_s: 2.0
 # ticks), so out-of-phase clients share ticks and a fast client cannot make the others late.
 tick_ms: 33.333
 max_tick_audio_s: 0.1
-# Connections served at once; one more gets an error message and a close (1013). Memory per
-# connection is bounded by max_queue messages of unread_message_bytes that the library holds unread,
-# plus read_ahead_s + max_message_s of audio read.
+# Connections served at once, and from one peer address; one more gets an error message and a close
+# (1013). Memory per connection is bounded by max_queue messages of unread_message_bytes that the
+# library holds unread, plus read_ahead_s + max_message_s of audio read, plus its statistics (below).
 max_connections: 64
+max_connections_per_peer: 8
 max_queue: 4
 # A connection's log line says it fell behind real time when its frames' lag behind the speech they
 # depict grew by more than this many seconds from its first quarter of frames to its last.
 behind_s: 0.1
-# A client that sends nothing for this long is told so and closed: send silence while muted. One that
-# reads no reply for this long (its socket full) is dropped.
+# A client that sends no header for idle_timeout_s is told so and closed (1008). After the header a
+# connection has an allowance of idle_timeout_s seconds: time spent waiting for its next message uses
+# it up, each second of audio it sends gives back 1 / min_audio_fraction seconds, up to
+# idle_timeout_s; at 0 it is told so and closed (1008). So a client must send at least
+# min_audio_fraction of real time, with pauses up to idle_timeout_s: a push-to-talk client sends
+# silence while the button is up (or ends its stream and opens a new one per utterance). One that
+# reads no reply for idle_timeout_s (its socket full) is dropped.
 idle_timeout_s: 10.0
-# Header sample rates (Hz) and channel counts a client may ask for.
-min_sample_rate: 8000
-max_sample_rate: 192000
+min_audio_fraction: 0.5
+# Header sample rates (Hz) a client may ask for (each resampler's lag is measured at start-up) and
+# channel counts.
+sample_rates: [8000, 11025, 16000, 22050, 24000, 32000, 44100, 48000, 88200, 96000, 176400, 192000]
 max_channels: 8
+# A text message (the header, the end) over this many bytes, nested deeper than max_json_depth or
+# with a number over max_number_chars characters is refused (1008) before it is parsed.
+max_text_bytes: 4096
+max_json_depth: 4
+max_number_chars: 32
+# A client's value quoted in an error message or a log line: escaped, at most this many characters.
+excerpt_chars: 40
+# Log lines of connections that streamed no audio (refusals, handshakes that failed): at most
+# log_lines_burst at once and log_lines_per_s on average; the others are counted, and the next line
+# logged says how many were left out.
+log_lines_burst: 10
+log_lines_per_s: 2.0
+# A connection's statistics for its log line take fixed memory, whatever its length: its frames'
+# lateness in a histogram of lateness_bins_per_decade log-spaced bins per factor of 10 from 0.1 ms
+# to 1000 s (percentiles within 1 / lateness_bins_per_decade of a decade; 7 decades), and its lag
+# behind the speech in at most lag_blocks block means (the lag's growth from the first quarter of
+# frames to the last within a block).
+lateness_bins_per_decade: 50
+lag_blocks: 64
+# Who may connect. allowed_origins: the Origin headers a browser page may send (HOST:* any port;
+# null: clients that send no Origin, as programs do); others get HTTP 403. token (or token_file, a
+# file holding it): when set, a client's header must carry it, {"token": "..."} (1008 otherwise).
+# Binding beyond loopback without a token logs a warning. certfile and keyfile (PEM): serve wss://
+# (TLS), which a browser needs for the microphone beyond localhost.
+allowed_origins: [null, "http://localhost:*", "https://localhost:*", "http://127.0.0.1:*", "https://127.0.0.1:*", "http://[::1]:*", "https://[::1]:*"]
+token: null
+token_file: null
+certfile: null
+keyfile: null
 # Samples beyond this magnitude (full scale 1.0) are refused as out of range.
 max_amplitude: 16.0
 debug: false

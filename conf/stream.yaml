@@ -19,6 +19,14 @@ chunk_ms: 20
 realtime: false
 decoder_weights: float32
 threads: 1
-# Seconds to wait for the server to connect or answer.
+# Seconds to wait for the server to connect, answer or close.
 timeout_s: 30.0
+# A server message over this many bytes ends the stream with an error (exit 2); a gesture.serve
+# reply holds at most a second or so of frames (about 25 kB a frame of the paper's skeleton).
+max_reply_bytes: 8388608
+# With a server that asks for a token (its token or token_file): the token, sent in the header.
+token: null
+# For wss:// URLs: a PEM file of the certificate authorities to trust instead of the system's (e.g.
+# the server's self-signed certificate).
+cafile: null
 debug: false

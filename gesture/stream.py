@@ -12,9 +12,10 @@ reply, so as fast as it goes it includes its wait behind the earlier chunks.
 from __future__ import annotations
 
 import json
+import ssl
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from gesture.generation_files import write_motion
 from gesture.generator import shorter_than_a_frame
 from gesture.motion import Motion, parse_bvh
 from gesture.streaming import StreamingGenerator, load_streaming_model
-from gesture.streaming.protocol import StreamHeader
+from gesture.streaming.protocol import StreamHeader, excerpt, frames_reply, hierarchy_reply, server_reply
 
 
 @dataclass
@@ -83,34 +84,80 @@ def through_server(
 ) -> StreamResult:
     """Stream `pieces` through the server at `cfg.url`: a thread sends them (at their pace) without
     waiting for replies, as a live client does, while this one reads the replies; a chunk's latency
-    runs from its sending to its reply's arrival."""
-    from websockets.exceptions import WebSocketException
+    runs from its sending to its reply's arrival. InputError (one line) when the connection fails,
+    the server refuses, closes or sends no reply for `cfg.timeout_s`, or a reply is over
+    `cfg.max_reply_bytes` or not of the protocol's shape."""
+    from websockets.exceptions import ConnectionClosed, InvalidStatus, WebSocketException
     from websockets.sync.client import connect
 
-    header = StreamHeader(rate, 1, "f32le")
+    header = StreamHeader(rate, 1, "f32le", cfg.token)
     try:
-        with connect(cfg.url, max_size=None, open_timeout=cfg.timeout_s) as connection:
-            receive: Callable[[], dict] = lambda: _reply(connection.recv(timeout=cfg.timeout_s), cfg.url)  # noqa: E731
+        with connect(
+            cfg.url, max_size=cfg.max_reply_bytes, open_timeout=cfg.timeout_s, close_timeout=cfg.timeout_s,
+            ssl=client_tls(cfg.url, cfg.cafile),
+        ) as connection:  # fmt: skip
             connection.send(header.to_json())
-            hierarchy = receive()
+            hierarchy = hierarchy_reply(_receive(connection, cfg.timeout_s, ("hierarchy",)))
+            template = parse_bvh(hierarchy[0], source=f"{cfg.url}: hierarchy")
+            channels = template.skeleton.num_channels
             sender = _Sender(connection, pieces)
             sender.start()
             frames, arrivals = [], []
-            while (reply := receive())["type"] != "end":
-                frames += reply["frames"]
-                arrivals.append((reply["chunk"], time.perf_counter()))
-            sender.join()
+            while (reply := _receive(connection, cfg.timeout_s, ("frames", "end")))["type"] != "end":
+                frames.append(frames_reply(reply, len(arrivals), sum(map(len, frames)), channels))
+                arrivals.append(time.perf_counter())
             sender.raise_failure()
-    except (OSError, TimeoutError, WebSocketException) as error:
+    except TimeoutError:
+        raise InputError(
+            f"{cfg.url}: no answer from the server for {cfg.timeout_s:g} s (timeout_s)"
+        ) from None
+    except ConnectionClosed as closed:
+        raise InputError(f"{cfg.url}: {_closed(closed, cfg.max_reply_bytes)}") from None
+    except InvalidStatus as refused:
+        raise InputError(
+            f"{cfg.url}: the server refused the connection: HTTP {refused.response.status_code}"
+        ) from None
+    except InputError as error:
+        raise InputError(f"{cfg.url}: {error}") from None
+    except (OSError, WebSocketException) as error:
         raise InputError(f"{cfg.url}: streaming through the server failed: {error}") from None
-    template = parse_bvh(hierarchy["bvh"], source=f"{cfg.url}: hierarchy")
-    values = np.array([frame["values"] for frame in frames]).reshape(-1, template.skeleton.num_channels)
-    motion = Motion(skeleton=template.skeleton, frame_time=hierarchy["frame_time"], values=values)
-    latencies = [arrived - sender.sent[chunk] for chunk, arrived in arrivals if chunk < len(sender.sent)]
+    values = np.concatenate([np.zeros((0, channels)), *frames])
+    motion = Motion(skeleton=template.skeleton, frame_time=hierarchy[1], values=values)
+    latencies = [arrived - sent for arrived, sent in zip(arrivals, sender.sent, strict=False)]
     kind = "latency from a chunk's sending to its reply" + (
         "" if cfg.realtime else " (sent as fast as they go: a chunk's wait behind the earlier ones counts)"
     )
-    return StreamResult(motion, np.array(latencies), kind, hierarchy["algorithmic_latency_s"])
+    return StreamResult(motion, np.array(latencies), kind, hierarchy[2])
+
+
+def client_tls(url: str, cafile: str | None) -> ssl.SSLContext | None:
+    """The TLS context of a `wss://` URL: the system's certificate authorities, or only `cafile`'s
+    (e.g. a server's self-signed certificate); None for `ws://`. InputError for `cafile` with
+    `ws://` or a `cafile` that cannot be read."""
+    if not url.startswith("wss://"):
+        if cafile is not None:
+            raise InputError(f"cafile is for wss:// URLs, but url={url}")
+        return None
+    try:
+        return ssl.create_default_context(cafile=cafile)
+    except (OSError, ssl.SSLError) as error:
+        raise InputError(f"{cafile}: cannot read the certificate authorities: {error}") from None
+
+
+def _receive(connection, timeout_s: float, kinds: tuple[str, ...]) -> dict:
+    """The server's next message, of a type in `kinds` (`server_reply`); TimeoutError after
+    `timeout_s` without one."""
+    return server_reply(connection.recv(timeout=timeout_s), kinds)
+
+
+def _closed(closed, max_reply_bytes: int) -> str:
+    """What a connection that closed before the end of the stream says, for the error line."""
+    if closed.sent is not None and closed.sent.code == 1009:
+        return f"a reply over {max_reply_bytes} bytes (max_reply_bytes): not a gesture.serve reply"
+    if closed.rcvd is not None:
+        reason = f" ({excerpt(closed.rcvd.reason, 125)})" if closed.rcvd.reason else ""
+        return f"the server closed the connection before the stream's end: {closed.rcvd.code}{reason}"
+    return "the connection was lost before the stream's end"
 
 
 class _Sender(threading.Thread):
@@ -138,21 +185,16 @@ class _Sender(threading.Thread):
             self.failure = error
 
     def raise_failure(self) -> None:
+        """Once the end reply is in: raise what stopped the sending, if anything did."""
+        self.join()
         if self.failure is not None:
             raise self.failure
-
-
-def _reply(message: str | bytes, url: str) -> dict:
-    reply = json.loads(message)
-    if reply.get("type") == "error":
-        raise InputError(f"{url}: the server refused the stream: {reply.get('message')}")
-    return reply
 
 
 def stream(cfg: DictConfig) -> StreamResult:
     torch.set_num_threads(int(cfg.threads))
     samples, rate = read_audio(cfg.input)
-    size = round(rate * cfg.chunk_ms / 1000)
+    size = round(rate * cfg.chunk_ms / 1000) if cfg.chunk_ms > 0 else 0
     if size < 1:
         raise InputError(
             f"chunk_ms must be at least one sample of {cfg.input} ({1000 / rate:.3g} ms at {rate} Hz), "

@@ -41,9 +41,12 @@ SETTINGS = ServeSettings(
     max_message_bytes=16384,
     unread_message_bytes=32768,
     idle_timeout_s=0.5,
-    min_sample_rate=8000,
-    max_sample_rate=48000,
+    sample_rates=[8000, 16000, 24000, 44100, 48000],
     max_channels=2,
+    max_text_bytes=4096,
+    max_json_depth=4,
+    max_number_chars=32,
+    excerpt_chars=40,
     max_message_s=0.25,
     max_amplitude=16.0,
     tick_ms=20.0,
@@ -54,6 +57,17 @@ SETTINGS = ServeSettings(
     min_message_s=0.005,
     close_timeout_s=1.0,
     behind_s=0.1,
+    min_audio_fraction=0.25,
+    max_connections_per_peer=8,
+    log_lines_burst=10,
+    log_lines_per_s=2.0,
+    lateness_bins_per_decade=50,
+    lag_blocks=64,
+    allowed_origins=[None],
+    token=None,
+    token_file=None,
+    certfile=None,
+    keyfile=None,
 )
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0
@@ -410,7 +424,7 @@ def test_the_server_config_gives_every_setting_typed():
     settings = settings_from(cfg)
     assert settings.idle_timeout_s == 10.0 and isinstance(settings.idle_timeout_s, float)
     assert settings.max_connections == cfg.max_connections and settings.tick_s == cfg.tick_ms / 1000
-    assert settings.max_sample_rate == cfg.max_sample_rate
+    assert settings.sample_rates == list(cfg.sample_rates) and settings.allowed_origins[0] is None
 
 
 def test_a_server_config_without_a_setting_or_with_a_word_names_the_key():
@@ -481,7 +495,7 @@ F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
         ([b"\x00\x01"], "JSON text header", 1008),
         (['{"sample_rate": 24000, "channels": 1, "format": "mp3"}'], "format must be one of", 1008),
         (['{"sample_rate": -5, "format": "s16le"}'], "sample_rate", 1008),
-        (['{"sample_rate": 100, "format": "s16le"}'], "in 8000..48000 (min_sample_rate", 1008),
+        (['{"sample_rate": 100, "format": "s16le"}'], "one of 8000, 16000, 24000, 44100, 48000 Hz", 1008),
         (['{"sample_rate": 24000, "channels": 3, "format": "s16le"}'], "1 to 2 (max_channels)", 1008),
         ([HEADER, bytes(2 * 7200)], "0.3 s is over the limit of 0.25 s (max_message_s)", 1009),
         ([F32_HEADER, np.full(240, 1e19, "<f4").tobytes()], "beyond +-16 (max_amplitude", 1003),
@@ -489,7 +503,7 @@ F32_HEADER = StreamHeader(RATE, 1, "f32le").to_json()
         ([HEADER, bytes(20000)], "over the limit of 16384", 1009),
         ([HEADER, "hello"], '{"type": "end"}', 1008),
         (['{"sample_rate": 24000, "format": "' + "中" * 60 + '"}'], "format must be one of", 1008),
-        ([HEADER], "no message for 0.5 s", 1008),
+        ([HEADER], "less than 0.25 of real time in audio (min_audio_fraction)", 1008),
     ],
     ids=[
         "malformed-header",
@@ -523,7 +537,8 @@ def test_stream_command_writes_the_motion_through_the_server_and_in_process(mode
     audio = speech_like(0.6)
     soundfile.write(wav, audio, RATE, subtype="FLOAT")
     settings = {"checkpoint": model.source, "input": str(wav), "chunk_ms": 20, "realtime": False,
-                "decoder_weights": "float32", "threads": 1, "timeout_s": 10.0}  # fmt: skip
+                "decoder_weights": "float32", "threads": 1, "timeout_s": 10.0, "max_reply_bytes": 8388608,
+                "token": None, "cafile": None}  # fmt: skip
     local = stream(OmegaConf.create({**settings, "url": None, "output": str(tmp_path / "local.bvh")}))
 
     async def scenario(server, url):

@@ -6,16 +6,16 @@ import asyncio
 import contextlib
 import json
 import time
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 
 import numpy as np
 from websockets.asyncio.server import ServerConnection
 from websockets.exceptions import ConnectionClosed, WebSocketException
 
 from gesture.errors import InputError
-from gesture.streaming.lateness import fell_behind
+from gesture.streaming.access import AccessPolicy
 from gesture.streaming.model import StreamingModel
-from gesture.streaming.outbox import Outbox, Pending
+from gesture.streaming.outbox import AudioAllowance, Outbox, Pending
 from gesture.streaming.protocol import (
     POLICY,
     TOO_BIG,
@@ -26,7 +26,9 @@ from gesture.streaming.protocol import (
     frames_message,
     hierarchy_message,
     parse_header,
+    parse_json,
 )
+from gesture.streaming.record import ConnectionRecord, LagBlocks, LatenessHistogram
 from gesture.streaming.settings import ServeSettings
 from gesture.streaming.ticks import Ticks
 
@@ -34,69 +36,35 @@ CLOSE_REASON_BYTES = 123
 """The most UTF-8 bytes of a close frame's reason (RFC 6455: 125 bytes of payload, 2 of them the code)."""
 
 
-@dataclass
-class ConnectionRecord:
-    """What one connection's log line reports: the audio read, the frames sent, each frame's lateness
-    (seconds from the reading of the message whose reply carries it to that reply's sending) and its
-    lag behind the speech it depicts (its sending minus `speech_start_s` plus its time; the end
-    reply's frames, determined without look-ahead, are left out)."""
-
-    peer: str
-    samples: int = 0
-    sample_rate: int = 0
-    frames: int = 0
-    lateness: list[float] = field(default_factory=list)
-    lag: list[float] = field(default_factory=list)
-    speech_start_s: float | None = None  # perf_counter when the first message's speech began
-
-    def summary(self, outcome: str, behind_s: float) -> str:
-        """The log line: what was streamed, the frames' lateness as p50 / p95 / max, whether their
-        lag behind the speech grew by over `behind_s` seconds (`fell_behind`), and `outcome`."""
-        audio = (
-            f"{self.samples / self.sample_rate:.2f} s of audio at {self.sample_rate} Hz"
-            if self.sample_rate
-            else "no audio"
-        )
-        latency = "no frames"
-        if self.lateness:
-            p50, p95, top = np.percentile(np.array(self.lateness) * 1e3, [50, 95, 100])
-            latency = f"frame lateness p50 {p50:.1f} ms, p95 {p95:.1f} ms, max {top:.1f} ms"
-            if fell_behind(np.array(self.lag), behind_s):
-                latency += " (fell behind real time)"
-        return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
-
-    def read(self, samples: int, seconds: float, arrived: float) -> None:
-        """Count an audio message of `samples` (`seconds` long) read at `arrived` (perf_counter s)."""
-        if self.speech_start_s is None:
-            self.speech_start_s = arrived - seconds
-        self.samples += samples
-
-    def sent(self, frames: int, arrived: float, fps: int, final: bool) -> None:
-        """Count `frames` sent now, in the reply to a message read at `arrived` (`final`: the end's)."""
-        now = time.perf_counter()
-        self.lateness += [now - arrived] * frames
-        if not final and self.speech_start_s is not None:
-            times = (self.frames + np.arange(frames)) / fps
-            self.lag += list(now - (self.speech_start_s + times))
-        self.frames += frames
-
-
 class _Dropped(Exception):
     """A client that stopped reading: its connection is aborted, without an error message."""
 
 
 class Connection:
-    """One client: its stream in `ticks`, served within `settings`' limits; `record` is its log line."""
+    """One client: its stream in `ticks`, served within `settings`' limits and `policy`'s token;
+    `latencies` the algorithmic latency (s) at each accepted rate; `record` is its log line."""
 
     def __init__(
-        self, websocket: ServerConnection, model: StreamingModel, ticks: Ticks, settings: ServeSettings
+        self,
+        websocket: ServerConnection,
+        model: StreamingModel,
+        ticks: Ticks,
+        settings: ServeSettings,
+        latencies: Mapping[int, float],
+        policy: AccessPolicy,
     ) -> None:
         self.websocket = websocket
         self.model = model
         self.ticks = ticks
         self.settings = settings
+        self.latencies = latencies
+        self.policy = policy
         host, port = websocket.remote_address[:2]
-        self.record = ConnectionRecord(f"{host}:{port}")
+        self.record = ConnectionRecord(
+            f"{host}:{port}",
+            LatenessHistogram(settings.lateness_bins_per_decade),
+            LagBlocks(settings.lag_blocks),
+        )
 
     async def serve(self) -> str:
         """Stream until the end message, a refusal (sent, then the close), a dropped client or a
@@ -112,10 +80,15 @@ class Connection:
             return _closed(closed)
 
     async def _stream(self) -> str:
+        first = await self._receive(
+            self.settings.idle_timeout_s, f"no header for {self.settings.idle_timeout_s:g} s (idle_timeout_s)"
+        )
         try:
-            header = parse_header(await self._receive(), self.settings)
+            header = parse_header(first, self.settings)
         except InputError as error:
             raise Refusal(str(error), POLICY) from None
+        if not self.policy.token_matches(header.token):
+            raise Refusal("the header's token is missing or wrong (this server asks for one)", POLICY)
         self.record.sample_rate = header.sample_rate
         try:
             stream_id = await self.ticks.open(header.sample_rate)
@@ -130,7 +103,7 @@ class Connection:
         """The hierarchy out, then the audio messages of an open stream in and their frames out, up to
         its end message: a reader task and a sender task, so that ticks take all the audio that
         arrived since the last. Raises what either task raised (the sender's refusal in order)."""
-        latency_s = self.model.latency_s(header.sample_rate)
+        latency_s = self.latencies[header.sample_rate]
         await self._send_within(hierarchy_message(self.model.template, self.model.fps, latency_s))
         outbox = Outbox(self.settings.read_ahead_s, self.settings.min_message_s)
         tasks = [
@@ -150,22 +123,41 @@ class Connection:
 
     async def _read(self, header: StreamHeader, stream_id: int, outbox: Outbox) -> None:
         """Read a stream's messages up to its end message, each into the ticks' queue and `outbox`
-        at once, while `outbox` has room. A bad message goes into `outbox` as its refusal, and
+        at once, while `outbox` has room. A bad message, or too little audio for the waits
+        (`AudioAllowance`; waits for room do not count), goes into `outbox` as its refusal, and
         reading stops."""
+        settings = self.settings
+        allowance = AudioAllowance(settings.idle_timeout_s, settings.min_audio_fraction)
+        too_little = (
+            f"less than {settings.min_audio_fraction:g} of real time in audio (min_audio_fraction) with "
+            f"pauses up to {settings.idle_timeout_s:g} s (idle_timeout_s): send silence while muted"
+        )
         try:
             while True:
                 await outbox.room()
-                message = await self._receive()
+                waiting = time.perf_counter()
+                message = await self._receive(max(0.0, allowance.left_s), too_little)
                 arrived = time.perf_counter()
                 if isinstance(message, str):
-                    _check_end(message)
+                    self._check_end(message)
                     outbox.put(Pending(self.ticks.submit(stream_id, None), arrived, 0.0, end=True))
                     return
                 samples, seconds = self._samples(header, message)
+                allowance.waited(arrived - waiting, seconds)
                 self.record.read(samples.shape[0], seconds, arrived)
                 outbox.put(Pending(self.ticks.submit(stream_id, samples), arrived, seconds))
         except Refusal as refusal:
             outbox.put(Pending(None, time.perf_counter(), 0.0, refusal=refusal))
+
+    def _check_end(self, message: str) -> None:
+        """Refusal (1008) unless the text message `message` is the end message."""
+        expected = 'after the header, text messages must be {"type": "end"}'
+        try:
+            ending = parse_json(message, self.settings)
+        except InputError as error:
+            raise Refusal(f"{expected}: {error}", POLICY) from None
+        if not (isinstance(ending, dict) and ending.get("type") == "end"):
+            raise Refusal(expected, POLICY)
 
     def _samples(self, header: StreamHeader, message: bytes) -> tuple[np.ndarray, float]:
         """An audio message's `(n,)` mono float32 samples and its seconds; Refusal when it is bad."""
@@ -211,15 +203,13 @@ class Connection:
                 f"the client read no reply for {self.settings.idle_timeout_s:g} s (idle_timeout_s)"
             ) from None
 
-    async def _receive(self) -> str | bytes:
-        """The next message; Refusal after `idle_timeout_s` without one or when it is over
+    async def _receive(self, timeout_s: float, late: str) -> str | bytes:
+        """The next message; Refusal `late` (1008) after `timeout_s` without one, or when it is over
         `max_message_bytes`."""
         try:
-            message = await asyncio.wait_for(self.websocket.recv(), self.settings.idle_timeout_s)
+            message = await asyncio.wait_for(self.websocket.recv(), timeout_s)
         except TimeoutError:
-            raise Refusal(
-                f"no message for {self.settings.idle_timeout_s:g} s (idle_timeout_s)", POLICY
-            ) from None
+            raise Refusal(late, POLICY) from None
         if len(message) > self.settings.max_message_bytes:
             raise Refusal(
                 f"a message of {len(message)} bytes is over the limit of {self.settings.max_message_bytes} "
@@ -254,16 +244,6 @@ class Connection:
             self.websocket.transport.abort()
         finally:
             draining.cancel()
-
-
-def _check_end(message: str) -> None:
-    """Refusal unless the text message `message` is the end message."""
-    try:
-        ending = json.loads(message).get("type") == "end"
-    except (json.JSONDecodeError, AttributeError):
-        ending = False
-    if not ending:
-        raise Refusal('after the header, text messages must be {"type": "end"}', POLICY)
 
 
 def close_reason(reason: str) -> str:

@@ -11,8 +11,3 @@ def lateness_growth(lag: np.ndarray) -> float:
     that keeps real time stays near 0; one that falls behind grows with the run's length."""
     quarter = max(1, lag.shape[0] // 4)
     return float(lag[-quarter:].mean() - lag[:quarter].mean())
-
-
-def fell_behind(lag: np.ndarray, behind_s: float) -> bool:
-    """True when the frames' lag `(frames,)` (s) grew by more than `behind_s` seconds over the run."""
-    return lag.shape[0] > 0 and lateness_growth(lag) > behind_s

@@ -59,3 +59,18 @@ class Outbox:
             self._room.set()
         else:
             self._room.clear()
+
+
+class AudioAllowance:
+    """How long a connection may still wait for audio: `window_s` seconds at first and at most;
+    waiting uses it up, each second of audio received gives back `1 / min_fraction` seconds, so a
+    client that sends less than `min_fraction` of real time runs out (pauses up to `window_s` pass)."""
+
+    def __init__(self, window_s: float, min_fraction: float) -> None:
+        self.window_s = window_s
+        self.min_fraction = min_fraction
+        self.left_s = window_s
+
+    def waited(self, seconds: float, audio_s: float) -> None:
+        """Count a wait of `seconds` for a message that held `audio_s` seconds of audio."""
+        self.left_s = min(self.window_s, self.left_s - seconds + audio_s / self.min_fraction)

@@ -24,6 +24,15 @@ FULL_SCALE = {"s16le": 32768.0, "f32le": 1.0}
 UNSUPPORTED, POLICY, TOO_BIG, INTERNAL_ERROR, TRY_LATER = 1003, 1008, 1009, 1011, 1013
 
 
+def excerpt(value: object, limit: int) -> str:
+    """`value` as an ASCII-escaped `repr` (control and non-ASCII characters as escapes), cut to at
+    most `limit` characters plus a note of how many more it had: safe to put in a reply or a log."""
+    text = ascii(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text) - limit} more characters)"
+
+
 class Refusal(Exception):
     """Bad input from a client: `message` goes to it as an error message, then the connection closes
     with `code`."""
@@ -35,26 +44,33 @@ class Refusal(Exception):
 
 @dataclass(frozen=True)
 class StreamLimits:
-    """What a client may ask for and send (conf/serve.yaml): header sample rates in Hz and channel
-    counts, seconds of audio in one message, and the largest sample magnitude (full scale 1.0)."""
+    """What a client may ask for and send (conf/serve.yaml): the header sample rates in Hz and the
+    channel counts, seconds of audio in one message, the largest sample magnitude (full scale 1.0),
+    a text message's bytes, JSON nesting depth and characters of one number, and the characters of a
+    client's value quoted back in a reply or a log line."""
 
-    min_sample_rate: int
-    max_sample_rate: int
+    sample_rates: list[int]
     max_channels: int
     max_message_s: float
     max_amplitude: float
+    max_text_bytes: int
+    max_json_depth: int
+    max_number_chars: int
+    excerpt_chars: int
 
 
 class StreamHeader:
     """A parsed stream header: `sample_rate` Hz, `channels`, `format` (a key of SAMPLE_FORMATS)."""
 
-    def __init__(self, sample_rate: int, channels: int, sample_format: str) -> None:
+    def __init__(self, sample_rate: int, channels: int, sample_format: str, token: str | None = None) -> None:
         self.sample_rate = sample_rate
         self.channels = channels
         self.format = sample_format
+        self.token = token
 
     def to_json(self) -> str:
-        return json.dumps({"sample_rate": self.sample_rate, "channels": self.channels, "format": self.format})
+        header = {"sample_rate": self.sample_rate, "channels": self.channels, "format": self.format}
+        return json.dumps(header if self.token is None else {**header, "token": self.token})
 
     @property
     def frame_bytes(self) -> int:
@@ -86,36 +102,76 @@ class StreamHeader:
         return scaled.mean(axis=1, dtype=np.float32)
 
 
+def parse_json(message: str, limits: StreamLimits) -> object:
+    """A client's JSON text message, parsed once it is within `limits` (its bytes, its nesting depth
+    and the characters of each number: Python's own parser fails deep inside on a very deep or a
+    very long one); InputError naming the limit it is over, or the parser's complaint."""
+    size = len(message.encode())
+    if size > limits.max_text_bytes:
+        raise InputError(
+            f"a text message of {size} bytes is over the limit of {limits.max_text_bytes} (max_text_bytes)"
+        )
+    depth = longest = run = 0
+    in_string = escaped = False
+    for character in message:
+        if in_string:
+            escaped, in_string = (not escaped and character == "\\"), escaped or character != '"'
+            continue
+        run = run + 1 if character in NUMBER_CHARACTERS else 0
+        longest = max(longest, run)
+        in_string = character == '"'
+        depth += (character in "[{") - (character in "]}")
+        if depth > limits.max_json_depth:
+            raise InputError(f"the JSON nests deeper than {limits.max_json_depth} (max_json_depth)")
+    if longest > limits.max_number_chars:
+        raise InputError(
+            f"the JSON holds a number over {limits.max_number_chars} characters (max_number_chars)"
+        )
+    try:
+        return json.loads(message)
+    except json.JSONDecodeError as error:
+        raise InputError(f"not JSON: {error}") from None
+
+
+NUMBER_CHARACTERS = frozenset("0123456789+-.eE")
+"""The characters a JSON number is made of, outside strings."""
+
+
 def parse_header(message: str | bytes, limits: StreamLimits) -> StreamHeader:
-    """The first message of a stream -> its header; InputError naming what is wrong."""
+    """The first message of a stream -> its header; InputError naming what is wrong (a client's
+    value quoted as a short `excerpt`)."""
     if not isinstance(message, str):
         raise InputError(
             'the first message must be a JSON text header such as {"sample_rate": 16000, "channels": 1, '
             '"format": "s16le"}, got binary data'
         )
     try:
-        header = json.loads(message)
-    except json.JSONDecodeError as error:
-        raise InputError(f"the header is not JSON: {error}") from None
+        header = parse_json(message, limits)
+    except InputError as error:
+        raise InputError(f"the header: {error}") from None
     if not isinstance(header, dict):
         raise InputError(f"the header must be a JSON object, got {type(header).__name__}")
     rate, channels, sample_format = header.get("sample_rate"), header.get("channels", 1), header.get("format")
-    if not _whole_in(rate, limits.min_sample_rate, limits.max_sample_rate):
+    token = header.get("token")
+    quote = lambda value: excerpt(value, limits.excerpt_chars)  # noqa: E731
+    if not (_whole(rate) and rate in limits.sample_rates):
         raise InputError(
-            f"header sample_rate must be a whole number of Hz in {limits.min_sample_rate}..{limits.max_sample_rate} "
-            f"(min_sample_rate, max_sample_rate), got {rate!r}"
+            f"header sample_rate must be one of {', '.join(map(str, limits.sample_rates))} Hz "
+            f"(sample_rates), got {quote(rate)}"
         )
-    if not _whole_in(channels, 1, limits.max_channels):
+    if not (_whole(channels) and 1 <= channels <= limits.max_channels):
         raise InputError(
-            f"header channels must be 1 to {limits.max_channels} (max_channels), got {channels!r}"
+            f"header channels must be 1 to {limits.max_channels} (max_channels), got {quote(channels)}"
         )
-    if sample_format not in SAMPLE_FORMATS:
-        raise InputError(f"header format must be one of {sorted(SAMPLE_FORMATS)}, got {sample_format!r}")
-    return StreamHeader(rate, channels, sample_format)
+    if not (isinstance(sample_format, str) and sample_format in SAMPLE_FORMATS):
+        raise InputError(f"header format must be one of {sorted(SAMPLE_FORMATS)}, got {quote(sample_format)}")
+    if token is not None and not isinstance(token, str):
+        raise InputError(f"header token must be a string, got {type(token).__name__}")
+    return StreamHeader(rate, channels, sample_format, token)
 
 
-def _whole_in(value: object, low: int, high: int) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+def _whole(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def hierarchy_message(template: Motion, fps: int, latency_s: float) -> str:
@@ -152,3 +208,60 @@ def frames_message(chunk: int, first_index: int, fps: int, values: np.ndarray) -
 
 def error_message(message: str) -> str:
     return json.dumps({"type": "error", "message": message})
+
+
+def server_reply(message: str | bytes, kinds: tuple[str, ...]) -> dict:
+    """A server's message, parsed, when it is a JSON object of one of the types `kinds`; an error
+    message raises InputError with its text, anything else InputError saying what came (a short
+    `excerpt`)."""
+    try:
+        reply = json.loads(message) if isinstance(message, str) else None
+    except (json.JSONDecodeError, RecursionError, ValueError):
+        reply = None
+    if isinstance(reply, dict) and reply.get("type") == "error":
+        raise InputError(f"the server refused the stream: {excerpt(reply.get('message'), 300)}")
+    if not (isinstance(reply, dict) and reply.get("type") in kinds):
+        raise InputError(
+            f"expected a {' or '.join(kinds)} message from the server, got {excerpt(message, 80)}"
+        )
+    return reply
+
+
+def hierarchy_reply(reply: dict) -> tuple[str, float, float]:
+    """A hierarchy message's BVH text, frame time (s) and algorithmic latency (s); InputError unless
+    they are a string and positive finite numbers."""
+    bvh, frame_time, latency_s = (reply.get(key) for key in ("bvh", "frame_time", "algorithmic_latency_s"))
+    if not (isinstance(bvh, str) and _positive(frame_time) and _positive(latency_s)):
+        raise InputError(
+            "the server's hierarchy message lacks its bvh text, frame_time or algorithmic_latency_s"
+        )
+    return bvh, float(frame_time), float(latency_s)
+
+
+def frames_reply(reply: dict, chunk: int, first_index: int, channels: int) -> np.ndarray:
+    """A frames message's values `(n, channels)` float64, when it answers audio message `chunk` with
+    frames `first_index..` in order; InputError naming what is wrong."""
+    if reply.get("chunk") != chunk:
+        raise InputError(
+            f"the server answered chunk {excerpt(reply.get('chunk'), 20)} where chunk {chunk} was due"
+        )
+    frames = reply.get("frames")
+    if not isinstance(frames, list) or not all(isinstance(frame, dict) for frame in frames):
+        raise InputError(f"the server's reply to chunk {chunk} holds no list of frames")
+    if [frame.get("index") for frame in frames] != list(range(first_index, first_index + len(frames))):
+        raise InputError(f"the server's reply to chunk {chunk} does not hold frames {first_index}.. in order")
+    if not frames:
+        return np.zeros((0, channels))
+    try:
+        values = np.array([frame.get("values") for frame in frames], dtype=np.float64)
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.shape != (len(frames), channels) or not np.isfinite(values).all():
+        raise InputError(
+            f"the server's reply to chunk {chunk} holds frames that are not {channels} finite values each"
+        )
+    return values
+
+
+def _positive(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and 0 < value < float("inf")

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
+from collections import Counter
+from http import HTTPStatus
 
 from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.http11 import Request, Response
 
+from gesture.streaming.access import AccessPolicy, beyond_loopback, read_token, tls_context
 from gesture.streaming.connection import Connection
+from gesture.streaming.logs import LineLimiter
 from gesture.streaming.model import StreamingModel
-from gesture.streaming.protocol import INTERNAL_ERROR, TRY_LATER
+from gesture.streaming.protocol import INTERNAL_ERROR, TRY_LATER, excerpt
 from gesture.streaming.scheduler import StreamScheduler
 from gesture.streaming.settings import ServeSettings
 from gesture.streaming.ticks import Ticks
@@ -19,11 +23,16 @@ log = logging.getLogger(__name__)
 LIBRARY_LOG = log.getChild("websockets")
 """The WebSocket library's logger: warnings and errors only (its INFO lines repeat our connection lines)."""
 LIBRARY_LOG.setLevel(logging.WARNING)
+GOING_AWAY = 1001
+"""The close code of every connection when the server stops (RFC 6455: going away)."""
 
 
 class StreamingServer:
     """Serves `model` to every client that connects, each its own stream of one `Ticks`, within
-    `settings`; one log line per connection (`ConnectionRecord.summary`)."""
+    `settings`; one log line per connection (`ConnectionRecord.summary`), those of connections that
+    streamed no audio at a bounded rate (`LineLimiter`). InputError for a token file or TLS files
+    that cannot be read. Measures each accepted rate's algorithmic latency (`latencies`) at once, so
+    that no connection waits for a resampler's probe."""
 
     def __init__(self, model: StreamingModel, settings: ServeSettings) -> None:
         self.model = model
@@ -31,11 +40,27 @@ class StreamingServer:
         self.ticks = Ticks(
             StreamScheduler(model), settings.tick_s, settings.max_tick_audio_s, settings.min_message_s
         )
+        self.policy = AccessPolicy(settings.allowed_origins, read_token(settings.token, settings.token_file))
+        self.tls = tls_context(settings.certfile, settings.keyfile)
+        self.latencies = {rate: model.latency_s(rate) for rate in settings.sample_rates}
+        self.lines = LineLimiter(settings.log_lines_burst, settings.log_lines_per_s)
         self.active = 0
+        self.peers: Counter[str] = Counter()
         self.connections: set[ServerConnection] = set()
 
+    @property
+    def scheme(self) -> str:
+        return "wss" if self.tls else "ws"
+
     async def start(self, host: str, port: int) -> Server:
-        """Listen on `host:port` (port 0: any free port; `Server.sockets` says which)."""
+        """Listen on `host:port` (port 0: any free port; `Server.sockets` says which); a warning when
+        `host` serves beyond loopback without a token."""
+        if beyond_loopback(host) and self.policy.token is None:
+            log.warning(
+                "host=%s serves beyond loopback without a token: anyone who reaches the port can stream "
+                "(set token= or token_file=; docs/streaming.md, Access)",
+                host,
+            )
         return await serve(
             self.handle,
             host,
@@ -45,41 +70,89 @@ class StreamingServer:
             ping_interval=None,
             close_timeout=self.settings.close_timeout_s,
             logger=LIBRARY_LOG,
+            process_request=self.check_origin,
+            ssl=self.tls,
         )
 
-    async def shut_down(self, listening: Server) -> None:
-        """Stop listening and close every connection (1001); those still open after
-        `close_timeout_s` (a client that reads nothing) are aborted."""
-        listening.close()
+    def check_origin(self, connection: ServerConnection, request: Request) -> Response | None:
+        """The opening handshake's Origin check: HTTP 403 (and a log line, within the rate) for an
+        Origin that `allowed_origins` does not hold."""
+        origin = request.headers.get("Origin")
+        if self.policy.origin_allowed(origin):
+            return None
+        host, port = connection.remote_address[:2]
+        self._log_unproductive(
+            f"{host}:{port}: refused: Origin {excerpt(origin, self.settings.excerpt_chars)} is not in "
+            "allowed_origins (HTTP 403)"
+        )
+        return connection.respond(
+            HTTPStatus.FORBIDDEN, "this page's Origin is not allowed (allowed_origins)\n"
+        )
+
+    async def shut_down(self, listening: Server, why: str) -> None:
+        """Stop listening and close every connection (1001, `why`), each handler writing its log
+        line; connections still open after `close_timeout_s` are aborted. Then a final line."""
+        served = len(self.connections)
+        listening.close(code=GOING_AWAY, reason=why)
         try:
             async with asyncio.timeout(self.settings.close_timeout_s):
                 await listening.wait_closed()
         except TimeoutError:
             for connection in list(self.connections):
                 connection.transport.abort()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(self.settings.close_timeout_s):
-                    await listening.wait_closed()
+            async with asyncio.timeout(self.settings.close_timeout_s):
+                await listening.wait_closed()
+        left_out = self.lines.left_out
+        log.info(
+            "stopped (%s): %d connections closed%s",
+            why,
+            served,
+            f", {left_out} log lines left out" if left_out else "",
+        )
 
     async def handle(self, websocket: ServerConnection) -> None:
-        """One client, from its header to its close, then its log line; one beyond
-        `max_connections` is refused (1013), and a bug is reported to it (1011) and logged."""
-        connection = Connection(websocket, self.model, self.ticks, self.settings)
-        peer = connection.record.peer
-        if self.active >= self.settings.max_connections:
-            message = f"the server is full (max_connections={self.settings.max_connections}); try later"
+        """One client, from its header to its close, then its log line; one beyond `max_connections`
+        or `max_connections_per_peer` is refused (1013), and a bug is reported to it (1011) and logged."""
+        connection = Connection(websocket, self.model, self.ticks, self.settings, self.latencies, self.policy)
+        host = str(websocket.remote_address[0])
+        if (
+            self.active >= self.settings.max_connections
+            or self.peers[host] >= self.settings.max_connections_per_peer
+        ):
+            message = (
+                f"the server is full (max_connections={self.settings.max_connections}); try later"
+                if self.active >= self.settings.max_connections
+                else f"{self.settings.max_connections_per_peer} connections from {host} are open "
+                "(max_connections_per_peer); try later"
+            )
             await connection.refuse(message, TRY_LATER)
-            log.info("%s: refused: %s", peer, message)
+            self._log_unproductive(f"{connection.record.peer}: refused: {message}")
             return
         self.active += 1
+        self.peers[host] += 1
         self.connections.add(websocket)
         try:
             outcome = await connection.serve()
         except Exception as error:  # a bug: report it to the client and the log, keep serving the others
-            log.exception("%s: stream failed", peer)
-            outcome = f"failed: {error}"
-            await connection.refuse(f"internal error: {error}", INTERNAL_ERROR)
+            log.exception("%s: stream failed", connection.record.peer)
+            outcome = f"failed: {type(error).__name__}"
+            await connection.refuse(
+                f"internal error ({type(error).__name__}); see the server's log", INTERNAL_ERROR
+            )
         finally:
             self.active -= 1
+            self.peers[host] -= 1
+            if not self.peers[host]:
+                del self.peers[host]
             self.connections.discard(websocket)
-        log.info("%s", connection.record.summary(outcome, self.settings.behind_s))
+        line = connection.record.summary(outcome, self.settings.behind_s)
+        if connection.record.samples:
+            log.info("%s", line)
+        else:
+            self._log_unproductive(line)
+
+    def _log_unproductive(self, line: str) -> None:
+        """Log the line of a connection that streamed no audio, unless over the rate (then counted)."""
+        note = self.lines.allow()
+        if note is not None:
+            log.info("%s%s", line, note)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Optional
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, ValidationError
@@ -13,7 +14,9 @@ from gesture.streaming.protocol import StreamLimits
 
 POSITIVE = (
     "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "close_timeout_s", "max_connections",
-    "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "min_sample_rate", "max_channels",
+    "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "max_channels", "max_text_bytes",
+    "max_json_depth", "max_number_chars", "excerpt_chars", "max_connections_per_peer", "min_audio_fraction",
+    "log_lines_burst", "log_lines_per_s", "lateness_bins_per_decade", "lag_blocks",
 )  # fmt: skip
 """The settings that must be finite and above 0."""
 
@@ -36,6 +39,17 @@ class ServeSettings(StreamLimits):
     max_queue: int
     behind_s: float
     idle_timeout_s: float
+    min_audio_fraction: float
+    max_connections_per_peer: int
+    log_lines_burst: int
+    log_lines_per_s: float
+    lateness_bins_per_decade: int
+    lag_blocks: int
+    allowed_origins: list[Optional[str]]  # noqa: UP045 (OmegaConf types no `str | None`)
+    token: Optional[str]  # noqa: UP045
+    token_file: Optional[str]  # noqa: UP045
+    certfile: Optional[str]  # noqa: UP045
+    keyfile: Optional[str]  # noqa: UP045
 
     def __post_init__(self) -> None:
         if self.threads < 1:
@@ -49,11 +63,16 @@ class ServeSettings(StreamLimits):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise InputError(f"{name} must be a number above 0, got {value:g}")
-        if self.max_sample_rate < self.min_sample_rate:
+        if not self.sample_rates or min(self.sample_rates) < 1:
             raise InputError(
-                f"max_sample_rate ({self.max_sample_rate}) must be at least min_sample_rate "
-                f"({self.min_sample_rate})"
+                f"sample_rates must be a list of rates above 0 Hz, got {list(self.sample_rates)}"
             )
+        if self.min_audio_fraction > 1:
+            raise InputError(
+                f"min_audio_fraction must be at most 1 (real time), got {self.min_audio_fraction:g}"
+            )
+        if (self.certfile is None) != (self.keyfile is None):
+            raise InputError("give both certfile and keyfile (TLS), or neither")
         if self.min_message_s > self.max_tick_audio_s:
             raise InputError(
                 f"min_message_s ({self.min_message_s:g}) must be at most max_tick_audio_s "
