@@ -131,7 +131,8 @@ def test_silent_wav_gives_finite_constant_features(tmp_path: Path) -> None:
     features = extract_audio_features(path, **SETTINGS)
     assert features.shape == (60, 40)
     assert np.isfinite(features).all()
-    np.testing.assert_array_equal(features, np.broadcast_to(features[0], features.shape))
+    # equal inputs in every frame: equal features up to the rounding of other kernel blocking per column
+    np.testing.assert_allclose(features, np.broadcast_to(features[0], features.shape), rtol=0, atol=1e-5)
     np.testing.assert_allclose(features[:, 20:], 0, atol=1e-6)
 
 

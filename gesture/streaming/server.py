@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections import Counter
 from http import HTTPStatus
@@ -100,15 +101,11 @@ class StreamingServer:
         except TimeoutError:
             for connection in list(self.connections):
                 connection.transport.abort()
-            async with asyncio.timeout(self.settings.close_timeout_s):
-                await listening.wait_closed()
-        left_out = self.lines.left_out
-        log.info(
-            "stopped (%s): %d connections closed%s",
-            why,
-            served,
-            f", {left_out} log lines left out" if left_out else "",
-        )
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(self.settings.close_timeout_s):
+                    await listening.wait_closed()
+        left_out = f"; {self.lines.left_out} log lines left out" if self.lines.left_out else ""
+        log.info("stopped: %d connections closed (%s)%s", served, why, left_out)
 
     async def handle(self, websocket: ServerConnection) -> None:
         """One client, from its header to its close, then its log line; one beyond `max_connections`

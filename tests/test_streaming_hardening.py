@@ -1,0 +1,188 @@
+"""Bounded connection statistics, TLS with a self-signed certificate, the access policy's pieces, and
+`gesture.stream` against hostile servers (each a small WebSocket server in this process)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import shutil
+import subprocess
+import time
+import tracemalloc
+
+import numpy as np
+import pytest
+import soundfile
+from omegaconf import OmegaConf
+from websockets.asyncio.server import serve
+
+import gesture.streaming.server as server_module
+from gesture.errors import InputError
+from gesture.stream import stream
+from gesture.streaming.access import AccessPolicy, beyond_loopback
+from gesture.streaming.lateness import lateness_growth
+from gesture.streaming.protocol import hierarchy_message
+from gesture.streaming.record import ConnectionRecord, LagBlocks, LatenessHistogram
+from gesture.streaming.server import StreamingServer
+from tests.streaming_checkpoint import RATE, speech_like
+from tests.test_streaming_server import SETTINGS, model, run_with_server  # noqa: F401 (model: a fixture)
+
+FRAMES = 100_000
+
+
+def test_connection_statistics_stay_fixed_in_size_over_100k_frames():
+    record = ConnectionRecord("peer", LatenessHistogram(50), LagBlocks(64))
+    rng = np.random.default_rng(0)
+    lateness = rng.gamma(2.0, 0.01, FRAMES)
+    lag = 0.3 + np.linspace(0, 0.5, FRAMES) + rng.normal(0, 0.01, FRAMES)
+    tracemalloc.start()
+    for late, behind in zip(lateness, lag, strict=True):
+        record.lateness.add(late)
+        record.lag.add(np.array([behind]))
+        if record.lateness.total == 1000:
+            early, _ = tracemalloc.get_traced_memory()
+    late_memory, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert record.lateness.counts.shape == (350,) and len(record.lag.counts) <= 64
+    assert late_memory - early < 20_000  # no growth per frame (a list of floats: 800 kB more)
+    for q in (50, 95):  # within a bin: a fiftieth of a decade, 4.7 %
+        assert record.lateness.percentile(q) == pytest.approx(np.percentile(lateness, q), rel=0.05)
+    assert record.lag.growth() == pytest.approx(lateness_growth(lag), abs=0.5 / 64)
+
+
+def test_origins_and_addresses_of_the_access_policy():
+    policy = AccessPolicy([None, "http://localhost:*", "https://app.example"], None)
+    assert policy.origin_allowed(None) and policy.origin_allowed("http://localhost:8080")
+    assert policy.origin_allowed("http://localhost") and policy.origin_allowed("https://app.example")
+    for other in ("http://localhost.evil.example", "http://localhost:80x", "https://localhost:1", "null"):
+        assert not policy.origin_allowed(other), other
+    assert (
+        not beyond_loopback("127.0.0.1") and not beyond_loopback("::1") and not beyond_loopback("localhost")
+    )
+    assert beyond_loopback("0.0.0.0") and beyond_loopback("192.168.1.5") and beyond_loopback("example.org")
+
+
+def test_binding_beyond_loopback_without_a_token_warns(model, monkeypatch, caplog):  # noqa: F811
+    async def no_socket(*args, **kwargs):
+        return None
+
+    monkeypatch.setattr(server_module, "serve", no_socket)
+    asyncio.run(StreamingServer(model, SETTINGS).start("0.0.0.0", 0))
+    assert any("beyond loopback without a token" in r.getMessage() for r in caplog.records)
+
+
+def self_signed(folder):
+    """A self-signed certificate for 127.0.0.1 and its key (PEM files), made with openssl."""
+    if shutil.which("openssl") is None:
+        pytest.skip(
+            "openssl absent: no self-signed certificate to test TLS with (the cryptography package is not installed either)"
+        )
+    cert, key = folder / "cert.pem", folder / "key.pem"
+    subprocess.run(
+        ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=127.0.0.1",
+         "-addext", "subjectAltName=IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return cert, key
+
+
+def stream_settings(tmp_path, url, **changes):
+    wav = tmp_path / "speech.wav"
+    soundfile.write(wav, speech_like(0.4), RATE, subtype="FLOAT")
+    settings = {"checkpoint": None, "input": str(wav), "chunk_ms": 20, "realtime": False, "url": url,
+                "decoder_weights": "float32", "threads": 1, "timeout_s": 2.0, "max_reply_bytes": 100_000,
+                "token": None, "cafile": None, "output": str(tmp_path / "out.bvh")}  # fmt: skip
+    return OmegaConf.create({**settings, **changes})
+
+
+def test_tls_serves_wss_to_a_client_that_trusts_the_certificate(model, tmp_path):  # noqa: F811
+    cert, key = self_signed(tmp_path)
+    settings = type(SETTINGS)(**{**SETTINGS.__dict__, "certfile": str(cert), "keyfile": str(key)})
+
+    async def scenario(server, url):
+        secure = url.replace("ws://", "wss://")
+        result = await asyncio.to_thread(stream, stream_settings(tmp_path, secure, cafile=str(cert)))
+        with pytest.raises(InputError, match="CERTIFICATE_VERIFY_FAILED"):
+            await asyncio.to_thread(stream, stream_settings(tmp_path, secure))  # the system's authorities
+        with pytest.raises(InputError, match="streaming through the server failed"):
+            await asyncio.to_thread(stream, stream_settings(tmp_path, url))  # plain ws:// to a TLS port
+        return server.scheme, result.motion.num_frames
+
+    assert run_with_server(model, scenario, settings) == ("wss", 12)
+
+
+HIERARCHY = {
+    "type": "hierarchy",
+    "bvh": None,
+    "fps": 30,
+    "frame_time": 1 / 30,
+    "channels": [],
+    "algorithmic_latency_s": 0.3,
+}
+
+
+def hostile(replies):
+    """A server's handler that answers a header with `replies(connection)` (a coroutine); a message
+    "HIERARCHY" it sends stands for a real hierarchy message."""
+
+    async def handler(connection):
+        await connection.recv()
+        await replies(connection)
+
+    return handler
+
+
+async def send_all(connection, messages):
+    for message in messages:
+        await connection.send(message)
+    await asyncio.sleep(5)
+
+
+def frames(chunk, index=0, values=None):
+    values = [0.0] * 498 if values is None else values
+    return json.dumps(
+        {"type": "frames", "chunk": chunk, "frames": [{"index": index, "time": 0.0, "values": values}]}
+    )
+
+
+@pytest.mark.parametrize(
+    ("replies", "problem"),
+    [
+        (lambda c: send_all(c, ["x" * 200_000]), "a reply over 100000 bytes \\(max_reply_bytes\\)"),
+        (lambda c: send_all(c, ["[1, 2]"]), "expected a hierarchy message from the server, got '\\[1, 2\\]'"),
+        (lambda c: send_all(c, [json.dumps({"type": "hierarchy"})]), "lacks its bvh text"),
+        (lambda c: send_all(c, ["HIERARCHY", frames(-3)]), "answered chunk -3 where chunk 0 was due"),
+        (lambda c: send_all(c, ["HIERARCHY", frames(0, values=[1.0])]), "not 498 finite values each"),
+        (lambda c: send_all(c, ["HIERARCHY", frames(0, index=7)]), "frames 0.. in order"),
+        (lambda c: c.close(1011, "went wrong"), "closed the connection before the stream's end: 1011 \\('went wrong'\\)"),
+        (lambda c: asyncio.sleep(5), "no answer from the server for 2 s \\(timeout_s\\)"),
+    ],
+    ids=["oversized", "not-an-object", "hierarchy-shape", "negative-chunk", "short-frame", "index-gap", "closed", "silent"],
+)  # fmt: skip
+def test_the_stream_command_refuses_a_hostile_server_in_one_line_within_its_timeout(
+    model,  # noqa: F811 (the fixture)
+    tmp_path,
+    replies,
+    problem,
+):
+    async def main():
+        hierarchy = hierarchy_message(model.template, model.fps, 0.3)
+
+        async def answer(connection):
+            original = connection.send
+
+            async def send(message):
+                await original(hierarchy if message == "HIERARCHY" else message)
+
+            connection.send = send
+            await replies(connection)
+
+        async with serve(hostile(answer), "127.0.0.1", 0, max_size=None) as listening:
+            url = f"ws://127.0.0.1:{listening.sockets[0].getsockname()[1]}"
+            began = time.monotonic()
+            with pytest.raises(InputError, match=problem) as refused:
+                await asyncio.to_thread(stream, stream_settings(tmp_path, url))
+            return time.monotonic() - began, str(refused.value)
+
+    took, message = asyncio.run(main())
+    assert took < 2.0 + 1.5 and "\n" not in message
