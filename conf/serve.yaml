@@ -90,6 +90,20 @@ token: null
 token_file: null
 certfile: null
 keyfile: null
+# Start-up capacity probe (docs/streaming.md, Capacity): before listening, the server times the
+# decoder's batched step at 1, 2, 4, ... streams up to max_connections (capacity_warmup steps, then
+# the median of capacity_repeats) and its ticks' work outside the decoder (real ticks of one and of
+# capacity_tick_streams (at least 2) streams of noise, a line through the two), within about
+# capacity_probe_s seconds (0: no probe), and logs how many streams it steps in real time: those
+# whose tick fits within capacity_margin of a frame's time (the rest: the event loop, the sockets,
+# bursts of other jobs). Serving float32 with fewer real-time streams than int8_advice_below, the
+# line advises decoder_weights=int8 (with its accuracy cost) where int8 serves more.
+capacity_probe_s: 1.5
+capacity_warmup: 2
+capacity_repeats: 5
+capacity_tick_streams: 4
+capacity_margin: 0.6
+int8_advice_below: 4
 # Samples beyond this magnitude (full scale 1.0) are refused as out of range.
 max_amplitude: 16.0
 debug: false

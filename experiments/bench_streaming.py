@@ -53,12 +53,14 @@ import torch
 from omegaconf import OmegaConf
 from websockets.asyncio.client import ClientConnection, connect
 
+from experiments.bench_generate import PROBE_PRODUCTS, bandwidth_probe
 from experiments.checkpoints import random_checkpoint
 from experiments.speech import speech_like
 from experiments.targets import BenchReport, Target
 from gesture.config import compose_config
 from gesture.motion import Motion
 from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.streaming.capacity import cpu_class
 from gesture.streaming.lateness import lateness_growth
 from gesture.streaming.protocol import StreamHeader
 from gesture.synthetic.skeleton import demo_skeleton
@@ -78,6 +80,8 @@ SERVER_START_S, SERVER_STOP_S, DRAIN_S = 120.0, 10.0, 15.0
 """Seconds a server may take to start listening and to stop after Ctrl-C (then it is killed), and
 that N streams may take past CONCURRENT_S to connect, catch up and end (then they count as not
 sustained)."""
+BANDWIDTH_ROUNDS = 3
+"""Rounds of `bench_generate`'s bandwidth probe for the header line; the best one is reported."""
 SERVING = re.compile(r"serving .* on (ws://\S+:\d+) ")
 """The server's log line once it listens (on its stdout, Hydra's console log)."""
 
@@ -92,6 +96,24 @@ def paper_checkpoint(path: Path, experiment: str) -> Path:
         skeleton=skeleton, frame_time=1 / cfg.data.fps, values=np.zeros((1, skeleton.num_channels))
     )
     return random_checkpoint(path, config, template, (0.0, 50.0))
+
+
+def machine_header(weight_bytes: int) -> str:
+    """The CPU class (`gesture.streaming.capacity.cpu_class`: model, AVX-512 or AVX2 only, VNNI or
+    not) and cores, and the memory bandwidth measured as `bench_generate` does (float32 mat-vec
+    products over `weight_bytes`, PROBE_PRODUCTS back to back, the best of BANDWIDTH_ROUNDS)."""
+    products = bandwidth_probe(weight_bytes, "cpu", PROBE_PRODUCTS)
+    products()  # warm-up: the first pass pages the matrix in
+    seconds = []
+    for _ in range(BANDWIDTH_ROUNDS):
+        start = time.perf_counter()
+        products()
+        seconds.append(time.perf_counter() - start)
+    return (
+        f"CPU: {cpu_class()}, {os.cpu_count()} cores; measured memory bandwidth "
+        f"{weight_bytes * PROBE_PRODUCTS / min(seconds) / 1e9:.1f} GB/s (float32 mat-vec over "
+        f"{weight_bytes / 1e6:.1f} MB, {PROBE_PRODUCTS} back to back, best of {BANDWIDTH_ROUNDS})"
+    )
 
 
 def chunk_latencies(generator: StreamingGenerator, audio: np.ndarray, chunk: int) -> np.ndarray:
@@ -392,8 +414,9 @@ def measure(folder: Path, seconds: float) -> BenchReport:
                 rounds=tuple(round_[1] for round_ in rounds),
             )  # fmt: skip
         )
+    decoder_bytes = sum(p.numel() * p.element_size() for p in model.generator.net.decoder.parameters())
     markdown = (
-        f"{date.today().isoformat()}. {seconds:.0f} s of audio per single-stream case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
+        f"{date.today().isoformat()}. {machine_header(decoder_bytes)}. {seconds:.0f} s of audio per single-stream case, chunks of {chunk} samples ({chunk_s * 1e3:.1f} ms) at "
         f"{model.sample_rate} Hz; algorithmic latency {latency_s:.3f} s; machine load "
         f"average {load_before:.1f} before and {os.getloadavg()[0]:.1f} after, on {os.cpu_count()} cores "
         "that other jobs share. N streams: real WebSocket connections on loopback to a `python -m "

@@ -1,7 +1,8 @@
 """`python -m gesture.serve checkpoint=PATH [host=127.0.0.1] [port=8765]`: motion over a WebSocket, live.
 
 Composes `conf/serve.yaml`, loads a streaming checkpoint once and serves it to any number of clients
-(`gesture.streaming.server`) until SIGTERM or SIGINT (Ctrl-C), which close every connection (1001).
+(`gesture.streaming.server`), after a log line of how many streams this machine steps in real time
+(`gesture.streaming.capacity`), until SIGTERM or SIGINT (Ctrl-C), which close every connection (1001).
 docs/streaming.md describes the protocol, its limits and the access policy.
 """
 
@@ -16,6 +17,7 @@ from omegaconf import DictConfig
 
 from gesture.cli import command
 from gesture.streaming import load_streaming_model
+from gesture.streaming.capacity import log_capacity
 from gesture.streaming.server import StreamingServer
 from gesture.streaming.settings import settings_from
 
@@ -30,6 +32,7 @@ async def serve_until_stopped(cfg: DictConfig) -> None:
     torch.set_num_threads(settings.threads)
     model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
     server = StreamingServer(model, settings)
+    log_capacity(model, settings)  # before listening: the probe has the cores to itself
     stopped = asyncio.get_running_loop().create_future()
     for stop in STOP_SIGNALS:
         asyncio.get_running_loop().add_signal_handler(

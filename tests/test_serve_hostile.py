@@ -88,6 +88,14 @@ async def paced(url: str, seconds: float) -> list[float]:
         return waits
 
 
+def test_the_server_logs_its_measured_capacity_before_it_listens(server):
+    """The start-up probe's line (gesture.streaming.capacity) comes before the serving line."""
+    lines = server.output.splitlines()
+    (at,) = [i for i, line in enumerate(lines) if "capacity: about " in line or "capacity: all " in line]
+    assert "in real time on this CPU" in lines[at] and "decoder step ms by streams 1: " in lines[at]
+    assert at < next(i for i, line in enumerate(lines) if "serving " in line)
+
+
 def test_a_long_header_value_comes_back_short_and_the_echo_attack_keeps_the_log_small(server):
     reply, code, _ = run(refused(server.url, header("x" * 3000)))
     assert code == 1008 and "more characters" in reply["message"] and len(reply["message"]) < 300

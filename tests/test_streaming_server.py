@@ -68,6 +68,12 @@ SETTINGS = ServeSettings(
     token_file=None,
     certfile=None,
     keyfile=None,
+    capacity_probe_s=0.0,
+    capacity_warmup=1,
+    capacity_repeats=3,
+    capacity_tick_streams=2,
+    capacity_margin=0.6,
+    int8_advice_below=4,
 )
 CHUNK = RATE // 50  # 20 ms
 TIMEOUT_S = 30.0

@@ -17,6 +17,7 @@ POSITIVE = (
     "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "max_channels", "max_text_bytes",
     "max_json_depth", "max_number_chars", "excerpt_chars", "max_connections_per_peer", "min_audio_fraction",
     "log_lines_burst", "log_lines_per_s", "lateness_bins_per_decade", "lag_blocks",
+    "capacity_repeats", "capacity_tick_streams", "capacity_margin", "int8_advice_below",
 )  # fmt: skip
 """The settings that must be finite and above 0."""
 
@@ -50,6 +51,12 @@ class ServeSettings(StreamLimits):
     token_file: Optional[str]  # noqa: UP045
     certfile: Optional[str]  # noqa: UP045
     keyfile: Optional[str]  # noqa: UP045
+    capacity_probe_s: float
+    capacity_warmup: int
+    capacity_repeats: int
+    capacity_tick_streams: int
+    capacity_margin: float
+    int8_advice_below: int
 
     def __post_init__(self) -> None:
         if self.threads < 1:
@@ -77,6 +84,20 @@ class ServeSettings(StreamLimits):
             raise InputError(
                 f"min_message_s ({self.min_message_s:g}) must be at most max_tick_audio_s "
                 f"({self.max_tick_audio_s:g}): a tick must take more than one message"
+            )
+        if (
+            not (self.capacity_probe_s >= 0 and math.isfinite(self.capacity_probe_s))
+            or self.capacity_warmup < 0
+        ):
+            raise InputError(
+                f"capacity_probe_s and capacity_warmup must be at least 0 (0 s: no probe), got "
+                f"{self.capacity_probe_s:g} and {self.capacity_warmup}"
+            )
+        if self.capacity_tick_streams < 2:
+            raise InputError(f"capacity_tick_streams must be at least 2, got {self.capacity_tick_streams}")
+        if self.capacity_margin > 1:
+            raise InputError(
+                f"capacity_margin must be at most 1 (all of a frame's time), got {self.capacity_margin:g}"
             )
         if not self.behind_s >= 0:
             raise InputError(f"behind_s must be at least 0, got {self.behind_s:g}")
