@@ -53,9 +53,11 @@ def run(coroutine):
 
 
 async def refused(url: str, first: str, source: str = "127.0.0.1", **options) -> tuple[dict, int, str]:
-    """Send `first` from `source`: the server's reply, its close code and reason."""
+    """Send `first` from `source`: the server's reply, its close code and reason. A server that
+    refuses at once (a full peer) may close before `first` is sent: its reply is read all the same."""
     async with connect(url, max_size=None, local_addr=(source, 0), **options) as connection:
-        await connection.send(first)
+        with contextlib.suppress(ConnectionClosed):
+            await connection.send(first)
         reply = json.loads(await connection.recv())
         with contextlib.suppress(ConnectionClosed):
             await connection.recv()
@@ -152,7 +154,8 @@ def test_one_peer_cannot_take_every_slot_and_a_trickle_of_audio_is_closed(server
             async with connect(server.url, max_size=None, local_addr=("127.0.0.2", 0)) as other_peer:
                 await other_peer.send(header())
                 other = json.loads(await other_peer.recv())["type"]
-        async with connect(server.url) as trickle:
+        # From a third address: the server may not have counted the closes of the four above yet.
+        async with connect(server.url, local_addr=("127.0.0.3", 0)) as trickle:
             await trickle.send(header())
             await trickle.recv()
             began = time.monotonic()
