@@ -226,6 +226,42 @@ def test_only_allowed_origins_open_a_connection(server, origin, allowed):
             run(scenario())
 
 
+def logged(server, text: str, within_s: float = 2.0) -> bool:
+    """Whether `text` comes in the server's output within `within_s` (its lines are read by a thread)."""
+    deadline = time.monotonic() + within_s
+    while text not in server.output and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return text in server.output
+
+
+def test_two_origin_headers_are_refused_with_403_in_one_line_each_without_a_traceback(server):
+    host, port = server.url.removeprefix("ws://").rsplit(":", 1)
+
+    async def handshake() -> bytes:
+        reader, writer = await asyncio.open_connection(host, int(port))
+        writer.write(
+            f"GET / HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+            "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+            "Origin: http://localhost:1\r\nOrigin: http://localhost:2\r\n\r\n".encode()
+        )
+        await writer.drain()
+        reply = await reader.read(1000)
+        writer.close()
+        return reply
+
+    replies = [run(handshake()) for _ in range(3)]
+    assert all(reply.startswith(b"HTTP/1.1 403") for reply in replies), replies
+    assert logged(server, "2 Origin headers (one at most) (HTTP 403)")
+    assert "Traceback" not in server.output and "MultipleValuesError" not in server.output
+
+
+def test_a_token_that_is_a_lone_surrogate_is_refused_as_wrong(server):
+    first = json.dumps({"sample_rate": RATE, "format": "f32le"})[:-1] + ', "token": "\\ud800"}'
+    reply, code, _ = run(refused(server.url, first))
+    assert code == 1008 and "token is missing or wrong" in reply["message"]
+    assert "Traceback" not in server.output
+
+
 @pytest.mark.parametrize("token", [None, "wrong"], ids=["no-token", "wrong-token"])
 def test_a_header_without_the_token_is_refused(server, token):
     first = json.dumps(

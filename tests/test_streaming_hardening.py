@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import soundfile
 from omegaconf import OmegaConf
+from websockets.asyncio.client import connect
 from websockets.asyncio.server import serve
 
 import gesture.streaming.server as server_module
@@ -69,6 +70,29 @@ def test_binding_beyond_loopback_without_a_token_warns(model, monkeypatch, caplo
     monkeypatch.setattr(server_module, "serve", no_socket)
     asyncio.run(StreamingServer(model, SETTINGS).start("0.0.0.0", 0))
     assert any("beyond loopback without a token" in r.getMessage() for r in caplog.records)
+
+
+def test_a_bug_logs_its_traceback_within_the_rate_and_one_line_after(model, monkeypatch, caplog):  # noqa: F811
+    async def broken(self):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(server_module.Connection, "serve", broken)
+
+    async def scenario(server, url):
+        codes = []
+        for _ in range(30):
+            async with connect(url) as connection:
+                await connection.wait_closed()
+                codes.append(connection.close_code)
+        return codes
+
+    with caplog.at_level("INFO", logger="gesture.streaming.server"):
+        codes = run_with_server(model, scenario)
+    failed = [r for r in caplog.records if "stream failed" in r.getMessage()]
+    assert codes == [1011] * 30 and 0 < len(failed) <= 30
+    traced = [r for r in failed if r.exc_info]
+    assert len(traced) == SETTINGS.log_lines_burst  # the first ones in full, then a line each within the rate
+    assert all("RuntimeError: a bug (traceback left out" in r.getMessage() for r in failed if not r.exc_info)
 
 
 def self_signed(folder):

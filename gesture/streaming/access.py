@@ -33,10 +33,13 @@ class AccessPolicy:
         return any(origin == prefix[:-1] or _port_after(origin, prefix) for prefix in self.any_port)
 
     def token_matches(self, given: str | None) -> bool:
-        """Whether a header's token lets its stream in (always, with no token asked)."""
+        """Whether a header's token lets its stream in (always, with no token asked); compared as
+        bytes, a lone surrogate (JSON's "\\ud800") encoded as it is, so that it only fails to match."""
         if self.token is None:
             return True
-        return given is not None and hmac.compare_digest(given.encode(), self.token.encode())
+        return given is not None and hmac.compare_digest(
+            given.encode("utf-8", "surrogatepass"), self.token.encode("utf-8", "surrogatepass")
+        )
 
 
 def _port_after(origin: str, prefix: str) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sys
 from collections import Counter
 from http import HTTPStatus
 
@@ -24,6 +25,9 @@ log = logging.getLogger(__name__)
 LIBRARY_LOG = log.getChild("websockets")
 """The WebSocket library's logger: warnings and errors only (its INFO lines repeat our connection lines)."""
 LIBRARY_LOG.setLevel(logging.WARNING)
+TRACEBACK_SHARE = 10
+"""A bug's traceback is logged at most at 1 / TRACEBACK_SHARE of log_lines_per_s (after a burst of
+log_lines_burst); the others as one line each, within log_lines_per_s."""
 GOING_AWAY = 1001
 """The close code of every connection when the server stops (RFC 6455: going away)."""
 
@@ -45,6 +49,7 @@ class StreamingServer:
         self.tls = tls_context(settings.certfile, settings.keyfile)
         self.latencies = {rate: model.latency_s(rate) for rate in settings.sample_rates}
         self.lines = LineLimiter(settings.log_lines_burst, settings.log_lines_per_s)
+        self.tracebacks = LineLimiter(settings.log_lines_burst, settings.log_lines_per_s / TRACEBACK_SHARE)
         self.active = 0
         self.peers: Counter[str] = Counter()
         self.connections: set[ServerConnection] = set()
@@ -77,18 +82,26 @@ class StreamingServer:
 
     def check_origin(self, connection: ServerConnection, request: Request) -> Response | None:
         """The opening handshake's Origin check: HTTP 403 (and a log line, within the rate) for an
-        Origin that `allowed_origins` does not hold."""
-        origin = request.headers.get("Origin")
-        if self.policy.origin_allowed(origin):
-            return None
+        Origin that `allowed_origins` does not hold, or more than one Origin header; a bug: HTTP 500
+        and its traceback, within the rate (`_log_bug`), not the library's per request."""
         host, port = connection.remote_address[:2]
-        self._log_unproductive(
-            f"{host}:{port}: refused: Origin {excerpt(origin, self.settings.excerpt_chars)} is not in "
-            "allowed_origins (HTTP 403)"
-        )
-        return connection.respond(
-            HTTPStatus.FORBIDDEN, "this page's Origin is not allowed (allowed_origins)\n"
-        )
+        try:
+            origins = request.headers.get_all("Origin")
+            if len(origins) > 1:
+                why = f"{len(origins)} Origin headers (one at most)"
+            elif self.policy.origin_allowed(origins[0] if origins else None):
+                return None
+            else:
+                why = f"Origin {excerpt(origins[0], self.settings.excerpt_chars)} is not in allowed_origins"
+            self._log_unproductive(f"{host}:{port}: refused: {why} (HTTP 403)")
+            return connection.respond(
+                HTTPStatus.FORBIDDEN, "this page's Origin is not allowed (allowed_origins)\n"
+            )
+        except Exception:  # a bug: one refusal, its traceback within the rate
+            self._log_bug(f"{host}:{port}: the handshake's check failed")
+            return connection.respond(
+                HTTPStatus.INTERNAL_SERVER_ERROR, "internal error; see the server's log\n"
+            )
 
     async def shut_down(self, listening: Server, why: str) -> None:
         """Stop listening and close every connection (1001, `why`), each handler writing its log
@@ -131,7 +144,7 @@ class StreamingServer:
         try:
             outcome = await connection.serve()
         except Exception as error:  # a bug: report it to the client and the log, keep serving the others
-            log.exception("%s: stream failed", connection.record.peer)
+            self._log_bug(f"{connection.record.peer}: stream failed")
             outcome = f"failed: {type(error).__name__}"
             await connection.refuse(
                 f"internal error ({type(error).__name__}); see the server's log", INTERNAL_ERROR
@@ -153,3 +166,16 @@ class StreamingServer:
         note = self.lines.allow()
         if note is not None:
             log.info("%s%s", line, note)
+
+    def _log_bug(self, what: str) -> None:
+        """Log the exception being handled: `what` and its traceback within `tracebacks`' rate, else
+        `what` and the exception in one line within the line rate (`_log_unproductive`)."""
+        note = self.tracebacks.allow()
+        if note is not None:
+            log.exception("%s%s", what, note.replace("log_lines_per_s", "tracebacks"))
+            return
+        error = sys.exc_info()[1]
+        self._log_unproductive(
+            f"{what}: {type(error).__name__}: {excerpt(str(error), self.settings.excerpt_chars)} "
+            "(traceback left out: too many)"
+        )
