@@ -68,11 +68,13 @@ max_json_depth: 4
 max_number_chars: 32
 # A client's value quoted in an error message or a log line: escaped, at most this many characters.
 excerpt_chars: 40
-# Log lines of connections that streamed no audio (refusals, handshakes that failed): at most
-# log_lines_burst at once and log_lines_per_s on average; the others are counted, and the next line
-# logged says how many were left out.
+# Log lines of connections that streamed less than log_min_audio_s seconds of audio (refusals,
+# handshakes that failed, a sample and gone): at most log_lines_burst at once and log_lines_per_s on
+# average; the others are counted, and the next line logged says how many were left out. A
+# connection with more audio always gets its line.
 log_lines_burst: 10
 log_lines_per_s: 2.0
+log_min_audio_s: 0.5
 # A connection's statistics for its log line take fixed memory, whatever its length: its frames'
 # lateness in a histogram of lateness_bins_per_decade log-spaced bins per factor of 10 from 0.1 ms
 # to 1000 s (percentiles within 1 / lateness_bins_per_decade of a decade; 7 decades), and its lag

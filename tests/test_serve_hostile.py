@@ -122,6 +122,32 @@ def test_a_long_header_value_comes_back_short_and_the_echo_attack_keeps_the_log_
     assert "yyyyyyyyyy" not in server.output and "left out before this one" in server.output
 
 
+def test_connections_that_send_a_sample_each_keep_the_log_small(server):
+    """Eight addresses that each open, send their header and one sample, and go away, over and over:
+    under log_min_audio_s of audio their lines go through the rate limit."""
+
+    async def one_sample(source: str, deadline: float) -> int:
+        attempts = 0
+        while time.monotonic() < deadline:
+            with contextlib.suppress(ConnectionClosed, OSError, InvalidStatus):
+                async with connect(server.url, local_addr=(source, 0)) as connection:
+                    await connection.send(header())
+                    await connection.recv()
+                    await connection.send(bytes(4))
+            attempts += 1
+        return attempts
+
+    async def attack() -> int:
+        deadline = time.monotonic() + 3.0
+        return sum(await asyncio.gather(*(one_sample(f"127.0.2.{2 + k}", deadline) for k in range(8))))
+
+    before, began = server.log_bytes(), time.monotonic()
+    attempts = run(attack())
+    time.sleep(0.5)  # the last connections' lines
+    grown = (server.log_bytes() - before) / (time.monotonic() - began)
+    assert attempts > 50 and grown <= LOG_BYTES_PER_S, (attempts, grown)
+
+
 def test_fresh_sample_rates_are_refused_at_once_and_do_not_stall_a_streaming_client(server):
     async def churn() -> list[tuple[int, str]]:
         async def one(k: int) -> list[tuple[int, str]]:  # 40 rates never asked for before, in turn

@@ -61,6 +61,7 @@ SETTINGS = ServeSettings(
     max_connections_per_peer=8,
     log_lines_burst=10,
     log_lines_per_s=2.0,
+    log_min_audio_s=0.5,
     lateness_bins_per_decade=50,
     lag_blocks=64,
     allowed_origins=[None],

@@ -121,6 +121,11 @@ class ConnectionRecord:
                 latency += " (fell behind real time)"
         return f"{self.peer}: {audio}, {self.frames} frames, {latency}; {outcome}"
 
+    @property
+    def seconds(self) -> float:
+        """Seconds of audio read (0 before the header)."""
+        return self.samples / self.sample_rate if self.sample_rate else 0.0
+
     def read(self, samples: int, seconds: float, arrived: float) -> None:
         """Count an audio message of `samples` (`seconds` long) read at `arrived` (perf_counter s)."""
         if self.speech_start_s is None:

@@ -35,7 +35,7 @@ GOING_AWAY = 1001
 class StreamingServer:
     """Serves `model` to every client that connects, each its own stream of one `Ticks`, within
     `settings`; one log line per connection (`ConnectionRecord.summary`), those of connections that
-    streamed no audio at a bounded rate (`LineLimiter`). InputError for a token file or TLS files
+    streamed under `log_min_audio_s` of audio at a bounded rate (`LineLimiter`). InputError for a token file or TLS files
     that cannot be read. Measures each accepted rate's algorithmic latency (`latencies`) at once, so
     that no connection waits for a resampler's probe."""
 
@@ -156,13 +156,14 @@ class StreamingServer:
                 del self.peers[host]
             self.connections.discard(websocket)
         line = connection.record.summary(outcome, self.settings.behind_s)
-        if connection.record.samples:
+        if connection.record.seconds >= self.settings.log_min_audio_s:
             log.info("%s", line)
         else:
             self._log_unproductive(line)
 
     def _log_unproductive(self, line: str) -> None:
-        """Log the line of a connection that streamed no audio, unless over the rate (then counted)."""
+        """Log the line of a connection that streamed under `log_min_audio_s` of audio, unless over
+        the rate (then counted)."""
         note = self.lines.allow()
         if note is not None:
             log.info("%s%s", line, note)
