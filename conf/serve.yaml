@@ -48,14 +48,15 @@ max_queue: 4
 # A connection's log line says it fell behind real time when its frames' lag behind the speech they
 # depict grew by more than this many seconds from its first quarter of frames to its last.
 behind_s: 0.1
-# A client that sends no header for idle_timeout_s is told so and closed (1008). After the header a
-# connection has an allowance of idle_timeout_s seconds: time spent waiting for its next message uses
+# A client that sends no header (and so no token) for header_timeout_s is told so and closed (1008):
+# it holds a max_connections slot that long. After the header a connection has an allowance of idle_timeout_s seconds: time spent waiting for its next message uses
 # it up, each second of audio it sends gives back 1 / min_audio_fraction seconds, up to
 # idle_timeout_s; at 0 it is told so and closed (1008). So a client must send at least
 # min_audio_fraction of real time, with pauses up to idle_timeout_s: a push-to-talk client sends
 # silence while the button is up (or ends its stream and opens a new one per utterance). One that
 # reads no reply for idle_timeout_s (its socket full) is dropped.
 idle_timeout_s: 10.0
+header_timeout_s: 2.0
 min_audio_fraction: 0.5
 # Header sample rates (Hz) a client may ask for (each resampler's lag is measured at start-up) and
 # channel counts.

@@ -21,7 +21,7 @@ from tests.streaming_checkpoint import RATE, STREAMING, checkpoint_for, speech_l
 pytestmark = pytest.mark.real
 
 TOKEN = "a-shared-token-for-the-tests"
-SERVER = ("idle_timeout_s=1.0", "close_timeout_s=1.0", "max_connections_per_peer=4")
+SERVER = ("idle_timeout_s=1.0", "header_timeout_s=0.5", "close_timeout_s=1.0", "max_connections_per_peer=4")
 """The module server's settings beside conf/serve.yaml's (and its token file)."""
 ATTACK_S, ATTACKERS, SOURCES = 5.0, 64, 16
 """The header-echo attack: its seconds, its clients, from this many loopback addresses 127.0.0.2.. (4 each)."""
@@ -195,6 +195,20 @@ def test_one_peer_cannot_take_every_slot_and_a_trickle_of_audio_is_closed(server
     assert code == 1013 and "max_connections_per_peer" in reply["message"]
     assert other == "hierarchy"  # another address still gets in
     assert trickle_code == 1008 and "min_audio_fraction" in reason and took < 3.0
+
+
+def test_a_client_that_sends_no_header_is_closed_within_header_timeout_s(server):
+    async def silent() -> tuple[dict, int, str, float]:
+        began = time.monotonic()
+        async with connect(server.url, local_addr=("127.0.0.4", 0)) as connection:
+            reply = json.loads(await connection.recv())
+            with contextlib.suppress(ConnectionClosed):
+                await connection.recv()
+            return reply, connection.close_code, connection.close_reason, time.monotonic() - began
+
+    reply, code, reason, took = run(silent())
+    assert code == 1008 and "(header_timeout_s)" in reason and "header_timeout_s" in reply["message"]
+    assert took < 0.5 + 0.8, took  # the module server's header_timeout_s, well before idle_timeout_s
 
 
 def test_a_push_to_talk_client_that_pauses_within_the_allowance_keeps_streaming(server):

@@ -41,6 +41,7 @@ SETTINGS = ServeSettings(
     max_message_bytes=16384,
     unread_message_bytes=32768,
     idle_timeout_s=0.5,
+    header_timeout_s=0.5,
     sample_rates=[8000, 16000, 24000, 44100, 48000],
     max_channels=2,
     max_text_bytes=4096,

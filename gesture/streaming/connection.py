@@ -81,7 +81,8 @@ class Connection:
 
     async def _stream(self) -> str:
         first = await self._receive(
-            self.settings.idle_timeout_s, f"no header for {self.settings.idle_timeout_s:g} s (idle_timeout_s)"
+            self.settings.header_timeout_s,
+            f"no header for {self.settings.header_timeout_s:g} s (header_timeout_s)",
         )
         try:
             header = parse_header(first, self.settings)

@@ -13,11 +13,11 @@ from gesture.errors import InputError
 from gesture.streaming.protocol import StreamLimits
 
 POSITIVE = (
-    "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "close_timeout_s", "max_connections",
-    "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "max_channels", "max_text_bytes",
-    "max_json_depth", "max_number_chars", "excerpt_chars", "max_connections_per_peer", "min_audio_fraction",
-    "log_lines_burst", "log_lines_per_s", "log_min_audio_s", "lateness_bins_per_decade", "lag_blocks",
-    "capacity_repeats", "capacity_tick_streams", "capacity_margin", "int8_advice_below",
+    "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "header_timeout_s", "close_timeout_s",
+    "max_connections", "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "max_channels",
+    "max_text_bytes", "max_json_depth", "max_number_chars", "excerpt_chars", "max_connections_per_peer",
+    "min_audio_fraction", "log_lines_burst", "log_lines_per_s", "log_min_audio_s", "lateness_bins_per_decade",
+    "lag_blocks", "capacity_repeats", "capacity_tick_streams", "capacity_margin", "int8_advice_below",
 )  # fmt: skip
 """The settings that must be finite and above 0."""
 
@@ -40,6 +40,7 @@ class ServeSettings(StreamLimits):
     max_queue: int
     behind_s: float
     idle_timeout_s: float
+    header_timeout_s: float
     min_audio_fraction: float
     max_connections_per_peer: int
     log_lines_burst: int
