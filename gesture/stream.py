@@ -106,7 +106,9 @@ def through_server(
             while (reply := _receive(connection, cfg.timeout_s, ("frames", "end")))["type"] != "end":
                 frames.append(frames_reply(reply, len(arrivals), sum(map(len, frames)), channels))
                 arrivals.append(time.perf_counter())
+                sender.check_sent(len(arrivals) - 1)
             sender.raise_failure()
+            _check_all_frames(sum(map(len, frames)), samples.shape[0] / rate, hierarchy[1])
     except TimeoutError:
         raise InputError(
             f"{cfg.url}: no answer from the server for {cfg.timeout_s:g} s (timeout_s)"
@@ -128,6 +130,22 @@ def through_server(
         "" if cfg.realtime else " (sent as fast as they go: a chunk's wait behind the earlier ones counts)"
     )
     return StreamResult(motion, np.array(latencies), kind, hierarchy[2])
+
+
+SHORT_FRAMES = 2
+"""The fewest frames a stream may end with is its audio's length in frames less this many (the
+server's resampler and the frame boundaries may round either way)."""
+
+
+def _check_all_frames(frames: int, seconds: float, frame_time: float) -> None:
+    """InputError when a stream that sent `seconds` of audio ended with far fewer `frames` (of
+    `frame_time` s) than that: motion cut short, out of step with the speech."""
+    expected = int(seconds / frame_time)
+    if frames < expected - SHORT_FRAMES:
+        raise InputError(
+            f"the server ended the stream after {frames} frames, where {seconds:.2f} s of audio makes "
+            f"{expected} (motion cut short)"
+        )
 
 
 def client_tls(url: str, cafile: str | None) -> ssl.SSLContext | None:
@@ -169,6 +187,7 @@ class _Sender(threading.Thread):
         self.connection = connection
         self.pieces = pieces
         self.sent: list[float] = []
+        self.ended = False  # the end message is being sent
         self.failure: BaseException | None = None
 
     def run(self) -> None:
@@ -178,11 +197,18 @@ class _Sender(threading.Thread):
             for piece in self.pieces:
                 self.sent.append(time.perf_counter())
                 self.connection.send(piece.astype("<f4").tobytes())
+            self.ended = True
             self.connection.send(json.dumps({"type": "end"}))
         except ConnectionClosed:
             pass
         except BaseException as error:  # reported by the reading thread
             self.failure = error
+
+    def check_sent(self, chunk: int) -> None:
+        """InputError unless message `chunk` (the audio's, then the end's) has been sent: a reply to
+        one not sent yet is not the server's."""
+        if chunk > len(self.sent) or (chunk == len(self.sent) and not self.ended):
+            raise InputError(f"the server answered chunk {chunk} before it was sent")
 
     def raise_failure(self) -> None:
         """Once the end reply is in: raise what stopped the sending, if anything did."""

@@ -162,6 +162,26 @@ async def send_all(connection, messages):
     await asyncio.sleep(5)
 
 
+def deep_bvh(depth):
+    """A hierarchy of `depth` joints, each the child of the one before, in few bytes."""
+    joints = "".join(f"JOINT j{i} {{\nOFFSET 0 0 0\nCHANNELS 0\n" for i in range(1, depth))
+    return f"HIERARCHY\nROOT r {{\nOFFSET 0 0 0\nCHANNELS 0\n{joints}{'}' * depth}\nMOTION\nFrames: 0\nFrame Time: 0.0333\n"
+
+
+async def few_frames(connection):
+    """A reply to each audio message and the end, in order, but one frame in all."""
+    await connection.send("HIERARCHY")
+    chunk = 0
+    async for message in connection:
+        await connection.send(
+            frames(0) if chunk == 0 else json.dumps({"type": "frames", "chunk": chunk, "frames": []})
+        )
+        chunk += 1
+        if isinstance(message, str):
+            await connection.send(json.dumps({"type": "end", "frames": 1}))
+            await asyncio.sleep(5)
+
+
 def frames(chunk, index=0, values=None):
     values = [0.0] * 498 if values is None else values
     return json.dumps(
@@ -180,8 +200,15 @@ def frames(chunk, index=0, values=None):
         (lambda c: send_all(c, ["HIERARCHY", frames(0, index=7)]), "frames 0.. in order"),
         (lambda c: c.close(1011, "went wrong"), "closed the connection before the stream's end: 1011 \\('went wrong'\\)"),
         (lambda c: asyncio.sleep(5), "no answer from the server for 2 s \\(timeout_s\\)"),
+        (lambda c: send_all(c, ["HIERARCHY" + json.dumps({"bvh": deep_bvh(1500)})]), "joints nested more than 256 deep"),
+        (lambda c: send_all(c, ["HIERARCHY", *(frames(k, index=k) for k in range(60))]), "answered chunk \\d+ before it was sent"),
+        (lambda c: send_all(c, ["HIERARCHY", frames(0, values=[True] * 498)]), "not 498 finite values each"),
+        (lambda c: send_all(c, ["HIERARCHY" + json.dumps({"frame_time": 1e-300})]), "frame_time 1e-300 is not within 0.001..1 s"),
+        (lambda c: send_all(c, ["HIERARCHY" + json.dumps({"algorithmic_latency_s": 1e300})]), "algorithmic_latency_s 1e\\+300 is not within 0..60 s"),
+        (lambda c: few_frames(c), "the server ended the stream after 1 frames, where 0.4\\d s of audio makes 12"),
     ],
-    ids=["oversized", "not-an-object", "hierarchy-shape", "negative-chunk", "short-frame", "index-gap", "closed", "silent"],
+    ids=["oversized", "not-an-object", "hierarchy-shape", "negative-chunk", "short-frame", "index-gap", "closed", "silent",
+         "nested-1500-deep", "chunks-not-sent-yet", "boolean-values", "tiny-frame-time", "huge-latency", "few-frames"],
 )  # fmt: skip
 def test_the_stream_command_refuses_a_hostile_server_in_one_line_within_its_timeout(
     model,  # noqa: F811 (the fixture)
@@ -195,8 +222,10 @@ def test_the_stream_command_refuses_a_hostile_server_in_one_line_within_its_time
         async def answer(connection):
             original = connection.send
 
-            async def send(message):
-                await original(hierarchy if message == "HIERARCHY" else message)
+            async def send(message):  # "HIERARCHY" and a JSON object: its fields changed
+                if message.startswith("HIERARCHY"):
+                    message = json.dumps({**json.loads(hierarchy), **json.loads(message[9:] or "{}")})
+                await original(message)
 
             connection.send = send
             await replies(connection)

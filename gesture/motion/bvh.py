@@ -1,7 +1,8 @@
 """Read and write BVH files: any hierarchy, any channel layout, End Sites, CRLF or LF, tabs or spaces.
 
-The HIERARCHY is parsed token by token (it is small); the MOTION block, which is nearly the whole
-file, is parsed by numpy in one pass and checked line by line with vectorised token counts.
+The HIERARCHY is parsed token by token (it is small; gesture.motion.bvh_hierarchy); the MOTION
+block, which is nearly the whole file, is parsed by numpy in one pass and checked line by line with
+vectorised token counts.
 """
 
 from __future__ import annotations
@@ -9,24 +10,18 @@ from __future__ import annotations
 import io
 import os
 import re
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from gesture.errors import InputError
 from gesture.files import atomic_write_bytes
-from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSite, Motion, Skeleton
+from gesture.motion.bvh_hierarchy import BVHError, finite_number, parse_hierarchy
+from gesture.motion.skeleton import EndSite, Motion, Skeleton
 
-CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE)
 _WHITESPACE_LOW, _WHITESPACE_HIGH, _SPACE, _NEWLINE = 9, 13, 32, 10  # bytes: tab..CR, space, LF
 _PLAIN_BYTES = bytes(range(_SPACE, 127)) + bytes(range(_WHITESPACE_LOW, _WHITESPACE_HIGH + 1))
 """Printable ASCII and the whitespace bytes: text that `_loadtxt_values` may read."""
-
-
-class BVHError(InputError):
-    """A malformed BVH file; the message names the file, the line where it applies, and the problem."""
 
 
 def read_bvh(path: str | os.PathLike[str]) -> Motion:
@@ -50,7 +45,7 @@ def parse_bvh(text: str, source: str = "<string>") -> Motion:
         raise BVHError(f"{source}: no MOTION line (truncated file, or not a BVH file?)")
     hierarchy_lines = text[: motion_line.start()].split("\n")
     motion_line_number = len(hierarchy_lines)
-    skeleton = _parse_hierarchy(hierarchy_lines, motion_line_number, source)
+    skeleton = parse_hierarchy(hierarchy_lines, motion_line_number, source)
     return _parse_motion(text, motion_line.end(), motion_line_number, skeleton, source)
 
 
@@ -83,161 +78,6 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], precision: int = 6) 
     atomic_write_bytes(path, format_bvh(motion, precision).encode("utf-8"))
 
 
-@dataclass
-class _Tokens:
-    """The HIERARCHY as a token stream with line numbers, read front to back."""
-
-    items: list[tuple[str, int]]
-    end_line: int
-    source: str
-    position: int = 0
-
-    def peek(self) -> tuple[str, int] | None:
-        return self.items[self.position] if self.position < len(self.items) else None
-
-    def take(self, what: str) -> tuple[str, int]:
-        """The next token; a BVHError saying `what` was expected if the HIERARCHY ends first."""
-        item = self.peek()
-        if item is None:
-            raise BVHError(f"{self.source}: line {self.end_line}: expected {what} before MOTION")
-        self.position += 1
-        return item
-
-    def expect(self, keyword: str, purpose: str = "") -> int:
-        """Consume `keyword` (`purpose` says what it is for, in messages); returns its line."""
-        token, line = self.take(f"{keyword!r}{purpose}")
-        if token != keyword:
-            raise BVHError(f"{self.source}: line {line}: expected {keyword!r}{purpose}, found {token!r}")
-        return line
-
-    def rest_of_line(self, line: int) -> list[str]:
-        """Consume and return the remaining tokens on `line`."""
-        found = []
-        while (item := self.peek()) is not None and item[1] == line:
-            found.append(item[0])
-            self.position += 1
-        return found
-
-    def words_before_brace(self, line: int) -> list[str]:
-        """Like `rest_of_line`, but leaves a trailing '{' (`JOINT name {` on one line) unread."""
-        words = self.rest_of_line(line)
-        if len(words) > 1 and words[-1] == "{":
-            self.position -= 1
-            words.pop()
-        return words
-
-
-@dataclass
-class _Hierarchy:
-    """Joints collected while parsing, in file order."""
-
-    names: list[str] = field(default_factory=list)
-    parents: list[int] = field(default_factory=list)
-    offsets: list[list[float]] = field(default_factory=list)
-    channels: list[tuple[str, ...]] = field(default_factory=list)
-    end_sites: list[EndSite] = field(default_factory=list)
-
-
-def _parse_hierarchy(lines: list[str], motion_line: int, source: str) -> Skeleton:
-    tokens = _Tokens(
-        [(t, n) for n, line in enumerate(lines, start=1) for t in line.split()], motion_line, source
-    )
-    tokens.expect("HIERARCHY")
-    found = _Hierarchy()
-    while (item := tokens.peek()) is not None:
-        token, line = item
-        if token == "}":
-            raise BVHError(f"{source}: line {line}: unbalanced braces: '}}' closes nothing")
-        if token != "ROOT":
-            raise BVHError(f"{source}: line {line}: expected 'ROOT', found {token!r} (unbalanced braces?)")
-        tokens.position += 1
-        _parse_joint(tokens, line, -1, found)
-    if not found.names:
-        raise BVHError(f"{source}: line {motion_line}: the HIERARCHY has no ROOT joint")
-    return Skeleton(
-        names=tuple(found.names),
-        parents=tuple(found.parents),
-        offsets=np.array(found.offsets, dtype=np.float64).reshape(-1, 3),
-        channels=tuple(found.channels),
-        end_sites=tuple(found.end_sites),
-    )
-
-
-def _parse_joint(tokens: _Tokens, keyword_line: int, parent: int, found: _Hierarchy) -> None:
-    """Parse `NAME { OFFSET .. CHANNELS .. children }` after its ROOT/JOINT keyword."""
-    source = tokens.source
-    name_tokens = tokens.words_before_brace(keyword_line)
-    if len(name_tokens) != 1 or name_tokens[0] == "{":
-        raise BVHError(
-            f"{source}: line {keyword_line}: expected one joint name after ROOT/JOINT, found {name_tokens}"
-        )
-    name = name_tokens[0]
-    if name in found.names:
-        raise BVHError(f"{source}: line {keyword_line}: joint name {name!r} appears twice")
-    open_line = tokens.expect("{", f" opening joint {name!r}")
-    index = len(found.names)
-    found.names.append(name)
-    found.parents.append(parent)
-    found.offsets.append(_parse_offset(tokens))
-    found.channels.append(_parse_channels(tokens))
-    while True:
-        token, line = tokens.take(
-            f"'}}' closing joint {name!r} opened at line {open_line} (unbalanced braces)"
-        )
-        if token == "}":
-            return
-        if token == "JOINT":
-            _parse_joint(tokens, line, index, found)
-        elif token == "End":
-            if tokens.words_before_brace(line) != ["Site"]:
-                raise BVHError(f"{source}: line {line}: expected 'End Site'")
-            tokens.expect("{", " opening an End Site")
-            offset = _parse_offset(tokens)
-            tokens.expect("}", f" closing the End Site of {name!r} (unbalanced braces)")
-            found.end_sites.append(EndSite(parent=index, offset=np.array(offset, dtype=np.float64)))
-        else:
-            raise BVHError(
-                f"{source}: line {line}: expected 'JOINT', 'End Site' or '}}' in joint {name!r}, found {token!r}"
-            )
-
-
-def _parse_offset(tokens: _Tokens) -> list[float]:
-    line = tokens.expect("OFFSET")
-    parts = tokens.rest_of_line(line)
-    if len(parts) != 3:
-        raise BVHError(f"{tokens.source}: line {line}: OFFSET needs 3 numbers, found {len(parts)}")
-    return [_finite_number(part, line, tokens.source) for part in parts]
-
-
-def _parse_channels(tokens: _Tokens) -> tuple[str, ...]:
-    line = tokens.expect("CHANNELS")
-    parts = tokens.rest_of_line(line)
-    source = tokens.source
-    if not parts or not parts[0].isdigit():
-        raise BVHError(f"{source}: line {line}: CHANNELS needs a channel count, found {parts[:1]}")
-    names = tuple(parts[1:])
-    if int(parts[0]) != len(names):
-        raise BVHError(f"{source}: line {line}: CHANNELS says {parts[0]} but lists {len(names)} names")
-    for channel in names:
-        if channel not in CHANNEL_NAMES:
-            raise BVHError(
-                f"{source}: line {line}: unknown channel name {channel!r} (known: {', '.join(CHANNEL_NAMES)})"
-            )
-    if len(set(names)) != len(names):
-        raise BVHError(f"{source}: line {line}: a channel is listed twice in {' '.join(names)}")
-    return names
-
-
-def _finite_number(token: str, line: int, source: str) -> float:
-    try:
-        value = float(token)
-    except ValueError:
-        raise BVHError(f"{source}: line {line}: {token!r} is not a number") from None
-    if not np.isfinite(value):
-        raise BVHError(f"{source}: line {line}: {token!r} is not a finite number")
-    return value
-
-
 def _parse_motion(text: str, position: int, motion_line: int, skeleton: Skeleton, source: str) -> Motion:
     """Parse `Frames:`, `Frame Time:` and the frame lines that follow the MOTION line."""
     frames_text, position, frames_line = _header_line(text, position, motion_line, "Frames:", source)
@@ -246,7 +86,7 @@ def _parse_motion(text: str, position: int, motion_line: int, skeleton: Skeleton
             f"{source}: line {frames_line}: 'Frames:' needs a non-negative whole number, found {frames_text!r}"
         )
     time_text, position, time_line = _header_line(text, position, frames_line, "Frame Time:", source)
-    frame_time = _finite_number(time_text, time_line, source)
+    frame_time = finite_number(time_text, time_line, source)
     if frame_time <= 0:
         raise BVHError(f"{source}: line {time_line}: 'Frame Time:' must be positive, found {time_text!r}")
     values = _parse_frames(
@@ -355,12 +195,7 @@ def _raise_first_bad_value(block: str, line_before: int, source: str) -> None:
     """Error path only: find the first token that is not a finite number and name its line."""
     for offset, line in enumerate(block.split("\n")):
         for token in line.split():
-            try:
-                value = float(token)
-            except ValueError:
-                raise BVHError(f"{source}: line {line_before + offset}: {token!r} is not a number") from None
-            if not np.isfinite(value):
-                raise BVHError(f"{source}: line {line_before + offset}: {token!r} is not a finite number")
+            finite_number(token, line_before + offset, source)
     raise BVHError(f"{source}: the frame values could not be read as numbers")
 
 

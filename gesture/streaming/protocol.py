@@ -7,6 +7,7 @@ close. docs/streaming.md ("Protocol") describes every message, unit and limit.
 
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import dataclass
 
@@ -18,6 +19,10 @@ from gesture.motion import Motion, format_bvh
 SAMPLE_FORMATS: dict[str, np.dtype] = {"s16le": np.dtype("<i2"), "f32le": np.dtype("<f4")}
 """PCM sample formats a stream may use, and their little-endian numpy types."""
 FULL_SCALE = {"s16le": 32768.0, "f32le": 1.0}
+FRAME_TIME_RANGE_S = (1e-3, 1.0)
+"""The frame times (s) a client accepts from a server's hierarchy message: 1000 to 1 frames per second."""
+LATENCY_RANGE_S = (0.0, 60.0)
+"""The algorithmic latencies (s) a client accepts from a server's hierarchy message."""
 
 # WebSocket close codes (RFC 6455) of a refusal: unsupported data, policy violation, message too big,
 # internal error, try again later.
@@ -229,12 +234,20 @@ def server_reply(message: str | bytes, kinds: tuple[str, ...]) -> dict:
 
 def hierarchy_reply(reply: dict) -> tuple[str, float, float]:
     """A hierarchy message's BVH text, frame time (s) and algorithmic latency (s); InputError unless
-    they are a string and positive finite numbers."""
+    they are a string and numbers within FRAME_TIME_RANGE_S and LATENCY_RANGE_S."""
     bvh, frame_time, latency_s = (reply.get(key) for key in ("bvh", "frame_time", "algorithmic_latency_s"))
-    if not (isinstance(bvh, str) and _positive(frame_time) and _positive(latency_s)):
+    if not (isinstance(bvh, str) and _number(frame_time) and _number(latency_s)):
         raise InputError(
             "the server's hierarchy message lacks its bvh text, frame_time or algorithmic_latency_s"
         )
+    for name, value, (low, high) in (
+        ("frame_time", frame_time, FRAME_TIME_RANGE_S),
+        ("algorithmic_latency_s", latency_s, LATENCY_RANGE_S),
+    ):
+        if not low <= value <= high:
+            raise InputError(
+                f"the server's hierarchy message: {name} {value:g} is not within {low:g}..{high:g} s"
+            )
     return bvh, float(frame_time), float(latency_s)
 
 
@@ -252,10 +265,11 @@ def frames_reply(reply: dict, chunk: int, first_index: int, channels: int) -> np
         raise InputError(f"the server's reply to chunk {chunk} does not hold frames {first_index}.. in order")
     if not frames:
         return np.zeros((0, channels))
-    try:
-        values = np.array([frame.get("values") for frame in frames], dtype=np.float64)
-    except (TypeError, ValueError):
-        values = None
+    rows = [frame.get("values") for frame in frames]
+    values = None
+    if all(isinstance(row, list) and all(type(value) in (int, float) for value in row) for row in rows):
+        with contextlib.suppress(ValueError):  # rows of different lengths
+            values = np.array(rows, dtype=np.float64)
     if values is None or values.shape != (len(frames), channels) or not np.isfinite(values).all():
         raise InputError(
             f"the server's reply to chunk {chunk} holds frames that are not {channels} finite values each"
@@ -263,5 +277,6 @@ def frames_reply(reply: dict, chunk: int, first_index: int, channels: int) -> np
     return values
 
 
-def _positive(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and 0 < value < float("inf")
+def _number(value: object) -> bool:
+    """Whether a JSON value is a number (not a boolean)."""
+    return type(value) in (int, float)
