@@ -25,6 +25,7 @@ from gesture.streaming.lateness import lateness_growth
 from gesture.streaming.protocol import hierarchy_message
 from gesture.streaming.record import ConnectionRecord, LagBlocks, LatenessHistogram
 from gesture.streaming.server import StreamingServer
+from gesture.streaming.settings import settings_from
 from tests.streaming_checkpoint import RATE, speech_like
 from tests.test_streaming_server import SETTINGS, model, run_with_server  # noqa: F401 (model: a fixture)
 
@@ -93,6 +94,23 @@ def test_a_bug_logs_its_traceback_within_the_rate_and_one_line_after(model, monk
     traced = [r for r in failed if r.exc_info]
     assert len(traced) == SETTINGS.log_lines_burst  # the first ones in full, then a line each within the rate
     assert all("RuntimeError: a bug (traceback left out" in r.getMessage() for r in failed if not r.exc_info)
+
+
+@pytest.mark.parametrize(
+    ("setting", "value", "problem"),
+    [
+        ("allowed_origins", "foo", "allowed_origins='foo' must be a list"),
+        ("sample_rates", ["abc"], "sample_rates\\[0\\]='abc' is not a number"),
+        ("sample_rates", [8000.5], "sample_rates\\[0\\]=8000.5 must be a whole number"),
+        ("token", [1], "token=\\[1\\] must be a string or null"),
+    ],
+    ids=["origins-not-a-list", "rate-a-word", "rate-a-fraction", "token-a-list"],
+)
+def test_a_setting_of_the_wrong_type_is_named_with_what_it_must_be(setting, value, problem):
+    cfg = OmegaConf.load("conf/serve.yaml")
+    cfg[setting] = value
+    with pytest.raises(InputError, match=problem):
+        settings_from(cfg)
 
 
 def self_signed(folder):

@@ -125,10 +125,18 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
     except MissingMandatoryValue as error:
         raise InputError(f"{error.key} is not set: conf/serve.yaml has every setting of the server") from None
     except ValidationError as error:
-        # a float fails only a whole-number setting; any other value is not a number at all
-        problem = (
-            "must be a whole number (no decimal point)"
-            if isinstance(error.value, float)
-            else "is not a number"
-        )
-        raise InputError(f"{error.key}={error.value!r} {problem}") from None
+        raise InputError(f"{error.full_key or error.key}={error.value!r} {_type_problem(error)}") from None
+
+
+def _type_problem(error: ValidationError) -> str:
+    """What a value that OmegaConf refused must be, by its setting's type: a list, a string or null,
+    or a number (a float fails only a whole-number setting)."""
+    key = str(error.full_key or error.key)
+    kind = next((f.type for f in fields(ServeSettings) if f.name == key.split("[")[0]), "")
+    if kind.startswith("list") and "[" not in key:
+        return "must be a list"
+    if "str" in kind:
+        return "must be a string or null"
+    if isinstance(error.value, float):
+        return "must be a whole number (no decimal point)"
+    return "is not a number"
