@@ -93,7 +93,11 @@ async def paced(url: str, seconds: float) -> list[float]:
 def test_the_server_logs_its_measured_capacity_before_it_listens(server):
     """The start-up probe's line (gesture.streaming.capacity) comes before the serving line."""
     lines = server.output.splitlines()
-    (at,) = [i for i, line in enumerate(lines) if "capacity: about " in line or "capacity: all " in line]
+    (at,) = [
+        i
+        for i, line in enumerate(lines)
+        if any(f"capacity: {b} " in line for b in ("about", "all", "at least"))
+    ]
     assert "in real time on this CPU" in lines[at] and "decoder step ms by streams 1: " in lines[at]
     assert at < next(i for i, line in enumerate(lines) if "serving " in line)
 

@@ -125,3 +125,11 @@ def test_a_server_start_logs_its_capacity_before_it_listens(checkpoint, caplog):
     lines = [r.getMessage() for r in caplog.records]
     (at,) = [i for i, line in enumerate(lines) if line.startswith("capacity: ")]
     assert at < next(i for i, line in enumerate(lines) if line.startswith("serving "))
+
+
+def test_a_probe_cut_short_says_at_least_its_count():
+    """Every size probed kept real time, but capacity_probe_s ran out: the count is a lower bound."""
+    cut = Capacity("float32", {1: 3.0, 2: 3.1}, Outside(0.0, 0.5), 1e3 / 30, 0.6, cut_short=True)
+    assert capacity.streams_phrase(cut) == "at least 2 float32 streams"
+    _, line = capacity_line([cut], SETTINGS)
+    assert line.startswith("capacity: at least 2 float32 streams in real time")

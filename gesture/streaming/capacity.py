@@ -211,12 +211,14 @@ def capacities(model: StreamingModel, settings: ServeSettings) -> list[Capacity]
 
 
 def streams_phrase(capacity: Capacity, weights: bool = True) -> str:
-    """ "about N float32 streams" ("all N" when every size probed kept real time; without the
-    precision unless `weights`)."""
+    """ "about N float32 streams" ("all N" when every size probed kept real time, "at least N" when
+    they did but the probe's time ran out first: a lower bound; without the precision unless
+    `weights`)."""
     n = capacity.streams
-    all_probed = n == max(capacity.step_ms) and not capacity.cut_short
+    every = n == max(capacity.step_ms)
+    bound = "at least" if every and capacity.cut_short else "all" if every else "about"
     kind = f" {capacity.weights}" if weights else ""
-    return f"{'all' if all_probed else 'about'} {n}{kind} stream{'s' if n != 1 else ''}"
+    return f"{bound} {n}{kind} stream{'s' if n != 1 else ''}"
 
 
 def int8_cost() -> str:
