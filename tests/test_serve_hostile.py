@@ -293,6 +293,7 @@ def test_two_origin_headers_are_refused_with_403_in_one_line_each_without_a_trac
         writer.close()
         return reply
 
+    time.sleep(1.5)  # the log rate's bucket refills after the floods of the tests before
     replies = [run(handshake()) for _ in range(3)]
     assert all(reply.startswith(b"HTTP/1.1 403") for reply in replies), replies
     assert logged(server, "2 Origin headers (one at most) (HTTP 403)")
