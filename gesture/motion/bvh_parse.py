@@ -17,6 +17,9 @@ from gesture.errors import InputError
 from gesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, EndSite, Motion, Skeleton
 
 CHANNEL_NAMES = POSITION_CHANNELS + ROTATION_CHANNELS
+MAX_DEPTH = 256
+"""The deepest joint nesting read (the root: 1): far beyond any real skeleton (a human one is about
+10 deep), so that a hostile file cannot exhaust the parser's stack."""
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE)
 _WHITESPACE_LOW, _WHITESPACE_HIGH, _SPACE, _NEWLINE = 9, 13, 32, 10  # bytes: tab..CR, space, LF
 _PLAIN_BYTES = bytes(range(_SPACE, 127)) + bytes(range(_WHITESPACE_LOW, _WHITESPACE_HIGH + 1))
@@ -109,7 +112,7 @@ def _parse_hierarchy(lines: list[str], motion_line: int, source: str) -> Skeleto
         if token != "ROOT":
             raise BVHError(f"{source}: line {line}: expected 'ROOT', found {token!r} (unbalanced braces?)")
         tokens.position += 1
-        _parse_joint(tokens, line, -1, found)
+        _parse_joint(tokens, line, -1, found, 1)
     if not found.names:
         raise BVHError(f"{source}: line {motion_line}: the HIERARCHY has no ROOT joint")
     return Skeleton(
@@ -121,9 +124,15 @@ def _parse_hierarchy(lines: list[str], motion_line: int, source: str) -> Skeleto
     )
 
 
-def _parse_joint(tokens: _Tokens, keyword_line: int, parent: int, found: _Hierarchy) -> None:
-    """Parse `NAME { OFFSET .. CHANNELS .. children }` after its ROOT/JOINT keyword."""
+def _parse_joint(tokens: _Tokens, keyword_line: int, parent: int, found: _Hierarchy, depth: int) -> None:
+    """Parse `NAME { OFFSET .. CHANNELS .. children }` after its ROOT/JOINT keyword, `depth` joints
+    deep (the root: 1); BVHError beyond MAX_DEPTH."""
     source = tokens.source
+    if depth > MAX_DEPTH:
+        raise BVHError(
+            f"{source}: line {keyword_line}: joints nested more than {MAX_DEPTH} deep (the most a BVH "
+            "skeleton is read with)"
+        )
     name_tokens = tokens.words_before_brace(keyword_line)
     if len(name_tokens) != 1 or name_tokens[0] == "{":
         raise BVHError(
@@ -145,7 +154,7 @@ def _parse_joint(tokens: _Tokens, keyword_line: int, parent: int, found: _Hierar
         if token == "}":
             return
         if token == "JOINT":
-            _parse_joint(tokens, line, index, found)
+            _parse_joint(tokens, line, index, found, depth + 1)
         elif token == "End":
             if tokens.words_before_brace(line) != ["Site"]:
                 raise BVHError(f"{source}: line {line}: expected 'End Site'")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Optional
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, ValidationError
@@ -12,8 +13,11 @@ from gesture.errors import InputError
 from gesture.streaming.protocol import StreamLimits
 
 POSITIVE = (
-    "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "close_timeout_s", "max_connections",
-    "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "min_sample_rate", "max_channels",
+    "tick_ms", "max_tick_audio_s", "min_message_s", "idle_timeout_s", "header_timeout_s", "close_timeout_s",
+    "max_connections", "max_queue", "max_message_bytes", "max_message_s", "max_amplitude", "max_channels",
+    "max_text_bytes", "max_json_depth", "max_number_chars", "excerpt_chars", "max_connections_per_peer",
+    "min_audio_fraction", "log_lines_burst", "log_lines_per_s", "log_min_audio_s", "lateness_bins_per_decade",
+    "lag_blocks", "capacity_repeats", "capacity_tick_streams", "capacity_margin", "int8_advice_below",
 )  # fmt: skip
 """The settings that must be finite and above 0."""
 
@@ -36,6 +40,25 @@ class ServeSettings(StreamLimits):
     max_queue: int
     behind_s: float
     idle_timeout_s: float
+    header_timeout_s: float
+    min_audio_fraction: float
+    max_connections_per_peer: int
+    log_lines_burst: int
+    log_lines_per_s: float
+    log_min_audio_s: float
+    lateness_bins_per_decade: int
+    lag_blocks: int
+    allowed_origins: list[Optional[str]]  # noqa: UP045 (OmegaConf types no `str | None`)
+    token: Optional[str]  # noqa: UP045
+    token_file: Optional[str]  # noqa: UP045
+    certfile: Optional[str]  # noqa: UP045
+    keyfile: Optional[str]  # noqa: UP045
+    capacity_probe_s: float
+    capacity_warmup: int
+    capacity_repeats: int
+    capacity_tick_streams: int
+    capacity_margin: float
+    int8_advice_below: int
 
     def __post_init__(self) -> None:
         if self.threads < 1:
@@ -49,15 +72,34 @@ class ServeSettings(StreamLimits):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise InputError(f"{name} must be a number above 0, got {value:g}")
-        if self.max_sample_rate < self.min_sample_rate:
+        if not self.sample_rates or min(self.sample_rates) < 1:
             raise InputError(
-                f"max_sample_rate ({self.max_sample_rate}) must be at least min_sample_rate "
-                f"({self.min_sample_rate})"
+                f"sample_rates must be a list of rates above 0 Hz, got {list(self.sample_rates)}"
             )
+        if self.min_audio_fraction > 1:
+            raise InputError(
+                f"min_audio_fraction must be at most 1 (real time), got {self.min_audio_fraction:g}"
+            )
+        if (self.certfile is None) != (self.keyfile is None):
+            raise InputError("give both certfile and keyfile (TLS), or neither")
         if self.min_message_s > self.max_tick_audio_s:
             raise InputError(
                 f"min_message_s ({self.min_message_s:g}) must be at most max_tick_audio_s "
                 f"({self.max_tick_audio_s:g}): a tick must take more than one message"
+            )
+        if (
+            not (self.capacity_probe_s >= 0 and math.isfinite(self.capacity_probe_s))
+            or self.capacity_warmup < 0
+        ):
+            raise InputError(
+                f"capacity_probe_s and capacity_warmup must be at least 0 (0 s: no probe), got "
+                f"{self.capacity_probe_s:g} and {self.capacity_warmup}"
+            )
+        if self.capacity_tick_streams < 2:
+            raise InputError(f"capacity_tick_streams must be at least 2, got {self.capacity_tick_streams}")
+        if self.capacity_margin > 1:
+            raise InputError(
+                f"capacity_margin must be at most 1 (all of a frame's time), got {self.capacity_margin:g}"
             )
         if not self.behind_s >= 0:
             raise InputError(f"behind_s must be at least 0, got {self.behind_s:g}")
@@ -83,10 +125,18 @@ def settings_from(cfg: DictConfig) -> ServeSettings:
     except MissingMandatoryValue as error:
         raise InputError(f"{error.key} is not set: conf/serve.yaml has every setting of the server") from None
     except ValidationError as error:
-        # a float fails only a whole-number setting; any other value is not a number at all
-        problem = (
-            "must be a whole number (no decimal point)"
-            if isinstance(error.value, float)
-            else "is not a number"
-        )
-        raise InputError(f"{error.key}={error.value!r} {problem}") from None
+        raise InputError(f"{error.full_key or error.key}={error.value!r} {_type_problem(error)}") from None
+
+
+def _type_problem(error: ValidationError) -> str:
+    """What a value that OmegaConf refused must be, by its setting's type: a list, a string or null,
+    or a number (a float fails only a whole-number setting)."""
+    key = str(error.full_key or error.key)
+    kind = next((f.type for f in fields(ServeSettings) if f.name == key.split("[")[0]), "")
+    if kind.startswith("list") and "[" not in key:
+        return "must be a list"
+    if "str" in kind:
+        return "must be a string or null"
+    if isinstance(error.value, float):
+        return "must be a whole number (no decimal point)"
+    return "is not a number"
