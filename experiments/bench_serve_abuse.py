@@ -42,6 +42,8 @@ from experiments.targets import BenchReport, Target
 ATTACK_S, ATTACKERS, SOURCES, ECHO_BYTES, LOG_GOAL = 5.0, 64, 16, 250_000, 10_000.0
 STREAMS, MEMORY_S, WARM_S, MEMORY_GOAL_MB = 4, 30.0, 15.0, 1.0
 CHURN_S, CHURNERS, CHURN_CONNECTIONS, CHURN_GOAL = 6.0, 8, 320, 1.5
+QUICK = {"memory_s": 6.0, "warm_s": 3.0}
+"""`main`'s sizes in `make bench-quick`."""
 RATE, CHUNK = 24000, 800
 """The streams' sample rate (the features') and message size (one frame, 33.3 ms)."""
 
@@ -136,23 +138,24 @@ def resident_mb(pid: int) -> float:
     raise RuntimeError(f"no VmRSS for process {pid}")
 
 
-async def memory_growth(url: str, pid: int) -> float:
-    """MB per connection-hour: STREAMS paced streams for WARM_S (the allocator's warm-up, not
-    measured), then STREAMS new ones for MEMORY_S, RSS from 1 s into them to 1 s before their end."""
+async def memory_growth(url: str, pid: int, memory_s: float, warm_s: float) -> float:
+    """MB per connection-hour: STREAMS paced streams for `warm_s` (the allocator's warm-up, not
+    measured), then STREAMS new ones for `memory_s`, RSS from 1 s into them to 1 s before their end."""
 
     async def measure() -> tuple[float, float]:
         await asyncio.sleep(1.0)
         warm, began = resident_mb(pid), time.monotonic()
-        await asyncio.sleep(MEMORY_S - 2.0)
+        await asyncio.sleep(memory_s - 2.0)
         return resident_mb(pid) - warm, time.monotonic() - began
 
-    await asyncio.gather(*(paced(url, WARM_S, f"127.0.2.{k + 1}") for k in range(STREAMS)))
-    streams = [paced(url, MEMORY_S, f"127.0.2.{k + 1}") for k in range(STREAMS)]
+    await asyncio.gather(*(paced(url, warm_s, f"127.0.2.{k + 1}") for k in range(STREAMS)))
+    streams = [paced(url, memory_s, f"127.0.2.{k + 1}") for k in range(STREAMS)]
     (grown, seconds), *_ = await asyncio.gather(measure(), *streams)
     return grown / (STREAMS * seconds / 3600)
 
 
-def main() -> BenchReport:
+def main(memory_s: float = MEMORY_S, warm_s: float = WARM_S) -> BenchReport:
+    """The three attacks on one server (memory: streams of `memory_s` after a `warm_s` warm-up)."""
     with tempfile.TemporaryDirectory(prefix="bench-serve-abuse-") as folder:
         checkpoint = paper_checkpoint(Path(folder) / "paper_streaming.ckpt", EXPERIMENT)
         load = os.getloadavg()[0]
@@ -160,7 +163,7 @@ def main() -> BenchReport:
             before, began = server.log_bytes(), time.monotonic()
             attempts = asyncio.run(attack(server.url))
             log_rate = (server.log_bytes() - before) / (time.monotonic() - began)
-            per_hour = asyncio.run(memory_growth(server.url, server.process.pid))
+            per_hour = asyncio.run(memory_growth(server.url, server.process.pid, memory_s, warm_s))
             quiet = float(np.percentile(asyncio.run(paced(server.url, CHURN_S)), 95))
             waits, opened = with_churn(server.url)
             churned = float(np.percentile(waits, 95))
@@ -169,7 +172,7 @@ def main() -> BenchReport:
         Target("log bytes per second under the header-echo attack", log_rate, LOG_GOAL, fmt="{:.0f}", limit=attack_text),
         Target(
             "server RSS growth per connection-hour, MB (extrapolated)", per_hour, MEMORY_GOAL_MB, fmt="{:.2f}",
-            limit=f"{STREAMS} real-time streams for {MEMORY_S - 2:g} s after a {WARM_S:g} s warm-up; allocator noise included",
+            limit=f"{STREAMS} real-time streams for {memory_s - 2:g} s after a {warm_s:g} s warm-up; allocator noise included",
         ),
         Target(
             "paced client's p95 reply wait, fresh-rate churn / none", churned / quiet, CHURN_GOAL, fmt="{:.2f}",
@@ -181,7 +184,7 @@ def main() -> BenchReport:
         f"{date.today().isoformat()}. `python -m gesture.serve` on +experiment={EXPERIMENT} (random weights, "
         f"int8 decoder weights, one torch thread), clients in this process on the same {os.cpu_count()} cores "
         f"(load average {load:.1f} before). Header echo: {attack_text}. Memory: {STREAMS} streams for "
-        f"{MEMORY_S:g} s. Churn: one real-time client for {CHURN_S:g} s, alone then beside {CHURNERS} "
+        f"{memory_s:g} s. Churn: one real-time client for {CHURN_S:g} s, alone then beside {CHURNERS} "
         f"clients in another process opening {CHURN_CONNECTIONS} connections with fresh sample rates.\n\n"
         "| log bytes/s (attack) | RSS MB per connection-hour | p95 wait alone ms | p95 wait with churn ms | ratio |\n"
         "|---|---|---|---|---|\n"

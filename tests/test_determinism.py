@@ -41,6 +41,7 @@ def losses(run: Path) -> dict[tuple[int, str], float]:
     return {(int(row["epoch"]), name): float(row[name]) for row in rows for name in names if row.get(name)}
 
 
+@pytest.mark.real
 def test_same_seed_same_losses_other_seed_other_losses(demo_dataset, tmp_path):
     cache = tmp_path / "cache"
     first, second, other = (

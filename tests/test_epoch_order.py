@@ -51,6 +51,7 @@ def test_every_epoch_of_a_fit_has_its_own_order_of_crops_covering_every_recordin
     assert three_epochs[0][0] != three_epochs[1][0] or three_epochs[1][0] != three_epochs[2][0]
 
 
+@pytest.mark.real
 def test_the_order_is_reproducible_for_a_seed(three_epochs, demo_dataset, cache, tmp_path):
     assert fit(demo_dataset, tmp_path / "same", cache) == three_epochs
     assert fit(demo_dataset, tmp_path / "other", cache, "seed=99") != three_epochs

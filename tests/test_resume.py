@@ -100,6 +100,7 @@ def logged_values(run_dir: Path, name: str) -> list[float]:
 # ----- ckpt_path=last -----------------------------------------------------------------------------------
 
 
+@pytest.mark.real
 def test_ckpt_path_last_resumes_this_runs_own_checkpoint(demo_dataset, cache, tmp_path, caplog):
     """A sweep resumed with ckpt_path=last: each job resumes its own job of the named sweep, keeps
     its swept rate, trains its epoch and returns its own best; a single run after that resumes the

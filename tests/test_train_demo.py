@@ -106,6 +106,7 @@ def test_unknown_config_key_is_a_clear_error(tmp_path):
     assert "no_such_key" in done.stderr and "Traceback" not in done.stderr
 
 
+@pytest.mark.real
 def test_two_value_multirun_gives_two_result_folders(demo_dataset, tmp_path):
     done = run(train_command(tmp_path, demo_dataset, tmp_path / "cache", "trainer.max_epochs=1",
                              "model.decoder.hidden_size=32,48", "logger=csv", multirun=True))  # fmt: skip
@@ -129,6 +130,7 @@ def test_ddp_with_two_cpu_processes(demo_dataset, tmp_path):
     assert "sync_dist" not in done.stdout + done.stderr
 
 
+@pytest.mark.real
 def test_mixed_precision_training_with_the_curriculum(demo_dataset, tmp_path):
     """bf16 autocast over the fused LSTM while the look-ahead and free-running validation step in
     float32; the curriculum's self-fed span is above zero from epoch 1 (demo rate 2 per epoch)."""
@@ -145,6 +147,7 @@ def test_mixed_precision_training_with_the_curriculum(demo_dataset, tmp_path):
     assert logged["val/free_run_l1"] and np.isfinite(logged["val/free_run_l1"]).all()
 
 
+@pytest.mark.real
 def test_a_learning_rate_schedule_from_the_command_line(demo_dataset, tmp_path):
     """`model.scheduler` takes any partial torch scheduler; the logged learning rate follows it
     (StepLR halving once per epoch) and the run ends normally."""
