@@ -24,9 +24,9 @@ from gesture.streaming.access import AccessPolicy, beyond_loopback
 from gesture.streaming.lateness import lateness_growth
 from gesture.streaming.protocol import hierarchy_message
 from gesture.streaming.record import ConnectionRecord, LagBlocks, LatenessHistogram
-from tests.real_programs import PROGRAM_ABSENT
 from gesture.streaming.server import StreamingServer
 from gesture.streaming.settings import settings_from
+from tests.real_programs import PROGRAM_ABSENT
 from tests.streaming_checkpoint import RATE, speech_like
 from tests.test_streaming_server import SETTINGS, model, run_with_server  # noqa: F401 (model: a fixture)
 
@@ -117,7 +117,9 @@ def test_a_setting_of_the_wrong_type_is_named_with_what_it_must_be(setting, valu
 def self_signed(folder):
     """A self-signed certificate for 127.0.0.1 and its key (PEM files), made with openssl."""
     if shutil.which("openssl") is None:  # under GESTURE_REQUIRE_REAL=1 (CI) a failure
-        pytest.skip(f"{PROGRAM_ABSENT}: openssl, for a self-signed certificate (install: apt-get install openssl)")
+        pytest.skip(
+            f"{PROGRAM_ABSENT}: openssl, for a self-signed certificate (install: apt-get install openssl)"
+        )
     cert, key = folder / "cert.pem", folder / "key.pem"
     subprocess.run(
         ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=127.0.0.1",
