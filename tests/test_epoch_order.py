@@ -12,7 +12,7 @@ from tests.demo_training import TINY_NET, run
 from tests.recorded_fit import EPOCHS, SMALL_BATCHES, fit, read_records, recorder_overrides
 from tests.test_datamodule import make_datamodule
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.real]
 
 
 def sentence_names(demo_dataset: Path, cache: Path, split: str) -> list[str]:
@@ -51,7 +51,6 @@ def test_every_epoch_of_a_fit_has_its_own_order_of_crops_covering_every_recordin
     assert three_epochs[0][0] != three_epochs[1][0] or three_epochs[1][0] != three_epochs[2][0]
 
 
-@pytest.mark.real
 def test_the_order_is_reproducible_for_a_seed(three_epochs, demo_dataset, cache, tmp_path):
     assert fit(demo_dataset, tmp_path / "same", cache) == three_epochs
     assert fit(demo_dataset, tmp_path / "other", cache, "seed=99") != three_epochs
@@ -71,7 +70,6 @@ def test_a_resumed_fit_continues_with_its_epochs_order(three_epochs, demo_datase
     assert resumed == {2: three_epochs[2]}
 
 
-@pytest.mark.real
 def test_two_ddp_processes_train_on_disjoint_batches_and_evaluate_every_sentence_once(
     demo_dataset, cache, tmp_path
 ):

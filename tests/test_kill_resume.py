@@ -179,6 +179,7 @@ def make_datamodule(root: Path, cache: Path):
     return hydra.utils.instantiate(compose_config("train", [*overrides, "paths.output_dir=unused"]).data)
 
 
+@pytest.mark.real
 def test_killed_caching_leaves_whole_entries_and_the_next_run_computes_the_rest(
     demo_dataset, tmp_path, monkeypatch
 ):
