@@ -26,23 +26,17 @@ from pathlib import Path
 import torch
 
 from experiments.targets import Target, targets_table
+from gesture.streaming.capacity import cpu_class
 
 HERE = Path(__file__).resolve().parent
 QUICK_OUTPUT = HERE.parent / "outputs" / "bench_quick" / "RESULTS.md"
 
 
 def machine_summary() -> str:
-    """Cores, CPU model, torch version and thread count of this machine."""
-    cpu = platform.processor() or "unknown CPU"
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+    """Cores, CPU class (`gesture.streaming.capacity.cpu_class`), torch version and thread count."""
     return (
         f"- date: {datetime.date.today().isoformat()}\n"
-        f"- machine: {os.cpu_count()} cores, {cpu}\n"
+        f"- machine: {os.cpu_count()} cores, {cpu_class()}\n"
         f"- python {platform.python_version()}, torch {torch.__version__}, torch threads {torch.get_num_threads()}\n"
     )
 
