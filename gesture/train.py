@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from gesture.checkpoint import check_checkpoint_fits, resolve_ckpt_path, warn_on_changed_settings
 from gesture.cli import command
 from gesture.config import check_config_moved_keys
-from gesture.data.genea import scan_split
+from gesture.data.datamodule import GestureDataModule
 from gesture.errors import InputError
 from gesture.training.figures import FreeRunFigure
 
@@ -75,18 +75,20 @@ def check_stages(cfg: DictConfig) -> None:
         )
 
 
-def check_test_split(root: Path, split: str | None) -> None:
+def check_test_split(datamodule: GestureDataModule) -> None:
     """InputError before any training when `test=true` cannot be scored: the test split is not
     configured, or some of its recordings have no motion (GENEA's `tst/` has no BVH)."""
-    if split is None:
+    splits = datamodule.hparams.splits
+    if "test" not in splits:
         raise InputError("test=true: data.splits has no test split")
-    scan = scan_split(root / split, require_motion=False)
-    without = [r.name for r in scan.recordings if r.bvh is None]
+    scan = datamodule.layout.scan(datamodule.root, splits, "test", require_motion=False)
+    without = [r for r in scan.recordings if r.motion is None]
     if without:
         raise InputError(
-            f"{root / split}: test=true scores generation against natural motion, but {len(without)} of "
-            f"{len(scan.recordings)} recording(s) have no bvh/NAME.bvh (GENEA's tst/ has none); leave test "
-            f"off and write BVH for its speech with python -m gesture.generate checkpoint=... input={root / split / 'wav'}"
+            f"{scan.source}: test=true scores generation against natural motion, but {len(without)} of "
+            f"{len(scan.recordings)} recording(s) have no {scan.pattern('motion')} (GENEA's tst/ has none); leave test "
+            f"off and write BVH for its speech with python -m gesture.generate checkpoint=... "
+            f"input={without[0].audio.parent}"
         )
 
 
@@ -120,7 +122,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     datamodule = hydra.utils.instantiate(cfg.data, seed=cfg.seed)
     datamodule.check_root()
     if cfg.test:
-        check_test_split(datamodule.root, datamodule.hparams.splits.get("test"))
+        check_test_split(datamodule)
     ckpt_path = resolve_ckpt_path(cfg, multirun)
     model = hydra.utils.instantiate(cfg.model)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)

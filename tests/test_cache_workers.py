@@ -17,7 +17,7 @@ import pytest
 
 import gesture.data.mapped as mapped_module
 from gesture.data.cache import CachedRecording, cached_recordings, load_entry
-from gesture.data.genea import Recording
+from gesture.data.layouts.recordings import Recording
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
 from tests.test_datamodule import mapped_view
@@ -39,7 +39,7 @@ def recordings(folder: Path) -> list[Recording]:
 
 def synthetic(recording: Recording, key: str) -> CachedRecording:
     """An entry that depends on the recording's bytes, seconds of frames long."""
-    rng = np.random.default_rng(list(recording.wav.read_bytes()))
+    rng = np.random.default_rng(list(recording.audio.read_bytes()))
     frames = int(rng.integers(20, 60))
     audio = rng.normal(size=(frames, 4)).astype(np.float32)
     poses = rng.normal(size=(frames, 6)).astype(np.float32)
@@ -53,7 +53,7 @@ def slow_synthetic(recording: Recording, key: str) -> CachedRecording:
 
 def broken_synthetic(recording: Recording, key: str) -> CachedRecording:
     if recording.name == "rec5":
-        raise InputError(f"{recording.wav}: unreadable audio")
+        raise InputError(f"{recording.audio}: unreadable audio")
     return synthetic(recording, key)
 
 
@@ -116,7 +116,7 @@ def test_a_kill_in_the_middle_leaves_only_whole_entries(tmp_path):
 
 def pid_then_sleep(recording: Recording, key: str) -> CachedRecording:
     """Leaves this worker's process id in a file beside the inputs, then computes for a long time."""
-    (recording.wav.parent / f"worker-{os.getpid()}").touch()
+    (recording.audio.parent / f"worker-{os.getpid()}").touch()
     time.sleep(60)
     return synthetic(recording, key)
 

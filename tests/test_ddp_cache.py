@@ -23,7 +23,7 @@ import gesture.data.features as features_module
 import gesture.data.statistics as statistics_module
 from gesture.data.cache import CachedRecording
 from gesture.data.features import RecordingFeatures
-from gesture.data.genea import Recording
+from gesture.data.layouts.recordings import Recording
 from gesture.data.transcripts import read_transcript
 from gesture.motion.representation import FEATURES_PER_JOINT
 from tests.test_datamodule import SENTENCES, make_datamodule, mapped_view
@@ -44,15 +44,15 @@ def counted(function, log: Path):
 
 def quick_entry(self: RecordingFeatures, recording: Recording, key: str) -> CachedRecording:
     """Random features as long as the recording and its real words: the test is about who computes."""
-    frames = int(sf.info(recording.wav).duration * self.fps)
+    frames = int(sf.info(recording.audio).duration * self.fps)
     rng = np.random.default_rng(frames)
     audio = rng.normal(size=(frames, 2 * self.audio["n_mfcc"])).astype(np.float32)
     poses = (
         rng.normal(size=(frames, FEATURES_PER_JOINT * len(self.pose_joints))).astype(np.float32)
-        if recording.bvh
+        if recording.motion
         else None
     )
-    return CachedRecording(recording.name, key, audio, poses, tuple(read_transcript(recording.tsv)))
+    return CachedRecording(recording.name, key, audio, poses, tuple(read_transcript(recording.transcript)))
 
 
 class TinyModule(L.LightningModule):

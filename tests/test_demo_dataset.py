@@ -15,7 +15,7 @@ from scipy.ndimage import gaussian_filter1d
 from gesture.audio.features import extract_audio_features
 from gesture.config import compose_config
 from gesture.data.demo import main as earlier_main
-from gesture.data.genea import scan_split
+from gesture.data.layouts.genea2022 import scan_split
 from gesture.data.segmentation import segment_sentences
 from gesture.data.transcripts import read_transcript
 from gesture.errors import InputError

@@ -1,5 +1,10 @@
 # The GENEA Challenge 2022 full-body data, downloaded by the user (CC BY-NC 4.0):
 # point data.root at the folder that holds trn/ val/ tst/.
+# The layout (conf/data/layout/, picked with data/layout=NAME) turns data.root into recordings and
+# sets data.splits: what each split is in its terms (docs/data.md).
+defaults:
+  - _self_
+  - layout: genea2022
 _target_: gesture.data.datamodule.GestureDataModule
 # Settings reach the DataModule as plain dicts and lists (it keeps them as its hparams).
 _convert_: all
@@ -11,10 +16,6 @@ missing_hint: >-
   The GENEA Challenge 2022 dataset is not downloadable from here: request it from the GENEA
   organisers (https://genea-workshop.github.io/2022/challenge/, data release on Zenodo,
   doi:10.5281/zenodo.6998231), unpack it and pass data.root=/path/to/genea2022 (the folder with trn/ val/ tst/)
-splits:
-  train: trn
-  val: val
-  test: tst
 fps: 30
 audio:
   sample_rate: 24000   # a multiple of fps: hop = 800 samples exactly
@@ -31,6 +32,8 @@ segmentation:
   max_gap_s: 0.5        # a longer pause starts a new sentence
   max_duration_s: 30.0  # sentences under 30 s (900 frames at 30 fps)
   long_sentences: drop   # or split (at the largest gap)
+# The word tier of TextGrid transcripts; null: the tier named `words`, else the first interval tier.
+word_tier: null
 # Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56 (joint_sets.py).
 pose_joints: null
 std_floor: 0.01

@@ -2,7 +2,7 @@
 
 `cached_recordings` returns one `CachedRecording` per recording, computing only the missing entries.
 An entry is one `.npz` file `<recording>-<key>.npz`, the key hashing the bytes of the recording's
-WAV, BVH and TSV and every setting that changes the result (feature settings, pose joints, fps,
+audio, motion and transcript and every setting that changes the result (feature settings, pose joints, fps,
 `CACHE_VERSION`). Entries are written atomically (a killed run's hidden temporary is deleted once
 `STALE_TEMPORARY_S` old); reading one runs no audio, BVH or transcript code, and its audio and poses
 are memory-mapped (`gesture.data.mapped`). File digests: `gesture.data.digests`.
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gesture.data.digests import FileDigests
-from gesture.data.genea import Recording
+from gesture.data.layouts.recordings import Recording
 from gesture.data.mapped import allow_open_files, map_entry, map_member
 from gesture.data.transcripts import Word
 from gesture.errors import InputError
@@ -78,7 +78,7 @@ def settings_digest(settings: dict) -> str:
 def entry_key(recording: Recording, digests: FileDigests, settings_key: str) -> str:
     """The cache key of one recording: its input files' digests and the settings digest."""
     parts = [settings_key]
-    for path in (recording.wav, recording.bvh, recording.tsv):
+    for path in (recording.audio, recording.motion, recording.transcript):
         parts.append(digests.digest(path) if path is not None else "-")
     return hashlib.blake2b("|".join(parts).encode(), digest_size=12).hexdigest()
 

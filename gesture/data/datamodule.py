@@ -1,4 +1,5 @@
-"""`GestureDataModule`: GENEA-layout folders -> cached features -> sentence batches.
+"""`GestureDataModule`: a dataset's recordings (its layout: `gesture.data.layouts`) -> cached
+features -> sentence batches.
 
 `prepare_data` writes files only: the dataset (when a builder is configured), the feature cache and
 the training statistics (`gesture.data.statistics`). `setup` reads them back, segments the
@@ -33,7 +34,8 @@ from gesture.data.batching import (
 from gesture.data.cache import CachedRecording, available_cores, cached_recordings
 from gesture.data.crops import CropBatchSampler, CropDataset
 from gesture.data.features import RecordingFeatures
-from gesture.data.genea import Recording, scan_split
+from gesture.data.layouts import resolve_layout
+from gesture.data.layouts.recordings import Layout, Recording, check_transcripts
 from gesture.data.ranks import build_then_wait, several_processes
 from gesture.data.samples import (
     check_training_samples,
@@ -49,20 +51,21 @@ from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
 
-HPARAMS_LEFT_OUT = ("self", "__class__", "builder")
-"""`__init__`'s locals that are not settings (the builder is code)."""
+HPARAMS_LEFT_OUT = ("self", "__class__", "builder", "layout")
+"""`__init__`'s locals that are not settings (code: the run config keeps the layout's settings)."""
 
 
 class GestureDataModule(L.LightningDataModule):
-    """Training samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a GENEA-layout
-    dataset, standardised; the settings are kept as `hparams` (plain containers: conf/data's
+    """Training samples `(audio (T, 2*n_mfcc), poses (T, 12*joints), padding mask)` of a dataset,
+    standardised; the settings are kept as `hparams` (plain containers: conf/data's
     `_convert_: all`). InputError for `training_samples`, `crop_frames` or `val_recordings` that do
-    not fit together.
+    not fit together, and for a `layout` given as a plain name (`data.layout=NAME`).
 
     Args:
-        root: folder with the split folders (`splits` names them).
+        root: the dataset's folder.
         cache_dir: where cached features and normalisation statistics go.
-        splits: {"train": ..., "val": ..., "test": ...} split folder names; test may be absent.
+        splits: {"train": ..., "val": ..., "test": ...}: what each split is, in the layout's terms
+            (GENEA: its folder's name); test may be absent.
         fps: motion and feature frame rate.
         audio: `gesture.audio.extract_audio_features` settings (sample_rate, n_mfcc, n_fft, ...).
         segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
@@ -83,6 +86,8 @@ class GestureDataModule(L.LightningDataModule):
         training_samples: "sentences" (the paper: one transcript sentence each) or "crops" (crops
             of `crop_frames` frames of whole recordings, cut anew every epoch; `gesture.data.crops`).
         crop_frames: the length of a crop (the encoder window's, by default in conf).
+        layout: turns `root` into each split's recordings (conf/data/layout/; None: GENEA 2022).
+        word_tier: the word tier of TextGrid transcripts (None: `words`, else the first interval tier).
     """
 
     def __init__(
@@ -110,11 +115,15 @@ class GestureDataModule(L.LightningDataModule):
         val_recordings: int | None = None,
         training_samples: str = "sentences",
         crop_frames: int | None = None,
+        layout: Layout | None = None,
+        word_tier: str | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
         self.save_hyperparameters(settings, logger=False)
         self.builder = builder
+        self.layout = resolve_layout(layout)
+        self.sources: dict[str, Path] = {}
         check_training_samples(training_samples, crop_frames)
         check_val_recordings(val_recordings)
         self.recordings: dict[str, list[SentenceSample]] = {}
@@ -150,25 +159,37 @@ class GestureDataModule(L.LightningDataModule):
 
     def cache_settings(self) -> dict:
         """Every setting that changes a cache entry."""
+        tier = self.hparams.word_tier
         return {
             "fps": self.hparams.fps,
             "audio": self.hparams.audio,
             "pose_joints": list(self.pose_joints),
             # An entry is made only if the audio fits the motion and words within this tolerance.
             "max_audio_shortfall_s": self.hparams.max_audio_shortfall_s,
+            # The default tier adds no entry, so that caches made before the setting keep their keys.
+            **({"word_tier": tier} if tier is not None else {}),
         }
 
     def features(self) -> RecordingFeatures:
         """What computes one recording's cache entry (picklable, for the caching workers)."""
         hparams = self.hparams
-        return RecordingFeatures(hparams.fps, hparams.audio, self.pose_joints, hparams.max_audio_shortfall_s)
+        return RecordingFeatures(
+            hparams.fps, hparams.audio, self.pose_joints, hparams.max_audio_shortfall_s, hparams.word_tier
+        )
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
-        """The recordings of `split`'s folder (their scan logged when `build`)."""
-        scan = scan_split(self.root / self.hparams.splits[split], require_motion=split != "test")
+        """The recordings of `split` as the layout finds them (their scan logged when `build`);
+        InputError for recordings without a transcript where sentences are needed."""
+        scan = self.layout.scan(self.root, self.hparams.splits, split, require_motion=split != "test")
+        self.sources[split] = scan.source
         if build:
             log.info("%s split: %s", split, scan.summary())
+        if split != "train" or self.hparams.training_samples == "sentences":
+            check_transcripts(scan, split)
         return scan.recordings
+
+    def split_source(self, split: str) -> Path:
+        return self.sources.get(split, self.root)  # the folder of `split`'s recordings, for messages
 
     def cached_splits(
         self, recordings: dict[str, list[Recording]], build: bool
@@ -204,7 +225,7 @@ class GestureDataModule(L.LightningDataModule):
         if not path.exists():
             train = entries["train"]
             save_statistics(
-                path, train, self.train_samples(train), self.hparams.std_floor, recordings["train"][0].bvh
+                path, train, self.train_samples(train), self.hparams.std_floor, recordings["train"][0].motion
             )
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
@@ -223,7 +244,7 @@ class GestureDataModule(L.LightningDataModule):
         entries = self.cached_splits(recordings, build=False)
         sentences = {split: self.sentences(entries[split]) for split in hparams.splits if split != "train"}
         if not sentences.get("val"):
-            raise no_sentences(self.root / hparams.splits["val"], hparams.min_sentence_frames)
+            raise no_sentences(self.split_source("val"), hparams.min_sentence_frames)
         train = self.train_samples(entries["train"])
         self.recordings = {split: whole_recordings(entries[split]) for split in hparams.splits}
         self.normalisation, self.template_bvh = load_statistics(self.statistics_file(entries["train"]))
@@ -251,7 +272,7 @@ class GestureDataModule(L.LightningDataModule):
         crops = hparams.training_samples == "crops"
         samples = whole_recordings(train) if crops else self.sentences(train)
         if not samples and not crops:
-            raise no_sentences(self.root / hparams.splits["train"], hparams.min_sentence_frames)
+            raise no_sentences(self.split_source("train"), hparams.min_sentence_frames)
         return (
             shuffled_audio(samples, hparams.seed, derange=crops) if hparams.shuffle_train_audio else samples
         )
@@ -314,7 +335,7 @@ class GestureDataModule(L.LightningDataModule):
                 )
         except InputError as error:
             raise InputError(
-                f"{self.root / hparams.splits[split]}: {error} (data.batch_size, trainer.devices)"
+                f"{self.split_source(split)}: {error} (data.batch_size, trainer.devices)"
             ) from None
         if self.trainer is not None:
             # Lightning sets the epoch when each epoch starts, but a loader with workers fetches its
@@ -348,8 +369,7 @@ class GestureDataModule(L.LightningDataModule):
 
     def test_dataloader(self) -> DataLoader:
         if "test" not in self.datasets:
-            test = self.hparams.splits.get("test", "tst")
-            raise InputError(f"{self.root / test}: no test sentences with motion")
+            raise InputError(f"{self.split_source('test')}: no test sentences with motion")
         return self._loader("test", shuffle=False)
 
     def free_run_batch(self, count: int | None = None) -> dict:

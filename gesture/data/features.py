@@ -10,7 +10,7 @@ import numpy as np
 
 from gesture.audio import extract_audio_features
 from gesture.data.cache import CachedRecording
-from gesture.data.genea import Recording
+from gesture.data.layouts.recordings import Recording
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import InputError
 from gesture.motion import read_bvh, to_pose_features
@@ -23,30 +23,34 @@ class RecordingFeatures:
 
     fps: feature and motion frame rate; audio: `extract_audio_features` settings; pose_joints: the
     joints of the pose features; max_audio_shortfall_s: how much shorter than the motion the audio
-    may be (seconds).
+    may be (seconds); word_tier: a TextGrid transcript's word tier (`read_transcript`).
     """
 
     fps: int
     audio: dict
     pose_joints: tuple[str, ...]
     max_audio_shortfall_s: float
+    word_tier: str | None = None
 
     def __call__(self, recording: Recording, key: str) -> CachedRecording:
-        audio = extract_audio_features(recording.wav, fps=self.fps, **self.audio)
+        audio = extract_audio_features(recording.audio, fps=self.fps, **self.audio)
         if not np.isfinite(audio).all():
-            raise InputError(f"{recording.wav}: audio features contain NaN or infinite values")
+            raise InputError(f"{recording.audio}: audio features contain NaN or infinite values")
         duration_s = len(audio) / self.fps
         words: tuple = ()
-        if recording.tsv is not None:
-            words = tuple(read_transcript(recording.tsv, allow_empty=True))
-            check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
+        if recording.transcript is not None:
+            words = tuple(read_transcript(recording.transcript, allow_empty=True, word_tier=self.word_tier))
+            check_transcript_fits(
+                words, duration_s, recording.transcript, tolerance_s=self.max_audio_shortfall_s
+            )
         poses = None
-        if recording.bvh is not None:
-            poses = self._pose_features(recording.bvh)
+        if recording.motion is not None:
+            poses = self._pose_features(recording.motion)
             shortfall = (len(poses) - len(audio)) / self.fps
             if shortfall > self.max_audio_shortfall_s:
                 raise InputError(
-                    f"{recording.wav}: audio is {shortfall:.2f} s shorter than the motion in {recording.bvh} "
+                    f"{recording.audio}: audio is {shortfall:.2f} s shorter than the motion in "
+                    f"{recording.motion} "
                     f"(more than data.max_audio_shortfall_s={self.max_audio_shortfall_s}); is it the right file?"
                 )
             frames = min(len(poses), len(audio))

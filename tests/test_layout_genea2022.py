@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from gesture.data.genea import Recording, scan_split
+from gesture.data.layouts.genea2022 import scan_split
+from gesture.data.layouts.recordings import Recording
 from gesture.errors import DataNotFoundError
 
 
@@ -41,7 +42,7 @@ def test_bvh_without_wav_and_wav_without_tsv_are_reported(
         tmp_path / "trn",
         {"wav": ["a.wav", "c.wav"], "bvh": ["a.bvh", "b.bvh", "c.bvh"], "tsv": ["a.tsv", "b.tsv"]},
     )
-    with caplog.at_level(logging.INFO, logger="gesture.data.genea"):
+    with caplog.at_level(logging.INFO, logger="gesture.data.layouts.recordings"):
         scan = scan_split(split)
     assert [recording.name for recording in scan.recordings] == ["a"]
     assert scan.missing["wav"] == ("b",)
@@ -58,7 +59,10 @@ def test_bvh_without_wav_and_wav_without_tsv_are_reported(
 def test_test_split_without_bvh_folder_needs_require_motion_false(tmp_path: Path) -> None:
     split = _make_split(tmp_path / "tst", {"wav": ["t0.wav", "t1.wav"], "tsv": ["t0.tsv", "t1.tsv"]})
     scan = scan_split(split, require_motion=False)
-    assert [(recording.name, recording.bvh) for recording in scan.recordings] == [("t0", None), ("t1", None)]
+    assert [(recording.name, recording.motion) for recording in scan.recordings] == [
+        ("t0", None),
+        ("t1", None),
+    ]
     assert set(scan.missing) == {"wav", "tsv"}
     with pytest.raises(ValueError, match="require_motion=False") as caught:
         scan_split(split)
@@ -68,7 +72,7 @@ def test_test_split_without_bvh_folder_needs_require_motion_false(tmp_path: Path
 def test_motion_is_paired_when_present_even_if_not_required(tmp_path: Path) -> None:
     split = _make_split(tmp_path / "val", {"wav": ["v.wav"], "bvh": ["v.bvh"], "tsv": ["v.tsv"]})
     (recording,) = scan_split(split, require_motion=False).recordings
-    assert recording.bvh == split / "bvh" / "v.bvh"
+    assert recording.motion == split / "bvh" / "v.bvh"
 
 
 def test_long_missing_lists_are_shortened_in_summary(tmp_path: Path) -> None:

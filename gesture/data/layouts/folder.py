@@ -1,0 +1,29 @@
+"""Any folder of `NAME.wav` + `NAME.bvh`, with an optional transcript beside each
+(`NAME.tsv`, `NAME.TextGrid` or `NAME.json`); split by `data.splits` (`gesture.data.layouts.splits`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from gesture.data.layouts.recordings import TRANSCRIPT_SUFFIXES, Part, files_by_stem
+from gesture.data.layouts.splits import FlatLayout
+
+AUDIO_SUFFIXES = (".wav",)
+MOTION_SUFFIXES = (".bvh",)
+
+
+@dataclass(frozen=True)
+class FolderLayout(FlatLayout):
+    """The recordings of one folder, paired by file stem (no labels)."""
+
+    parts = (
+        Part("audio", "wav", "NAME.wav"),
+        Part("motion", "bvh", "NAME.bvh"),
+        Part("transcript", "transcript", "NAME.tsv/.TextGrid/.json"),
+    )
+
+    def find(self, root: Path) -> tuple[dict[str, dict[str, Path]], dict[str, dict]]:
+        """Each part's `{stem: path}` in `root`; no labels."""
+        suffixes = {"wav": AUDIO_SUFFIXES, "bvh": MOTION_SUFFIXES, "transcript": TRANSCRIPT_SUFFIXES}
+        return {label: files_by_stem(root, found) for label, found in suffixes.items()}, {}
