@@ -13,5 +13,8 @@ task_name: synthetic
 output: ???
 # Minutes of training audio.
 minutes: 6.0
+# The dataset layout the files are written in: genea2022 (the demo), genea2023 (with metadata.csv),
+# beat (TextGrid transcripts), zeggs (no transcripts) or folder (gesture/synthetic/layouts.py).
+layout: genea2022
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

@@ -1,6 +1,7 @@
-"""`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]`:
-build the demo dataset (synthetic speech, transcripts and motion in the GENEA layout) in DIR, unless
-it is there already for these settings (defaults: conf/synthetic.yaml); `debug=true` shows tracebacks.
+"""`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]
+[layout=L]`: build the demo dataset (synthetic speech, transcripts and motion in the GENEA layout, or
+in layout L: `gesture.synthetic.layouts`) in DIR, unless it is there already for these settings
+(defaults: conf/synthetic.yaml); `debug=true` shows tracebacks.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ def build(cfg: DictConfig) -> Path:
         seed=cfg.seed,
         recording_minutes=cfg.recording_minutes,
         eval_recordings=cfg.eval_recordings,
+        layout=cfg.layout,
     )
     print(root)
     return root

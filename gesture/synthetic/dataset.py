@@ -1,5 +1,5 @@
 """Building the demo dataset (`ensure_demo_dataset`): synthetic speech, word transcripts and gesture
-motion in the GENEA layout, deterministic for a seed:
+motion in the GENEA layout (or another: `gesture.synthetic.layouts`), deterministic for a seed:
 
     ROOT/demo.json                       manifest: format version and settings
     ROOT/{trn,val,tst}/wav/NAME.wav      44.1 kHz mono 16-bit speech-like audio
@@ -28,7 +28,8 @@ import soundfile
 from gesture.audio.features import feature_frame_count
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir
-from gesture.motion import Skeleton, write_bvh
+from gesture.motion import Motion, Skeleton, write_bvh
+from gesture.synthetic.layouts import DEFAULT_LAYOUT, LayoutWriter, layout_writer
 from gesture.synthetic.motion import gesture_motion, speech_drivers
 from gesture.synthetic.skeleton import demo_skeleton
 from gesture.synthetic.speech import SpeechPlan, pitch_contour, plan_speech, synthesize_speech, voiced_mask
@@ -106,11 +107,6 @@ def _minutes(setting: str, value: object) -> float:
     return float(value)
 
 
-def recording_name(split: str, index: int) -> str:
-    """`trn_demo_000` style name of recording `index` of `split`."""
-    return f"{split}_demo_{index:03d}"
-
-
 def ensure_demo_dataset(
     root: Path | str,
     *,
@@ -118,9 +114,11 @@ def ensure_demo_dataset(
     seed: int,
     recording_minutes: float,
     eval_recordings: int,
+    layout: str = DEFAULT_LAYOUT,
 ) -> Path:
     """Make sure `root` holds the complete demo dataset for these settings (`DemoSettings`; their
-    values: conf/common/demo_dataset.yaml); returns `root`.
+    values: conf/common/demo_dataset.yaml), written in `layout` (`gesture.synthetic.layouts`);
+    returns `root`.
 
     Does nothing when `root/demo.json` names these settings and the current `DEMO_VERSION` and every
     listed file exists. Otherwise generates the dataset into a temporary folder beside `root` and
@@ -132,7 +130,7 @@ def ensure_demo_dataset(
     settings = DemoSettings(
         _minutes("minutes", minutes), seed, _minutes("recording_minutes", recording_minutes), eval_recordings
     )
-    if _is_complete(root, settings):
+    if _is_complete(root, settings, layout):
         log.info("demo dataset at %s is complete (%s); nothing to do", root, _describe(settings))
         return root
     if root.is_dir() and any(root.iterdir()) and not (root / MANIFEST).is_file():
@@ -148,44 +146,77 @@ def ensure_demo_dataset(
     log.info("generating the demo dataset at %s (%s)", root, _describe(settings))
     partial = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".partial", dir=root.parent))
     try:
-        generate_demo_dataset(partial, settings)
-        _move_into_place(partial, root, settings)
+        generate_demo_dataset(partial, settings, layout)
+        _move_into_place(partial, root, settings, layout)
     finally:
         shutil.rmtree(partial, ignore_errors=True)
     log.info("demo dataset ready at %s", root)
     return root
 
 
-def generate_demo_dataset(out_dir: Path, settings: DemoSettings) -> None:
-    """Write the whole dataset into the existing, empty folder `out_dir`, the manifest last."""
+def generate_demo_dataset(out_dir: Path, settings: DemoSettings, layout: str = DEFAULT_LAYOUT) -> None:
+    """Write the whole dataset in `layout` into the existing, empty folder `out_dir`, the manifest last."""
     skeleton = demo_skeleton()
-    recordings: dict[str, list[str]] = {}
-    for split_index, (split, lengths) in enumerate(settings.recording_seconds().items()):
-        for part in ("wav", "bvh", "tsv"):
-            (out_dir / split / part).mkdir(parents=True)
-        recordings[split] = []
-        for index, seconds in enumerate(lengths):
-            name = recording_name(split, index)
+    writer = layout_writer(layout)
+    recordings = _recording_names(settings, writer)
+    for split_index, split in enumerate(recordings):
+        for index, name in enumerate(recordings[split]):
             rng = np.random.default_rng(np.random.SeedSequence([settings.seed, split_index, index]))
-            write_demo_recording(out_dir / split, name, seconds, rng, skeleton)
-            recordings[split].append(name)
-    manifest = {"version": DEMO_VERSION, "settings": asdict(settings), "recordings": recordings}
-    atomic_write_bytes(out_dir / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode("utf-8"))
+            seconds = settings.recording_seconds()[split][index]
+            write_demo_recording(out_dir, writer.paths(split, name), seconds, rng, skeleton, writer)
+    if writer.finish is not None:
+        writer.finish(out_dir, recordings)
+    atomic_write_bytes(
+        out_dir / MANIFEST, (json.dumps(_manifest(settings, layout), indent=2) + "\n").encode()
+    )
+
+
+def _recording_names(settings: DemoSettings, writer: LayoutWriter) -> dict[str, list[str]]:
+    """Per split, the names of its recordings in `writer`'s layout."""
+    names, pool = {}, 0
+    for split, lengths in settings.recording_seconds().items():
+        names[split] = [writer.name_of(split, index, pool + index) for index in range(len(lengths))]
+        pool += len(lengths)
+    return names
+
+
+def _manifest(settings: DemoSettings, layout: str) -> dict:
+    """What demo.json says: the format version, the settings, the layout (when not the default, so
+    that the default's manifest stays as it was) and each split's recordings."""
+    recordings = _recording_names(settings, layout_writer(layout))
+    chosen = {} if layout == DEFAULT_LAYOUT else {"layout": layout}
+    return {"version": DEMO_VERSION, "settings": asdict(settings), **chosen, "recordings": recordings}
 
 
 def write_demo_recording(
-    split_dir: Path, name: str, seconds: float, rng: np.random.Generator, skeleton: Skeleton
+    root: Path,
+    paths: dict[str, Path],
+    seconds: float,
+    rng: np.random.Generator,
+    skeleton: Skeleton,
+    writer: LayoutWriter,
 ) -> None:
-    """Write `wav/NAME.wav`, `tsv/NAME.tsv` and `bvh/NAME.bvh` of one recording of `seconds` into
-    `split_dir` (whose part folders exist). `skeleton` is the demo skeleton."""
+    """Write one recording of `seconds` under `root` at its layout's `paths` (relative; a part left
+    out is not written): its audio, transcript (in `writer`'s format) and motion (`write_motion`).
+    `skeleton` is the demo skeleton."""
     plan = plan_speech(seconds, rng)
     audio = synthesize_speech(plan, SAMPLE_RATE, rng)
     frames = feature_frame_count(audio.shape[0], SAMPLE_RATE, FPS)
     drivers = speech_drivers(audio, SAMPLE_RATE, _frame_pitch(plan, frames), FPS)
     motion = gesture_motion(skeleton, drivers, FRAME_TIME, rng)
-    _write_wav(split_dir / "wav" / f"{name}.wav", audio)
-    _write_transcript(split_dir / "tsv" / f"{name}.tsv", plan)
-    write_bvh(motion, split_dir / "bvh" / f"{name}.bvh")
+    for path in paths.values():
+        (root / path).parent.mkdir(parents=True, exist_ok=True)
+    _write_wav(root / paths["audio"], audio)
+    if "transcript" in paths and writer.transcript is not None:
+        writer.transcript(root / paths["transcript"], plan.words, audio.shape[0] / SAMPLE_RATE)
+    if "motion" in paths:
+        write_motion(motion, root / paths["motion"])
+
+
+def write_motion(motion: Motion, path: Path) -> None:
+    """The one place the demo's motion is written: today as it is made, 30 fps on the demo
+    skeleton (GENEA hierarchy, cm)."""
+    write_bvh(motion, path)
 
 
 def _frame_pitch(plan: SpeechPlan, frames: int) -> np.ndarray:
@@ -201,37 +232,25 @@ def _write_wav(path: Path, audio: np.ndarray) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def _write_transcript(path: Path, plan: SpeechPlan) -> None:
-    """The plan's words as GENEA TSV rows `start<TAB>end<TAB>word` (milliseconds), atomically."""
-    rows = "".join(f"{word.start:.3f}\t{word.end:.3f}\t{word.text}\n" for word in plan.words)
-    atomic_write_bytes(path, rows.encode("utf-8"))
-
-
-def _is_complete(root: Path, settings: DemoSettings) -> bool:
-    """True when `root/demo.json` matches `settings` and DEMO_VERSION and every listed file exists."""
+def _is_complete(root: Path, settings: DemoSettings, layout: str) -> bool:
+    """True when `root/demo.json` is the manifest of `settings`, `layout` and DEMO_VERSION and every
+    file it implies exists."""
     try:
         manifest = json.loads((root / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    if not isinstance(manifest, dict) or manifest.get("version") != DEMO_VERSION:
+    if manifest != _manifest(settings, layout):
         return False
-    if manifest.get("settings") != asdict(settings):
-        return False
-    expected = {
-        split: [recording_name(split, i) for i in range(len(lengths))]
-        for split, lengths in settings.recording_seconds().items()
-    }
-    if manifest.get("recordings") != expected:
-        return False
+    writer = layout_writer(layout)
     return all(
-        (root / split / part / f"{name}.{part}").is_file()
-        for split, names in expected.items()
+        (root / path).is_file()
+        for split, names in manifest["recordings"].items()
         for name in names
-        for part in ("wav", "bvh", "tsv")
+        for path in writer.paths(split, name).values()
     )
 
 
-def _move_into_place(partial: Path, root: Path, settings: DemoSettings) -> None:
+def _move_into_place(partial: Path, root: Path, settings: DemoSettings, layout: str) -> None:
     """Rename the finished `partial` folder to `root`, setting an outdated demo dataset aside first.
 
     When another process installed the same dataset meanwhile, its copy is kept and ours dropped.
@@ -248,7 +267,7 @@ def _move_into_place(partial: Path, root: Path, settings: DemoSettings) -> None:
     try:
         os.rename(partial, root)
     except OSError:
-        if not _is_complete(root, settings):
+        if not _is_complete(root, settings, layout):
             raise
 
 

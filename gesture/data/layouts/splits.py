@@ -92,7 +92,7 @@ class FlatLayout:
                 f"{root}: {len(files[audio.label])} {audio.pattern} file(s) but no {motion.pattern}: "
                 f"every recording needs its motion beside its audio"
             )
-        names = sorted(set().union(*files.values()))
+        names = sorted(set(files[audio.label]) | set(files[motion.label]))
         groups = {name: str(labels.get(name, {}).get(self.group, "")) for name in names}
         chosen = set(split_names(names, groups, splits, root)[split])
         in_split = {label: {n: p for n, p in found.items() if n in chosen} for label, found in files.items()}
@@ -104,8 +104,9 @@ def keep_named(
     root: Path, files: Mapping[str, Mapping[str, Path]], labels_of: Callable[[str], dict | None], form: str
 ) -> tuple[dict[str, dict[str, Path]], dict[str, dict]]:
     """`(files, labels)` of the names in `files` that `labels_of` parses (it returns their labels,
-    None for a name not of the layout's `form`); the others are left out with a log line."""
-    names = sorted(set().union(*files.values()))
+    None for a name not of the layout's `form`); the others with audio or motion (the first two
+    parts) are left out with a log line, transcripts without either silently."""
+    names = sorted(set().union(*list(files.values())[:2]))
     labels = {name: found for name in names if (found := labels_of(name)) is not None}
     odd = [name for name in names if name not in labels]
     if odd:

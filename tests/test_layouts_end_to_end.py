@@ -1,0 +1,92 @@
+"""Each dataset layout end to end: the demo builder writes a small dataset in it (3 recordings of
+15 s), `train` runs an epoch of a tiny net on it, then `generate` writes BVH for its speech and
+`evaluate` scores that against the natural motion (feature-space FGD off), all in this process.
+ZEGGS has no transcripts: its run stops, until sentences are cut from the audio, at the clear
+error that says so."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+import torch
+
+from gesture.config import compose_config
+from gesture.errors import InputError
+from gesture.evaluate import run as evaluate
+from gesture.generate import generate
+from gesture.synthetic.dataset import ensure_demo_dataset
+from gesture.train import train
+from tests.demo_training import TINY_NET
+
+pytestmark = pytest.mark.real
+
+SMALL = {"minutes": 0.25, "seed": 0, "recording_minutes": 0.25, "eval_recordings": 1}
+"""Three recordings of 15 s (one per GENEA split; one pool in the flat layouts)."""
+# Per layout: the folder of the speech to generate for, relative to the root, and whether the
+# natural motion beside it is its own folder (GENEA) or the same folder (flat layouts).
+SPEECH = {"genea2022": "val/wav", "genea2023": "val/main-agent/wav", "beat": "2", "folder": "."}
+NATURAL = {"genea2022": "val/bvh", "genea2023": "val/main-agent/bvh", "beat": "2", "folder": "."}
+
+
+@pytest.fixture
+def one_thread():
+    """Tiny nets step faster on one thread (the suite's subprocesses run with OMP_NUM_THREADS=1)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def train_config(layout: str, root: Path, out: Path) -> list[str]:
+    """One epoch of the tiny demo net on `root` in `layout`, its files under `out`."""
+    return [
+        "+experiment=demo", f"data/layout={layout}", f"data.root={root}", "data.builder=null",
+        f"data.cache_dir={out / 'cache'}", f"paths.output_dir={out / 'run'}", f"paths.log_dir={out / 'logs'}",
+        "data.num_workers=0", "data.batch_size=2", "data.val_free_run_sentences=2", "data.val_recordings=1",
+        "logger=none", "trainer.max_epochs=1", "trainer.accelerator=cpu", *TINY_NET,
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("layout", sorted(SPEECH))
+def test_a_small_dataset_in_each_layout_trains_generates_and_evaluates(layout, tmp_path, one_thread):
+    root = ensure_demo_dataset(tmp_path / layout, layout=layout, **SMALL)
+    metrics = train(compose_config("train", train_config(layout, root, tmp_path)))
+    assert math.isfinite(metrics["train/loss_epoch"]) and math.isfinite(metrics["val/recording_l1"])
+    (checkpoint,) = sorted((tmp_path / "run").rglob("last.ckpt"))
+    speech = root / SPEECH[layout]
+    written = generate(
+        compose_config(
+            "generate",
+            [
+                f"checkpoint={checkpoint}",
+                f"input={speech}",
+                f"output={tmp_path / 'bvh'}",
+                "progress=false",
+                f"paths.output_dir={tmp_path / 'generate'}",
+            ],
+        )  # fmt: skip
+    )
+    assert sorted(path.stem for path in written) == sorted(path.stem for path in speech.glob("*.wav"))
+    natural = tmp_path / "natural"
+    natural.mkdir()
+    for path in written:
+        (natural / path.name).symlink_to(root / NATURAL[layout] / path.name)
+    report = tmp_path / "report"
+    evaluate(
+        compose_config(
+            "evaluate",
+            [f"natural={natural}", f"generated={tmp_path / 'bvh'}", f"output={report}", "fgd=null"],
+        )
+    )
+    conditions = json.loads((report / "metrics.json").read_text())["conditions"]
+    assert set(conditions) == {"natural", "bvh"}
+    assert math.isfinite(conditions["bvh"]["jerk_mean"]) and conditions["bvh"]["jerk_mean"] > 0
+
+
+def test_zeggs_stops_at_the_missing_transcripts(tmp_path, one_thread):
+    root = ensure_demo_dataset(tmp_path / "zeggs", layout="zeggs", **SMALL)
+    with pytest.raises(InputError, match=r"_x_1_0\.wav: no transcript \(1 of 1 val recording"):
+        train(compose_config("train", train_config("zeggs", root, tmp_path)))
