@@ -11,12 +11,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import hydra
 import pytest
 
 from gesture.config import compose_config
+from gesture.data.cache import settings_digest
 from gesture.data.layouts import resolve_layout
 from gesture.data.layouts.beat import BeatLayout
 from gesture.data.layouts.folder import FolderLayout
+from gesture.data.layouts.genea2022 import Genea2022Layout
 from gesture.data.layouts.genea2023 import Genea2023Layout
 from gesture.data.layouts.splits import split_names
 from gesture.data.layouts.zeggs import ZeggsLayout
@@ -225,3 +228,15 @@ def test_a_layout_is_picked_on_the_command_line_and_its_splits_listed():
     cfg = compose_config("train", ["data/layout=folder", "data.splits.val=[a,b]", "paths.output_dir=unused"])
     assert cfg.data.layout._target_ == "gesture.data.layouts.folder.FolderLayout"
     assert list(cfg.data.splits.val) == ["a", "b"] and cfg.data.splits.train is None
+
+
+def test_the_cache_key_settings_are_as_before_unless_a_word_tier_is_set(tmp_path):
+    """The feature cache's settings (and so every GENEA 2022 entry's key) gain a `word_tier` only
+    when one is set: caches made before layouts and TextGrids existed are read as they are."""
+    overrides = ["+experiment=genea22", f"data.root={tmp_path}", "paths.output_dir=unused"]
+    plain = hydra.utils.instantiate(compose_config("train", overrides).data)
+    assert set(plain.cache_settings()) == {"fps", "audio", "pose_joints", "max_audio_shortfall_s"}
+    tiered = hydra.utils.instantiate(compose_config("train", [*overrides, "data.word_tier=phrases"]).data)
+    assert tiered.cache_settings() == {**plain.cache_settings(), "word_tier": "phrases"}
+    assert settings_digest(tiered.cache_settings()) != settings_digest(plain.cache_settings())
+    assert isinstance(plain.layout, Genea2022Layout) and "layout" not in plain.hparams
