@@ -59,7 +59,7 @@ def train(layout: str, root: Path, tmp_path: Path):
 
 def test_a_textgrid_without_a_word_tier(datasets, tmp_path):
     root = copy_of(datasets, "beat", tmp_path)
-    (broken,) = [path for path in sorted(root.glob("2/*.TextGrid"))][:1]
+    broken = root / "2" / "2_demo_0_2_2.TextGrid"  # the first training recording: cached first
     broken.write_text(ONLY_POINTS)
     assert_error(train("beat", root, tmp_path), broken, r"TextGrid has no interval tier to read words from")
 
