@@ -240,3 +240,12 @@ def test_the_cache_key_settings_are_as_before_unless_a_word_tier_is_set(tmp_path
     assert tiered.cache_settings() == {**plain.cache_settings(), "word_tier": "phrases"}
     assert settings_digest(tiered.cache_settings()) != settings_digest(plain.cache_settings())
     assert isinstance(plain.layout, Genea2022Layout) and "layout" not in plain.hparams
+
+
+def test_genea2023_wav_files_not_in_the_metadata_are_reported(tmp_path, caplog):
+    root = genea2023_split(tmp_path)
+    touch(root / "trn" / "main-agent", "wav/trn_2023_v0_099_main-agent.wav")
+    with caplog.at_level("WARNING", logger="gesture.data.layouts.genea2023"):
+        scan = Genea2023Layout("main-agent", "keep").scan(root, {"train": "trn"}, "train", True)
+    assert len(scan.recordings) == 3
+    assert "1 wav file(s) not in metadata.csv left out: ['trn_2023_v0_099_main-agent.wav']" in caplog.text

@@ -62,6 +62,12 @@ class Genea2023Layout:
         recordings = [
             self.recording(split_dir, row, metadata, number, require_motion) for number, row in rows(metadata)
         ]
+        listed = {r.audio for r in recordings}
+        unlisted = sorted(p.name for p in (split_dir / self.agent / "wav").glob("*.wav") if p not in listed)
+        if unlisted:
+            log.warning(
+                "%s: %d wav file(s) not in %s left out: %s", split_dir, len(unlisted), METADATA, unlisted[:5]
+            )
         without_fingers = [r.name for r in recordings if not r.labels["fingers"]]
         if without_fingers:
             done = "left out (data.layout.no_fingers=drop)" if self.no_fingers == "drop" else "kept, flagged"
