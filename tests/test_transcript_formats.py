@@ -145,6 +145,12 @@ def test_textgrid_word_tier_is_read_in_both_text_forms(form, tmp_path):
     assert mary == [Word(0.0, 0.7, "hello"), Word(1.1, 1.7, "my"), Word(1.7, 2.3, "friend")]
 
 
+def test_a_utf16_textgrid_as_praat_writes_non_ascii_text(tmp_path):
+    path = tmp_path / "take.TextGrid"
+    path.write_bytes(LONG.replace('"good"', '"größer"').encode("utf-16"))
+    assert [word.text for word in read_transcript(path)] == ["größer", "morning"]
+
+
 def test_without_the_named_tier_the_first_interval_tier_is_read(tmp_path, caplog):
     path = write(tmp_path / "take.TextGrid", LONG.replace('"words"', '"phones"'))
     with caplog.at_level("INFO", logger="gesture.data.transcripts.textgrid"):
