@@ -13,7 +13,9 @@ from pathlib import Path
 
 import hydra
 import pytest
+from omegaconf import OmegaConf
 
+from gesture.checkpoint import changed_settings, updated_run_config
 from gesture.config import compose_config
 from gesture.data.cache import settings_digest
 from gesture.data.layouts import resolve_layout
@@ -249,3 +251,14 @@ def test_genea2023_wav_files_not_in_the_metadata_are_reported(tmp_path, caplog):
         scan = Genea2023Layout("main-agent", "keep").scan(root, {"train": "trn"}, "train", True)
     assert len(scan.recordings) == 3
     assert "1 wav file(s) not in metadata.csv left out: ['trn_2023_v0_099_main-agent.wav']" in caplog.text
+
+
+def test_a_run_config_from_before_layouts_reads_as_the_genea2022_layout():
+    """A checkpoint written before layouts existed resumes without a changed-settings warning for
+    them: its config implies the GENEA 2022 layout and no word tier."""
+    current = OmegaConf.to_container(
+        compose_config("train", ["+experiment=genea22", "paths.output_dir=unused"]).data, resolve=True
+    )
+    before = {key: value for key, value in current.items() if key not in ("layout", "word_tier")}
+    updated = updated_run_config({"data": before})["data"]
+    assert [c for c in changed_settings(updated, current, "data") if "layout" in c or "word_tier" in c] == []

@@ -274,7 +274,12 @@ def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
     old = {"model": {"encoder_window": 900}, "data": {"fps": 30}, "seed": 1}
     assert updated_run_config(old) == {
         "model": {"preroll_frames": 0, "net": NET_TARGET, "encoder_window": 900},
-        "data": {"training_samples": "sentences", "fps": 30},
+        "data": {
+            "training_samples": "sentences",
+            "layout": {"_target_": "gesture.data.layouts.genea2022.Genea2022Layout"},
+            "word_tier": None,
+            "fps": 30,
+        },
         "seed": 1,
     }
     new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": {"training_samples": "crops"}}
