@@ -282,5 +282,7 @@ def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
         },
         "seed": 1,
     }
-    new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": {"training_samples": "crops"}}
+    layout = {"_target_": "gesture.data.layouts.folder.FolderLayout"}
+    data = {"training_samples": "crops", "layout": layout, "word_tier": "words"}
+    new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": data}
     assert updated_run_config(new) == new
