@@ -29,13 +29,36 @@ def joint_positions(
     _check_convention(convention)
     skeleton = motion.skeleton
     wanted = list(range(skeleton.num_joints)) if joints is None else skeleton.indices(joints)
-    needed = _with_ancestors(wanted, skeleton.parents)
+    if not wanted:
+        return np.empty((motion.num_frames, 0, 3))
+    world_position, _ = _world(motion, convention, _with_ancestors(wanted, skeleton.parents))
+    return np.stack([world_position[j] for j in wanted], axis=1)
+
+
+def world_transforms(motion: Motion, convention: str = "fk") -> tuple[np.ndarray, np.ndarray]:
+    """Every joint's world placement, in file order: `(positions (frames, joints, 3) float64 in file
+    units, rotations (frames, joints, 3, 3) float64)`, a joint's rotation taking its local frame to
+    the world's."""
+    _check_convention(convention)
+    joints = list(range(motion.skeleton.num_joints))
+    world_position, world_rotation = _world(motion, convention, joints)
+    return np.stack([world_position[j] for j in joints], axis=1), np.stack(
+        [world_rotation[j] for j in joints], axis=1
+    )
+
+
+def _world(
+    motion: Motion, convention: str, needed: list[int]
+) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """World positions `(frames, 3)` and rotations `(frames, 3, 3)` of the joints `needed` (sorted,
+    each with its ancestors), keyed by joint index."""
+    parents = motion.skeleton.parents
     translations = local_translations(motion, convention, needed)
     rotations = local_rotations(motion, needed)
     world_rotation: dict[int, np.ndarray] = {}
     world_position: dict[int, np.ndarray] = {}
     for k, joint in enumerate(needed):
-        parent = skeleton.parents[joint]
+        parent = parents[joint]
         if parent < 0:
             world_rotation[joint] = rotations[:, k]
             world_position[joint] = translations[:, k]
@@ -45,9 +68,7 @@ def joint_positions(
                 world_position[parent] + np.matmul(parent_rotation, translations[:, k, :, None])[..., 0]
             )
             world_rotation[joint] = np.matmul(parent_rotation, rotations[:, k])
-    if not wanted:
-        return np.empty((motion.num_frames, 0, 3))
-    return np.stack([world_position[j] for j in wanted], axis=1)
+    return world_position, world_rotation
 
 
 def local_translations(
