@@ -14,6 +14,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("gesture.files",),
     ("gesture.motion", "gesture.audio"),
     ("gesture.config", "gesture.hydra_extras", "gesture.cli"),
+    ("gesture.character",),
     ("gesture.data",),
     ("gesture.synthetic",),
     ("gesture.model",),
@@ -33,6 +34,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.data.demo",
         "gesture.synthetic.__main__",
         "gesture.hydra_callbacks",
+        "gesture.retarget",
+        "gesture.export",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.

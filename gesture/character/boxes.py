@@ -68,7 +68,9 @@ def bone_boxes(skeleton: Skeleton, metres_per_unit: float, settings: GltfSetting
     side = np.cross(helper, along)
     side /= np.linalg.norm(side, axis=1, keepdims=True)
     up = np.cross(along, side)
-    half = np.clip(settings.box_width_fraction * lengths, settings.box_min_width_m, settings.box_max_width_m) / 2
+    half = (
+        np.clip(settings.box_width_fraction * lengths, settings.box_min_width_m, settings.box_max_width_m) / 2
+    )
     bits = np.arange(8)
     corners = (
         np.where((bits & 1)[None, :, None] > 0, ends[:, None], starts[:, None])

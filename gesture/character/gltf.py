@@ -33,13 +33,13 @@ class GltfSettings:
     its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
     whose translation never leaves its rest OFFSET by more than this gets no translation channel."""
 
-    metres_per_unit: float | None = None
-    metres_height_limit: float = 3.0
-    box_width_fraction: float = 0.3
-    box_min_width_m: float = 0.01
-    box_max_width_m: float = 0.08
-    still_tolerance_m: float = 1e-6
-    generator: str = "gesture"
+    metres_per_unit: float | None
+    metres_height_limit: float
+    box_width_fraction: float
+    box_min_width_m: float
+    box_max_width_m: float
+    still_tolerance_m: float
+    generator: str
 
 
 def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
@@ -53,7 +53,7 @@ def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
     return 0.01 if height > settings.metres_height_limit else 1.0
 
 
-def motion_to_glb(motion: Motion, settings: GltfSettings = GltfSettings()) -> bytes:
+def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
     """The .glb bytes of `motion` (see the module docstring). InputError for a motion without frames."""
     if motion.num_frames == 0:
         raise InputError("the motion has no frames; a glTF animation needs at least one")
@@ -117,7 +117,9 @@ def _animation(motion: Motion, scale: float, settings: GltfSettings, packer: _Pa
     quaternions = quaternions.reshape(motion.num_frames, skeleton.num_joints, 4)
     # Linear interpolation runs between neighbouring keys: keep each on the same side as the one before.
     flips = np.sum(quaternions[1:] * quaternions[:-1], axis=-1) < 0
-    signs = np.concatenate([np.ones((1, skeleton.num_joints)), np.cumprod(np.where(flips, -1.0, 1.0), axis=0)])
+    signs = np.concatenate(
+        [np.ones((1, skeleton.num_joints)), np.cumprod(np.where(flips, -1.0, 1.0), axis=0)]
+    )
     quaternions *= signs[..., None]
     translations = local_translations(motion) * scale
     samplers, channels = [], []

@@ -43,9 +43,9 @@ class RetargetSettings:
     length; `min_bone_fraction`: bones shorter than this fraction of the figure's height (zero-length
     helper joints) are ignored in the alignment."""
 
-    scale: float | None = None
-    twist_min_fraction: float = 0.05
-    min_bone_fraction: float = 1e-4
+    scale: float | None
+    twist_min_fraction: float
+    min_bone_fraction: float
 
 
 def rest_positions(skeleton: Skeleton) -> np.ndarray:
@@ -91,7 +91,7 @@ class Retargeter:
         source: Skeleton,
         target: Skeleton,
         joint_map: Mapping[str, str],
-        settings: RetargetSettings = RetargetSettings(),
+        settings: RetargetSettings,
         target_name: str = "the target",
         map_name: str = "the joint map",
     ) -> None:
