@@ -22,7 +22,9 @@ if not hasattr(numpy, "bool"):
     numpy.bool = bool
 # Its BVH importer opens files in mode "rU", which Python 3.11 (Debian's, that Blender runs on) refuses;
 # it meant universal newlines, which "r" is.
-import_bvh.open = lambda path, mode="r", *rest, **named: builtins.open(path, mode.replace("U", ""), *rest, **named)
+import_bvh.open = lambda path, mode="r", *rest, **named: builtins.open(
+    path, mode.replace("U", ""), *rest, **named
+)
 
 job = json.loads(open(sys.argv[sys.argv.index("--") + 1]).read())
 bpy.ops.wm.read_factory_settings(use_empty=True)

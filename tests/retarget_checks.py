@@ -39,39 +39,40 @@ def demo_motion(folder: Path, seconds: float, seed: int = 0) -> Motion:
     return motion
 
 
-def bone_pairs(target: Skeleton, joint_map: Mapping[str, str]) -> list[tuple[str, str, str, str]]:
-    """(target joint, its next mapped joint down a chain, their source joints) for every mapped target
-    joint with exactly one mapped joint below it on each... that is, a chain joint: one mapped child
-    bone, of non-zero length in the target's rest pose."""
+def bone_pairs(target: Skeleton, joint_map: Mapping[str, str]) -> list[tuple[str, str, bool]]:
+    """(target joint, a mapped joint next below it, whether it is the only one) for every bone
+    between mapped target joints of non-zero rest length: a chain bone (arm, finger, spine), or one
+    of the bones out of a joint with several (hips to legs, chest to shoulders, wrist to fingers)."""
     rest = rest_positions(target)
     parents = target.parents
-    mapped = set(joint_map)
 
     def mapped_parent(joint: int) -> int:
-        while (joint := parents[joint]) >= 0 and target.names[joint] not in mapped:
+        while (joint := parents[joint]) >= 0 and target.names[joint] not in joint_map:
             pass
         return joint
 
     below: dict[int, list[int]] = {}
     for joint, name in enumerate(target.names):
-        if name in mapped and (top := mapped_parent(joint)) >= 0:
+        if name in joint_map and (top := mapped_parent(joint)) >= 0:
             below.setdefault(top, []).append(joint)
     return [
-        (target.names[top], target.names[kids[0]], joint_map[target.names[top]], joint_map[target.names[kids[0]]])
+        (target.names[top], target.names[kid], len(kids) == 1)
         for top, kids in below.items()
-        if len(kids) == 1 and np.linalg.norm(rest[kids[0]] - rest[top]) > 0
+        for kid in kids
+        if np.linalg.norm(rest[kid] - rest[top]) > 0
     ]
 
 
-def bone_angles(source: Motion, result: Motion, joint_map: Mapping[str, str]) -> dict[str, np.ndarray]:
-    """Per chain bone of the target (`bone_pairs`), `(frames,)` degrees between its world direction in
-    `result` and the matching source bone's in `source`."""
-    pairs = bone_pairs(result.skeleton, joint_map)
+def bone_angles(
+    source: Motion, result: Motion, joint_map: Mapping[str, str]
+) -> dict[str, tuple[np.ndarray, bool]]:
+    """Per bone of `bone_pairs`: `(frames,)` degrees between its world direction in `result` and the
+    matching source bone's in `source`, and whether it is a chain bone."""
     found = {}
-    for top, child, source_top, source_child in pairs:
+    for top, child, chain in bone_pairs(result.skeleton, joint_map):
         ours = joint_positions(result, joints=[top, child])
-        theirs = joint_positions(source, joints=[source_top, source_child])
-        found[f"{top}->{child}"] = angle_between(ours[:, 1] - ours[:, 0], theirs[:, 1] - theirs[:, 0])
+        theirs = joint_positions(source, joints=[joint_map[top], joint_map[child]])
+        found[f"{top}->{child}"] = angle_between(ours[:, 1] - ours[:, 0], theirs[:, 1] - theirs[:, 0]), chain
     return found
 
 

@@ -1,0 +1,205 @@
+"""Retargeting the demo's motion onto the real ZEGGS skeleton and variants of it, measured by forward
+kinematics of the written files: bone directions, palm normals, root translation, a round trip; and
+the bad input of `python -m gesture.retarget`."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from omegaconf import OmegaConf
+
+from gesture.character.maps import MAPS_DIR
+from gesture.config import CONF_DIR
+from gesture.motion import Motion, read_bvh, write_bvh
+from gesture.motion.retarget import Retargeter, RetargetSettings, rest_positions
+from gesture.motion.rotations import TAIT_BRYAN_ORDERS
+from gesture.motion.skeleton import Skeleton
+from gesture.retarget import main
+from tests.retarget_checks import ZEGGS_SAMPLE, angle_between, bone_angles, demo_motion, palm_normal
+
+MEAN_BOUND_DEG = 2.0
+"""Mean angle between a mapped bone's world direction in the source and in the result (issue 30)."""
+WORST_BOUND_DEG = 10.0
+"""Largest such angle, any bone, any frame."""
+RIGID_BOUND_DEG = 1.0
+"""A palm's normal in the result keeps, within this at every frame, the angle it makes with the
+source's when the source's rest pose is retargeted (the hands differ: ZEGGS's fingers spread wider),
+so the hand is not turned about its own axis (the "flipped hands" of retargeting); so does each bone
+out of a joint with several (hips to legs are 29 degrees apart in the two rest poses, which no
+rotation of the hips can change)."""
+A_POSE_DEG = 45.0
+SECONDS = 8.0
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> Path:
+    """A BVH of the demo's motion (every joint turning, see `demo_motion`) on the GENEA skeleton."""
+    folder = tmp_path_factory.mktemp("generated")
+    path = folder / "generated.bvh"
+    write_bvh(demo_motion(folder / "demo", SECONDS), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def zeggs(shared_data) -> Skeleton:
+    return read_bvh(shared_data / ZEGGS_SAMPLE).skeleton
+
+
+def skeleton_file(skeleton: Skeleton, path: Path) -> Path:
+    """`skeleton` as a BVH file with no frames (what a user exports from their character)."""
+    write_bvh(Motion(skeleton, 1 / 30, np.zeros((0, skeleton.num_channels))), path)
+    return path
+
+
+def retarget(run_main, motion: Path, target: Path, output: Path, *settings: str) -> Motion:
+    run_main(main, f"motion={motion}", f"target={target}", f"output={output}", *settings)
+    return read_bvh(output)
+
+
+def preset(name: str) -> dict[str, str]:
+    return yaml.safe_load((MAPS_DIR / f"{name}.yaml").read_text())["joints"]
+
+
+def at_rest(motion: Motion) -> Motion:
+    """One frame of `motion`'s skeleton in its rest pose (no rotation, position channels at the OFFSETs)."""
+    skeleton = motion.skeleton
+    values = np.zeros((1, skeleton.num_channels))
+    for joint in range(skeleton.num_joints):
+        columns, axes = skeleton.position_columns(joint)
+        values[0, columns] = skeleton.offsets[joint][axes]
+    return Motion(skeleton, 1.0, values)
+
+
+def retargeted_rest(source: Motion, result: Motion, joint_map: dict[str, str]) -> Motion:
+    """The source's rest pose retargeted as `result` was."""
+    settings = RetargetSettings(**OmegaConf.load(CONF_DIR / "common" / "retarget.yaml"))
+    return Retargeter(source.skeleton, result.skeleton, joint_map, settings).retarget(at_rest(source))
+
+
+def assert_follows(source: Motion, result: Motion, joint_map: dict[str, str], left: str, right: str) -> None:
+    """The bounds on chain bones, bones out of branching joints, and palms (`left`/`right` + Hand,
+    HandIndex1, HandPinky1)."""
+    angles = bone_angles(source, result, joint_map)
+    result_at_rest = retargeted_rest(source, result, joint_map)
+    rest = bone_angles(at_rest(source), result_at_rest, joint_map)
+    chains = {name: found for name, (found, chain) in angles.items() if chain}
+    assert len(chains) > 30  # spine, neck, arms, every finger joint, legs
+    every = np.concatenate(list(chains.values()))
+    assert every.mean() < MEAN_BOUND_DEG, sorted((v.mean(), k) for k, v in chains.items())[-3:]
+    assert every.max() < WORST_BOUND_DEG, sorted((v.max(), k) for k, v in chains.items())[-3:]
+    for name, (found, chain) in angles.items():
+        if not chain:
+            assert np.abs(found - rest[name][0]).max() < RIGID_BOUND_DEG, (name, rest[name][0], found.max())
+    for side, ours in (("l", left), ("r", right)):
+        theirs = (f"b_{side}_wrist", f"b_{side}_index1", f"b_{side}_pinky1")
+        joints = (f"{ours}Hand", f"{ours}HandIndex1", f"{ours}HandPinky1")
+        resting = angle_between(palm_normal(at_rest(source), *theirs), palm_normal(result_at_rest, *joints))
+        moving = angle_between(palm_normal(source, *theirs), palm_normal(result, *joints))
+        assert np.abs(moving - resting).max() < RIGID_BOUND_DEG, (side, resting, moving.min(), moving.max())
+
+
+def test_onto_the_zeggs_skeleton(run_main, generated, zeggs, shared_data, tmp_path) -> None:
+    source = read_bvh(generated)
+    result = retarget(run_main, generated, shared_data / ZEGGS_SAMPLE, tmp_path / "on_zeggs.bvh")
+    assert result.skeleton.names == zeggs.names and result.num_frames == source.num_frames
+    assert_follows(source, result, preset("genea_to_zeggs"), "Left", "Right")
+    # The demo's hips do not move (test_onto_mixamo_names_in_metres moves them): the root stays at rest.
+    assert np.allclose(result.values[:, :3], zeggs.offsets[0], atol=1e-5)
+
+
+def a_pose(skeleton: Skeleton, degrees: float) -> Skeleton:
+    """`skeleton` with each arm (everything below LeftArm / RightArm) turned down by `degrees` about
+    the shoulder, and every joint's rotation channels in another order (cycling through the six)."""
+    offsets = skeleton.offsets.copy()
+    for side, sign in (("Left", -1.0), ("Right", 1.0)):
+        angle = np.radians(sign * degrees)
+        turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+        arm = skeleton.index(f"{side}Arm")
+        below = [j for j in range(skeleton.num_joints) if arm in _ancestors(skeleton, j)]
+        offsets[below] = offsets[below] @ turn.T
+    channels = tuple(
+        tuple(c for c in joint if c.endswith("position")) + tuple(f"{a}rotation" for a in order)
+        for joint, order in zip(
+            skeleton.channels, np.resize(TAIT_BRYAN_ORDERS, skeleton.num_joints), strict=True
+        )
+    )
+    return replace(skeleton, offsets=offsets, channels=channels)
+
+
+def _ancestors(skeleton: Skeleton, joint: int) -> list[int]:
+    found = []
+    while (joint := skeleton.parents[joint]) >= 0:
+        found.append(joint)
+    return found
+
+
+def test_onto_an_a_pose_with_other_channel_orders(run_main, generated, zeggs, tmp_path) -> None:
+    skeleton = a_pose(zeggs, A_POSE_DEG)
+    rest = rest_positions(skeleton)
+    arm = rest[skeleton.index("LeftForeArm")] - rest[skeleton.index("LeftArm")]
+    assert np.isclose(np.degrees(np.arctan2(-arm[1], arm[0])), A_POSE_DEG)
+    target = skeleton_file(skeleton, tmp_path / "a_pose.bvh")
+    result = retarget(run_main, generated, target, tmp_path / "on_a_pose.bvh")
+    assert len({result.skeleton.rotation_columns(j)[1] for j in range(result.skeleton.num_joints)}) == 6
+    assert_follows(read_bvh(generated), result, preset("genea_to_zeggs"), "Left", "Right")
+
+
+def test_onto_mixamo_names_in_metres(run_main, generated, zeggs, tmp_path) -> None:
+    """A Mixamo-named rig (`mixamorig:` names) in metres: `map=auto` picks the Mixamo preset, and
+    the root translation is scaled by the hip heights, which turns cm into m."""
+    skeleton = replace(zeggs, names=tuple(f"mixamorig:{n}" for n in zeggs.names), offsets=zeggs.offsets / 100)
+    target = skeleton_file(skeleton, tmp_path / "mixamo.bvh")
+    source = read_bvh(generated)
+    source.values[:, :3] += np.linspace(0, 50, source.num_frames)[:, None]  # walks 50 cm along each axis
+    moving = tmp_path / "moving.bvh"
+    write_bvh(source, moving)
+    result = retarget(run_main, moving, target, tmp_path / "on_mixamo.bvh")
+    joint_map = preset("genea_to_mixamo")
+    assert_follows(source, result, joint_map, "mixamorig:Left", "mixamorig:Right")
+    source_hips = rest_positions(source.skeleton)[source.skeleton.index("b_root"), 1]  # demo feet at y = 0
+    ratio = (zeggs.offsets[0, 1] / 100 - rest_positions(skeleton)[:, 1].min()) / source_hips
+    walked = result.values[-1, :3] - result.values[0, :3]
+    assert np.allclose(walked, 50 * ratio, rtol=1e-4), (walked, ratio)
+
+
+def test_round_trip_onto_its_own_skeleton(run_main, generated, tmp_path) -> None:
+    source = read_bvh(generated)
+    target = skeleton_file(source.skeleton, tmp_path / "own.bvh")
+    result = retarget(run_main, generated, target, tmp_path / "own_again.bvh")
+    assert result.skeleton.names == source.skeleton.names
+    assert np.abs(result.values - source.values).max() < 1e-5  # the BVH's 6 decimals
+
+
+def test_bad_input_is_one_line(run_main, generated, zeggs, shared_data, tmp_path, capsys) -> None:
+    """Each case of docs/bad_input.md's retargeting table: one `error:` line naming the file, exit 2."""
+    zeggs_file = shared_data / ZEGGS_SAMPLE
+    unrelated = skeleton_file(
+        replace(zeggs, names=tuple(f"bone{j}" for j in range(zeggs.num_joints))), tmp_path / "u.bvh"
+    )
+    wrong_map = tmp_path / "wrong.yaml"
+    wrong_map.write_text("joints:\n  Hips: b_root\n  Elbow: b_l_forearm\n")
+    root_layout = replace(zeggs, channels=(("Zrotation", "Yrotation", "Xrotation"), *zeggs.channels[1:]))
+    no_positions = skeleton_file(root_layout, tmp_path / "root.bvh")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    cases = [
+        ([f"target={unrelated}", "map=genea_to_zeggs"], unrelated, "none of the .* target joints"),
+        ([f"target={unrelated}"], unrelated, "no joint map fits"),
+        ([f"target={zeggs_file}", f"map={wrong_map}"], "Elbow", "not in"),
+        ([f"target={zeggs_file}", "map=no_such_preset"], "no_such_preset", "no such preset"),
+        ([f"target={no_positions}"], no_positions, "a target root needs Xposition"),
+        ([f"target={zeggs_file}", f"output={a_file}/out.bvh"], a_file, "a file is in the way"),
+    ]
+    for settings, named, problem in cases:
+        output = [] if settings[-1].startswith("output=") else [f"output={tmp_path}/x.bvh"]
+        with pytest.raises(SystemExit) as stopped:
+            run_main(main, f"motion={generated}", *settings, *output)
+        assert stopped.value.code == 2, settings
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), lines
+        assert str(named) in lines[0] and re.search(problem, lines[0]), lines[0]
