@@ -7,6 +7,8 @@ defaults:
   - paths: default
   - hydra: default
   - common/contact_sheet@contact_sheet
+  - common/retarget@retarget
+  - common/gltf@gltf
 
 task_name: generate
 experiment_name: default
@@ -45,5 +47,11 @@ render: false
 render_all: false
 natural: null
 progress: true
+# On the user's own character (docs/character.md): `target`, a BVH file of their skeleton, gets the
+# motion (null: the checkpoint's skeleton), through the joint map `map` (auto, a preset of
+# conf/retarget/map or FILE.yaml); `format`: bvh, glb or [bvh,glb] (glTF binary, metres, +Y up).
+target: null
+map: auto
+format: bvh
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

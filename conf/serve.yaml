@@ -5,6 +5,7 @@ defaults:
   - _self_
   - paths: default
   - hydra: default
+  - common/retarget@retarget
 
 task_name: serve
 experiment_name: default
@@ -107,6 +108,10 @@ capacity_repeats: 5
 capacity_tick_streams: 4
 capacity_margin: 0.6
 int8_advice_below: 4
+# On the user's own character (docs/character.md): frames are sent on the skeleton of the BVH file
+# `target` (null: the checkpoint's), through the joint map `map` (auto, a preset or FILE.yaml).
+target: null
+map: auto
 # Samples beyond this magnitude (full scale 1.0) are refused as out of range.
 max_amplitude: 16.0
 debug: false

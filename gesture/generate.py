@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
+from gesture.character.outputs import motion_writer
 from gesture.cli import command
 from gesture.errors import InputError
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
@@ -93,13 +94,25 @@ def generate(cfg: DictConfig) -> list[Path]:
         cuda_graph_frames=cfg.cuda_graph_frames,
     )
     inputs = audio_inputs(cfg.input, cfg.extensions)
+    writer = motion_writer(cfg, generator.template.skeleton)  # on the user's skeleton: docs/character.md
+    if cfg.render and "bvh" not in writer.formats:
+        raise InputError(
+            f"render=true draws the BVH files: format={cfg.format} writes none (use format=[bvh,glb])"
+        )
     try:
-        written = generate_files(generator, inputs, Path(cfg.output), cfg.batch_size, progress=cfg.progress)
+        written = generate_files(
+            generator,
+            inputs,
+            Path(cfg.output),
+            cfg.batch_size,
+            progress=cfg.progress,
+            write=lambda motion, path: writer(motion, path)[0],
+        )
     except GenerationFailures as failures:
         render_outputs(cfg, failures.written, inputs)
         raise
     render_outputs(cfg, written, inputs)
-    print(f"wrote {len(written)} BVH file(s) to {cfg.output}")
+    print(f"wrote {len(written)} {'+'.join(writer.formats).upper()} file(s) to {cfg.output}")
     return written
 
 

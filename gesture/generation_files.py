@@ -7,7 +7,7 @@ a `GenerationFailures` error names the skipped ones at the end.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from tqdm import tqdm
@@ -32,9 +32,11 @@ def generate_files(
     output_dir: Path | str,
     batch_size: int,
     progress: bool = True,
+    write: Callable[[Motion, Path], Path] | None = None,
 ) -> list[Path]:
     """Write `output_dir/<stem>.bvh` for every audio file, `batch_size` files per decoding batch;
-    returns the written paths in input order.
+    returns the written paths in input order. `write(motion, path)`, when given, writes each motion
+    instead of `write_motion` (on the user's skeleton, as glTF: `gesture.character.outputs`).
 
     Files are grouped by size (similar durations pad less). A file that cannot be read is
     skipped and the others are written; then `GenerationFailures` names every skipped file.
@@ -58,7 +60,8 @@ def generate_files(
             if readable:
                 poses = generator.generate_features([features for _, features in readable])
                 for (path, _), pose_features in zip(readable, poses, strict=True):
-                    written[path] = write_motion(generator.to_motion(pose_features), targets[path])
+                    motion = generator.to_motion(pose_features)
+                    written[path] = (write or write_motion)(motion, targets[path])
             bar.update(len(batch))
     result = [written[p] for p in paths if p in written]
     if failures:

@@ -15,6 +15,7 @@ import signal
 import torch
 from omegaconf import DictConfig
 
+from gesture.character.outputs import build_retargeter
 from gesture.cli import command
 from gesture.streaming import load_streaming_model
 from gesture.streaming.capacity import log_capacity
@@ -31,6 +32,10 @@ async def serve_until_stopped(cfg: DictConfig) -> None:
     settings = settings_from(cfg)
     torch.set_num_threads(settings.threads)
     model = load_streaming_model(cfg.checkpoint, cfg.decoder_weights)
+    if cfg.target is not None:  # frames on the user's skeleton (docs/character.md)
+        model.retargeter = build_retargeter(
+            cfg.target, cfg.map, cfg.retarget, model.generator.template.skeleton
+        )
     server = StreamingServer(model, settings)
     log_capacity(model, settings)  # before listening: the probe has the cores to itself
     stopped = asyncio.get_running_loop().create_future()

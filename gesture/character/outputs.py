@@ -66,7 +66,9 @@ class MotionWriter:
                 else:
                     atomic_write_bytes(target, motion_to_glb(motion, self.gltf))
             except OSError as error:
-                raise InputError(f"{target}: cannot write the file ({error.strerror or error})") from None
+                raise InputError(
+                    f"{target}: cannot write the {suffix.upper()} file ({error.strerror or error})"
+                ) from None
             written.append(target)
         return written
 

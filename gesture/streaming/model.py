@@ -5,12 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from gesture.decoding.build import build_stepper
 from gesture.decoding.float_step import FrameStepper
 from gesture.errors import InputError
 from gesture.generator import Generator, load_generator
 from gesture.model.banded import receptive_field
 from gesture.motion import Motion
+from gesture.motion.retarget import Retargeter
 from gesture.streaming.features import StreamingFeatures
 from gesture.streaming.resampling import resampler_lag_s
 
@@ -23,10 +26,16 @@ class StreamingModel:
     generator: Generator
     stepper: FrameStepper
     source: str
+    retargeter: Retargeter | None = None
 
     @property
     def template(self) -> Motion:
-        return self.generator.template
+        """One frame of the skeleton the frames are sent on: the checkpoint's, or the `retargeter`'s
+        target (docs/character.md)."""
+        if self.retargeter is None:
+            return self.generator.template
+        target = self.retargeter.target
+        return Motion(target, self.generator.template.frame_time, np.zeros((1, target.num_channels)))
 
     @property
     def fps(self) -> int:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gesture.motion import Motion, PoseChannels
+from gesture.motion.retarget import Retargeter
 
 TWIN_SHIFT = np.array([180.0, 0.0, 180.0])
 """Added to (a, b, c), with b replaced by 180 - b, gives the same rotation (the twin triple)."""
@@ -24,21 +25,27 @@ TWIN_SHIFT = np.array([180.0, 0.0, 180.0])
 @dataclass
 class MotionTrack:
     """One stream's last frame: its pose features `(pose_dim,)` and its output values `(channels,)`
-    (None before the first frame)."""
+    (None before the first frame); retargeted, its values on the target skeleton too."""
 
     features: np.ndarray | None = None
     values: np.ndarray | None = None
+    retargeted: np.ndarray | None = None
 
 
 class StreamingMotion:
     """`convert(tracks, features (B, T, pose_dim), counts)` raw pose features of B streams, stream b's
     first `counts[b]` rows new -> each stream's `(counts[b], channels)` float64 channel values of
     `template`'s skeleton in BVH channel order: the rows `from_pose_features` gives for its whole
-    motion so far, up to float rounding. Rows past a stream's count are ignored."""
+    motion so far, up to float rounding. Rows past a stream's count are ignored. With a `retargeter`
+    (docs/character.md), the rows are then moved onto its target skeleton, continuing each stream's
+    angles without jumps."""
 
-    def __init__(self, template: Motion, joints: Sequence[str]) -> None:
+    def __init__(self, template: Motion, joints: Sequence[str], retargeter: Retargeter | None = None) -> None:
         self.layout = PoseChannels(template, joints)
-        self.channels = template.skeleton.num_channels
+        self.retargeter = retargeter
+        self.channels = (
+            template.skeleton.num_channels if retargeter is None else retargeter.target.num_channels
+        )
 
     def convert(
         self, tracks: Sequence[MotionTrack], features: np.ndarray, counts: Sequence[int]
@@ -68,4 +75,7 @@ class StreamingMotion:
             out.append(rows[:count, b].copy())
             if count:
                 track.features, track.values = features[b, count - 1], out[-1][-1]
+                if self.retargeter is not None:
+                    out[-1] = self.retargeter.values(out[-1], previous=track.retargeted)
+                    track.retargeted = out[-1][-1]
         return out

@@ -84,7 +84,7 @@ class StreamScheduler:
         generator = model.generator
         net = generator.net
         self.encoder = StreamingEncoder(net.encoder, net.encoder_window, net.encoder_overlap)
-        self.motion = StreamingMotion(generator.template, generator.pose_joints)
+        self.motion = StreamingMotion(generator.template, generator.pose_joints, model.retargeter)
         self.streams: dict[int, StreamState] = {}
         self._ids = count()
 
