@@ -73,3 +73,10 @@ def test_generate_writes_bvh_and_glb_on_the_target(
     gltf = pygltflib.GLTF2().load(str(out / "speech.glb"))
     assert len(gltf.skins[0].joints) == motion.skeleton.num_joints
     assert gltf.animations[0].samplers[0].input is not None
+
+
+def test_rendering_needs_bvh(checkpoint, run_main, tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as stopped:
+        run_main(generate_main, f"checkpoint={checkpoint}", f"input={tmp_path}", "render=true", "format=glb")
+    assert stopped.value.code == 2
+    assert "render=true draws the BVH files: format=glb writes none" in capsys.readouterr().err

@@ -193,6 +193,7 @@ def test_bad_input_is_one_line(run_main, generated, zeggs, shared_data, tmp_path
         ([f"target={zeggs_file}", f"map={wrong_map}"], "Elbow", "not in"),
         ([f"target={zeggs_file}", "map=no_such_preset"], "no_such_preset", "no such preset"),
         ([f"target={no_positions}"], no_positions, "a target root needs Xposition"),
+        ([f"target={zeggs_file}", "format=fbx"], "format=fbx", "choose bvh, glb"),
         ([f"target={zeggs_file}", f"output={a_file}/out.bvh"], a_file, "a file is in the way"),
     ]
     for settings, named, problem in cases:

@@ -25,7 +25,7 @@ def parse_formats(value: str | Sequence[str]) -> tuple[str, ...]:
     formats = tuple(name.strip().lower() for name in names if name.strip())
     unknown = [name for name in formats if name not in FORMATS]
     if unknown or not formats:
-        raise InputError(f"format={value}: choose bvh, glb or bvh,glb")
+        raise InputError(f"format={value}: choose bvh, glb or [bvh,glb]")
     return formats
 
 

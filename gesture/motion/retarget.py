@@ -246,7 +246,7 @@ class Retargeter:
         if target_height <= 0 or source_height <= 0:
             raise InputError(
                 f"{target_name}: cannot compare hip heights (joint {self.target.names[hips]!r} is not above "
-                "the lowest joint of both skeletons); set scale=FACTOR for the root translation"
+                "the lowest joint of both skeletons); set retarget.scale=FACTOR for the root translation"
             )
         return float(target_height / source_height)
 
