@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 import yaml
 from omegaconf import OmegaConf
+from scipy.spatial.transform import Rotation
 
 from gesture.character.maps import MAPS_DIR
 from gesture.config import CONF_DIR
-from gesture.motion import Motion, read_bvh, write_bvh
+from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
+from gesture.motion.kinematics import world_transforms
 from gesture.motion.retarget import Retargeter, RetargetSettings, rest_positions
 from gesture.motion.rotations import TAIT_BRYAN_ORDERS
 from gesture.motion.skeleton import Skeleton
@@ -32,7 +34,17 @@ source's when the source's rest pose is retargeted (the hands differ: ZEGGS's fi
 so the hand is not turned about its own axis (the "flipped hands" of retargeting); so does each bone
 out of a joint with several (hips to legs are 29 degrees apart in the two rest poses, which no
 rotation of the hips can change)."""
+PALM_BOUND_DEG = 15.0
+"""The palm's normal in the retargeted rest pose against the source's: the two hands differ (ZEGGS's
+fingers spread wider, its hand tilts), about 11 degrees here; a flipped or quarter-turned hand is
+far beyond."""
+TWIST_BOUND_DEG = 15.0
+"""An upper arm's and a forearm's turn about their own length against the source's (its twist
+joints), referred to each skeleton's rest palm normal, whose difference (about 11 degrees) it holds."""
 A_POSE_DEG = 45.0
+PALM_TURN_DEG = 90.0
+"""The A-pose variant's hands turn this far about the forearm at rest: a retargeting that took the
+hands' twist from the arms above, not from the fingers, would turn them by as much."""
 SECONDS = 8.0
 
 
@@ -99,8 +111,36 @@ def assert_follows(source: Motion, result: Motion, joint_map: dict[str, str], le
         theirs = (f"b_{side}_wrist", f"b_{side}_index1", f"b_{side}_pinky1")
         joints = (f"{ours}Hand", f"{ours}HandIndex1", f"{ours}HandPinky1")
         resting = angle_between(palm_normal(at_rest(source), *theirs), palm_normal(result_at_rest, *joints))
+        assert resting < PALM_BOUND_DEG, (side, resting)
         moving = angle_between(palm_normal(source, *theirs), palm_normal(result, *joints))
         assert np.abs(moving - resting).max() < RIGID_BOUND_DEG, (side, resting, moving.min(), moving.max())
+        for bone, twist in ((("Arm", "ForeArm"), "arm_twist"), (("ForeArm", "Hand"), "wrist_twist")):
+            found = twist_angles(
+                source, result, [f"{ours}{j}" for j in bone], f"b_{side}_{twist}", theirs, joints
+            )
+            assert found.max() < TWIST_BOUND_DEG, (side, bone, found.mean(), found.max())
+
+
+def twist_angles(
+    source: Motion, result: Motion, bone: list[str], carrier: str, source_palm: tuple, palm: tuple
+) -> np.ndarray:
+    """`(frames,)` degrees between the turns about their own length of the target `bone` (its joint
+    and the next) and of the source segment whose last joint is `carrier` (a GENEA twist joint): each
+    skeleton's rest palm normal (`source_palm`, `palm`: wrist, index base, pinky base), carried by
+    that joint's world rotation and seen across the source bone. The rest correction is the test's
+    own (the palm), not the retargeting's (the fingers' spread)."""
+    source_rotations = world_transforms(source)[1][:, source.skeleton.index(carrier)]
+    result_rotations = world_transforms(result)[1][:, result.skeleton.index(bone[0])]
+    source_normal = palm_normal(at_rest(source), *source_palm)[0]
+    result_normal = palm_normal(at_rest(result), *palm)[0]
+    ends = joint_positions(result, joints=bone)
+    along = ends[:, 1] - ends[:, 0]
+    along /= np.linalg.norm(along, axis=-1, keepdims=True)
+
+    def across(vectors: np.ndarray) -> np.ndarray:
+        return vectors - np.sum(vectors * along, axis=-1, keepdims=True) * along
+
+    return angle_between(across(source_rotations @ source_normal), across(result_rotations @ result_normal))
 
 
 def test_onto_the_zeggs_skeleton(run_main, generated, zeggs, shared_data, tmp_path) -> None:
@@ -112,16 +152,18 @@ def test_onto_the_zeggs_skeleton(run_main, generated, zeggs, shared_data, tmp_pa
     assert np.allclose(result.values[:, :3], zeggs.offsets[0], atol=1e-5)
 
 
-def a_pose(skeleton: Skeleton, degrees: float) -> Skeleton:
+def a_pose(skeleton: Skeleton, degrees: float, palm_degrees: float) -> Skeleton:
     """`skeleton` with each arm (everything below LeftArm / RightArm) turned down by `degrees` about
-    the shoulder, and every joint's rotation channels in another order (cycling through the six)."""
+    the shoulder, each hand (its fingers) turned by `palm_degrees` about the forearm (palms forward
+    instead of down), and every joint's rotation channels in another order (cycling through the six)."""
     offsets = skeleton.offsets.copy()
     for side, sign in (("Left", -1.0), ("Right", 1.0)):
-        angle = np.radians(sign * degrees)
-        turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
-        arm = skeleton.index(f"{side}Arm")
+        arm, hand = skeleton.index(f"{side}Arm"), skeleton.index(f"{side}Hand")
         below = [j for j in range(skeleton.num_joints) if arm in _ancestors(skeleton, j)]
-        offsets[below] = offsets[below] @ turn.T
+        offsets[below] = Rotation.from_rotvec([0, 0, np.radians(sign * degrees)]).apply(offsets[below])
+        fingers = [j for j in range(skeleton.num_joints) if hand in _ancestors(skeleton, j)]
+        forearm = offsets[hand] / np.linalg.norm(offsets[hand])
+        offsets[fingers] = Rotation.from_rotvec(forearm * np.radians(palm_degrees)).apply(offsets[fingers])
     channels = tuple(
         tuple(c for c in joint if c.endswith("position")) + tuple(f"{a}rotation" for a in order)
         for joint, order in zip(
@@ -138,8 +180,10 @@ def _ancestors(skeleton: Skeleton, joint: int) -> list[int]:
     return found
 
 
-def test_onto_an_a_pose_with_other_channel_orders(run_main, generated, zeggs, tmp_path) -> None:
-    skeleton = a_pose(zeggs, A_POSE_DEG)
+def test_onto_an_a_pose_with_palms_forward_and_other_channel_orders(
+    run_main, generated, zeggs, tmp_path
+) -> None:
+    skeleton = a_pose(zeggs, A_POSE_DEG, PALM_TURN_DEG)
     rest = rest_positions(skeleton)
     arm = rest[skeleton.index("LeftForeArm")] - rest[skeleton.index("LeftArm")]
     assert np.isclose(np.degrees(np.arctan2(-arm[1], arm[0])), A_POSE_DEG)

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gesture.motion.alignment import HELPER_SWITCH
 from gesture.motion.retarget import rest_positions
 from gesture.motion.skeleton import Skeleton
 
@@ -64,7 +65,7 @@ def bone_boxes(skeleton: Skeleton, metres_per_unit: float, settings: GltfSetting
     keep = lengths > settings.box_min_width_m
     starts, ends, joints, lengths = starts[keep], ends[keep], joints[keep], lengths[keep]
     along = (ends - starts) / lengths[:, None]
-    helper = np.where(np.abs(along[:, 1:2]) < 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
+    helper = np.where(np.abs(along[:, 1:2]) < HELPER_SWITCH, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
     side = np.cross(helper, along)
     side /= np.linalg.norm(side, axis=1, keepdims=True)
     up = np.cross(along, side)

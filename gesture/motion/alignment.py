@@ -8,6 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+OPPOSITE_COSINE = -1.0 + 1e-9
+"""Directions whose cosine is below this are taken as opposite (Rodrigues' formula divides by 1 + cos)."""
+PLANE_RANK = 1e-6
+"""Vectors span a plane when their second singular value is at least this fraction of the first."""
+HELPER_SWITCH = 0.9
+"""A helper axis for a perpendicular is X unless the direction is within acos(0.9) of it, then Y."""
+
 
 def unit(vectors: np.ndarray) -> np.ndarray:
     """`(..., 3)` vectors scaled to unit length (each must be non-zero)."""
@@ -22,9 +29,9 @@ def shortest_rotation(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     a, b = np.broadcast_arrays(a, b)
     axis = np.cross(a, b)
     cosine = np.sum(a * b, axis=-1)
-    opposite = cosine < -1.0 + 1e-9
+    opposite = cosine < OPPOSITE_COSINE
     if np.any(opposite):
-        helper = np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        helper = np.where(np.abs(a[..., :1]) < HELPER_SWITCH, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
         perpendicular = unit(np.cross(a, helper))
         half_turn = 2.0 * perpendicular[..., :, None] * perpendicular[..., None, :] - np.eye(3)
     cross = _cross_matrix(axis)
@@ -33,39 +40,16 @@ def shortest_rotation(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return np.where(opposite[..., None, None], half_turn, rotation) if np.any(opposite) else rotation
 
 
-def axis_rotation(axis: np.ndarray, radians: float) -> np.ndarray:
-    """`(3, 3)`: the rotation by `radians` about direction `axis` `(3,)` (right-handed)."""
-    cross = _cross_matrix(unit(np.asarray(axis, dtype=np.float64)))
-    return np.eye(3) + np.sin(radians) * cross + (1.0 - np.cos(radians)) * (cross @ cross)
-
-
 def best_rotation(start: np.ndarray, end: np.ndarray) -> np.ndarray | None:
     """`(3, 3)`: the rotation R minimising the sum of |R a_i - b_i|^2 over unit `start` rows a_i and
     unit `end` rows b_i (both `(n, 3)`; Kabsch's SVD solution), or None when the rows span less than a
     plane (the rotation about their common line is then not determined)."""
     a, b = unit(np.asarray(start, dtype=np.float64)), unit(np.asarray(end, dtype=np.float64))
     u, singular, vt = np.linalg.svd(a.T @ b)
-    if singular[1] < 1e-6 * max(singular[0], 1e-300):
+    if singular[1] < PLANE_RANK * singular[0]:
         return None
     sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
     return vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
-
-
-def twist_angle(axis: np.ndarray, start: np.ndarray, end: np.ndarray, min_fraction: float) -> float:
-    """Radians to turn about `axis` `(3,)` so that the `start` rows `(n, 3)`, seen perpendicular to the
-    axis, best match the `end` rows (least squares, weighted by their perpendicular lengths); 0 when
-    no pair has both perpendicular parts above `min_fraction` of their own lengths."""
-    axis = unit(np.asarray(axis, dtype=np.float64))
-    start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
-    p = start - np.outer(start @ axis, axis)
-    q = end - np.outer(end @ axis, axis)
-    usable = (np.linalg.norm(p, axis=1) > min_fraction * np.linalg.norm(start, axis=1)) & (
-        np.linalg.norm(q, axis=1) > min_fraction * np.linalg.norm(end, axis=1)
-    )
-    if not np.any(usable):
-        return 0.0
-    p, q = unit(p[usable]), unit(q[usable])
-    return float(np.arctan2(np.sum(np.cross(p, q) @ axis), np.sum(p * q)))
 
 
 def _cross_matrix(vectors: np.ndarray) -> np.ndarray:

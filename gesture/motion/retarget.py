@@ -7,9 +7,9 @@ from the two skeletons' rest poses (their OFFSETs, every rotation zero), so that
 - each bone of the target (a mapped joint to its next mapped joint down the chain) points in the
   world where the matching source bone points, whatever the two rest poses (T or A pose, arms along
   other axes) and channel orders;
-- the turn of a bone about its own length (twist) follows the source's, set from the joints further
-  down (a forearm's twist from the hand's fingers) where both skeletons have them, else from the
-  nearest mapped joint above;
+- the turn of a bone about its own length (twist) follows the source's: a chain of single bones
+  (upper arm, forearm) takes it from the first joint below whose bones fix its whole rotation (the
+  wrist, by its fingers) where both skeletons have one, else from the nearest mapped joint above;
 - a joint with several mapped children (hips, chest, wrist) takes the rotation that best matches all
   its child bones (they can only all match when the two rest poses agree on their angles).
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gesture.errors import InputError
-from gesture.motion.alignment import axis_rotation, best_rotation, shortest_rotation, twist_angle
+from gesture.motion.alignment import best_rotation, shortest_rotation
 from gesture.motion.kinematics import world_transforms
 from gesture.motion.rotations import continuous_euler, matrix_to_euler
 from gesture.motion.skeleton import POSITION_CHANNELS, Motion, Skeleton
@@ -38,13 +38,10 @@ SHOWN = 5
 
 @dataclass(frozen=True)
 class RetargetSettings:
-    """`scale`: root translation factor, None for the ratio of hip heights; `twist_min_fraction`: a
-    vector sets a bone's twist only when its part across the bone is at least this fraction of its
-    length; `min_bone_fraction`: bones shorter than this fraction of the figure's height (zero-length
+    """`scale`: root translation factor, None for the ratio of hip heights; `min_bone_fraction`: bones shorter than this fraction of the figure's height (zero-length
     helper joints) are ignored in the alignment."""
 
     scale: float | None
-    twist_min_fraction: float
     min_bone_fraction: float
 
 
@@ -173,52 +170,59 @@ class Retargeter:
 
     def _bones(self) -> list[_Bone]:
         """The `_Bone` of every mapped target joint, parents first."""
-        target, source = self.target, self.source
-        shortest = self.settings.min_bone_fraction * _height(rest_points(target))
-        shortest_source = self.settings.min_bone_fraction * _height(rest_points(source))
+        pairs = {joint: self._bone_vectors(joint) for joint in self.sources}
+        full = {}  # the joints whose bones fix their whole rotation
+        for joint, found in pairs.items():
+            if len(found) > 1:
+                rotation = best_rotation(
+                    np.array([a for _, a, _ in found]), np.array([b for _, _, b in found])
+                )
+                if rotation is not None:
+                    full[joint] = rotation
         alignments: dict[int, np.ndarray] = {}
         bones = []
         for joint in sorted(self.sources):
-            pairs = [
-                (c, self.rest_target[c] - self.rest_target[joint], self._source_vector(joint, c))
-                for c in _mapped_below(target, joint, self.sources)
-            ]
-            pairs = [
-                (c, a, b)
-                for c, a, b in pairs
-                if b is not None and np.linalg.norm(a) > shortest and np.linalg.norm(b) > shortest_source
-            ]
-            inherited = alignments.get(_mapped_ancestor(target, joint, self.sources), np.eye(3))
             source = self.sources[joint]
-            kabsch = (
-                best_rotation(np.array([a for _, a, _ in pairs]), np.array([b for _, _, b in pairs]))
-                if len(pairs) > 1
-                else None
-            )
-            if kabsch is not None or not pairs:
-                alignment = inherited if kabsch is None else kabsch
-                bones.append(_Bone(joint, source, source, alignment, False, -1, -1))
+            above = alignments.get(_mapped_ancestor(self.target, joint, self.sources), np.eye(3))
+            if joint in full or not pairs[joint]:
+                bones.append(_Bone(joint, source, source, full.get(joint, above), False, -1, -1))
             else:
-                child, a, b = pairs[0]
-                alignment = shortest_rotation(inherited @ a, b) @ inherited
-                alignment = self._twisted(joint, child, alignment, b)
+                child, a, b = pairs[joint][0]
+                reference = self._full_below(child, pairs, full)
+                reference = above if reference is None else reference
+                alignment = shortest_rotation(reference @ a, b) @ reference
                 driver = self.source.parents[self.sources[child]]
                 bones.append(_Bone(joint, source, driver, alignment, True, child, self.sources[child]))
             alignments[joint] = bones[-1].alignment
         return bones
 
-    def _twisted(self, joint: int, child: int, alignment: np.ndarray, axis: np.ndarray) -> np.ndarray:
-        """`alignment` turned about the source bone `axis` so that the mapped joints below `joint`
-        (other than `child`) line up with their source joints, seen across the bone."""
-        deeper = [d for d in _mapped_descendants(self.target, joint, self.sources) if d != child]
-        pairs = [(d, self._source_vector(joint, d)) for d in deeper]
-        pairs = [(d, b) for d, b in pairs if b is not None]
-        if not pairs:
-            return alignment
-        start = np.array([alignment @ (self.rest_target[d] - self.rest_target[joint]) for d, _ in pairs])
-        end = np.array([b for _, b in pairs])
-        angle = twist_angle(axis, start, end, self.settings.twist_min_fraction)
-        return axis_rotation(axis, angle) @ alignment
+    def _bone_vectors(self, joint: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """`(child, target rest vector, source rest vector)` of each bone from mapped target `joint`
+        to the next mapped joint down a branch, both long enough (`min_bone_fraction`)."""
+        fraction = self.settings.min_bone_fraction
+        shortest = fraction * _height(rest_points(self.target))
+        shortest_source = fraction * _height(rest_points(self.source))
+        found = []
+        for child in _mapped_below(self.target, joint, self.sources):
+            a, b = self.rest_target[child] - self.rest_target[joint], self._source_vector(joint, child)
+            if b is not None and np.linalg.norm(a) > shortest and np.linalg.norm(b) > shortest_source:
+                found.append((child, a, b))
+        return found
+
+    def _full_below(
+        self,
+        joint: int,
+        pairs: dict[int, list[tuple[int, np.ndarray, np.ndarray]]],
+        full: dict[int, np.ndarray],
+    ) -> np.ndarray | None:
+        """The alignment of the first joint down the chain from `joint` (itself included) whose bones
+        fix its whole rotation (a wrist below an elbow), None when the chain ends or branches first:
+        the twist of a chain of single bones is taken from there."""
+        while joint not in full:
+            if len(pairs[joint]) != 1:
+                return None
+            joint = pairs[joint][0][0]
+        return full[joint]
 
     def _source_vector(self, joint: int, below: int) -> np.ndarray | None:
         """The source's rest vector from the source of target `joint` to that of target joint `below`,
@@ -232,13 +236,7 @@ class Retargeter:
         """The target's hip height over the source's: of the shallowest mapped joint with two or more
         mapped bones (the hips), else of the anchor, each above its skeleton's lowest rest point."""
         hips = next(
-            (
-                b.joint
-                for b in self.bones
-                if not b.swing
-                and b.driver == b.source
-                and len(_mapped_below(self.target, b.joint, self.sources)) > 1
-            ),
+            (j for j in sorted(self.sources) if len(_mapped_below(self.target, j, self.sources)) > 1),
             self.anchor,
         )
         target_height = self.rest_target[hips][1] - rest_points(self.target)[:, 1].min()
