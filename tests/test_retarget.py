@@ -221,7 +221,7 @@ def test_round_trip_onto_its_own_skeleton(run_main, generated, tmp_path) -> None
 
 def test_bad_input_is_one_line(run_main, generated, zeggs, shared_data, tmp_path, capsys) -> None:
     """Each case of docs/bad_input.md's retargeting table: one `error:` line naming the file, exit 2."""
-    zeggs_file = shared_data / ZEGGS_SAMPLE
+    zeggs_file = skeleton_file(zeggs, tmp_path / "zeggs.bvh")  # its skeleton: quicker to read than the take
     unrelated = skeleton_file(
         replace(zeggs, names=tuple(f"bone{j}" for j in range(zeggs.num_joints))), tmp_path / "u.bvh"
     )
