@@ -170,3 +170,13 @@ def test_blender_imports_the_glb_and_the_retargeted_bvh(
     height = np.ptp(joint_positions(motion)[0, :, 1]) * METRES_PER_CM
     assert np.abs(np.array(report["position"]) - [x, -z, y]).max() < BLENDER_TOLERANCE * height  # Z up
     assert report["bvh_bones"] == read_bvh(shared_data / ZEGGS_SAMPLE).skeleton.num_joints
+
+
+def test_an_output_folder_that_is_a_file_is_one_line(generated, run_main, tmp_path, capsys) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    with pytest.raises(SystemExit) as stopped:
+        run_main(export_main, f"motion={generated[1]}", f"output={a_file}/x.glb")
+    assert stopped.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and str(a_file) in lines[0] and "a file is in the way" in lines[0], lines

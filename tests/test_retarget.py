@@ -219,7 +219,7 @@ def test_round_trip_onto_its_own_skeleton(run_main, generated, tmp_path) -> None
     assert np.abs(result.values - source.values).max() < 1e-5  # the BVH's 6 decimals
 
 
-def test_bad_input_is_one_line(run_main, generated, zeggs, shared_data, tmp_path, capsys) -> None:
+def test_bad_input_is_one_line(run_main, generated, zeggs, tmp_path, capsys) -> None:
     """Each case of docs/bad_input.md's retargeting table: one `error:` line naming the file, exit 2."""
     zeggs_file = skeleton_file(zeggs, tmp_path / "zeggs.bvh")  # its skeleton: quicker to read than the take
     unrelated = skeleton_file(
