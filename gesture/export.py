@@ -11,14 +11,14 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from gesture.character.gltf import GltfSettings, metres_per_unit, motion_to_glb
+from gesture.character.outputs import read_motion
 from gesture.cli import command
 from gesture.files import atomic_write_bytes
-from gesture.motion import read_bvh
 
 
 def export(cfg: DictConfig) -> Path:
     """Write `cfg.motion` as a .glb file; returns its path."""
-    motion = read_bvh(cfg.motion)
+    motion = read_motion(cfg.motion)
     settings = GltfSettings(**cfg.gltf)
     output = Path(cfg.output) if cfg.output else Path(cfg.motion).with_suffix(".glb")
     atomic_write_bytes(output, motion_to_glb(motion, settings))

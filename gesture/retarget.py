@@ -10,14 +10,13 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from gesture.character.outputs import motion_writer
+from gesture.character.outputs import motion_writer, read_motion
 from gesture.cli import command
-from gesture.motion import read_bvh
 
 
 def retarget(cfg: DictConfig) -> list[Path]:
     """Retarget `cfg.motion` onto `cfg.target` and write it; returns the files written."""
-    motion = read_bvh(cfg.motion)
+    motion = read_motion(cfg.motion)
     writer = motion_writer(cfg, motion.skeleton)
     retargeter = writer.retargeter
     source = Path(cfg.motion)

@@ -231,7 +231,11 @@ def test_bad_input_is_one_line(run_main, generated, zeggs, tmp_path, capsys) -> 
     no_positions = skeleton_file(root_layout, tmp_path / "root.bvh")
     a_file = tmp_path / "a_file"
     a_file.write_text("")
+    not_yaml = tmp_path / "not_yaml.yaml"
+    not_yaml.write_text("joints: [Hips: b_root\n")
     cases = [
+        ([f"target={zeggs_file}", f"map={not_yaml}"], not_yaml, "not YAML"),
+        ([f"target={zeggs_file}", f"motion={zeggs_file}"], zeggs_file, "the motion has no frames"),
         ([f"target={unrelated}", "map=genea_to_zeggs"], unrelated, "none of the .* target joints"),
         ([f"target={unrelated}"], unrelated, "no joint map fits"),
         ([f"target={zeggs_file}", f"map={wrong_map}"], "Elbow", "not in"),
@@ -243,7 +247,7 @@ def test_bad_input_is_one_line(run_main, generated, zeggs, tmp_path, capsys) -> 
     for settings, named, problem in cases:
         output = [] if settings[-1].startswith("output=") else [f"output={tmp_path}/x.bvh"]
         with pytest.raises(SystemExit) as stopped:
-            run_main(main, f"motion={generated}", *settings, *output)
+            run_main(main, f"motion={generated}", *settings, *output)  # a later motion= wins
         assert stopped.value.code == 2, settings
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), lines

@@ -29,6 +29,16 @@ def parse_formats(value: str | Sequence[str]) -> tuple[str, ...]:
     return formats
 
 
+def read_motion(path: str | Path) -> Motion:
+    """The BVH file `path` as a Motion; InputError naming it when it has no frames to move or export."""
+    motion = read_bvh(path)
+    if motion.num_frames == 0:
+        raise InputError(
+            f"{path}: the motion has no frames (Frames: 0); there is nothing to retarget or export"
+        )
+    return motion
+
+
 def build_retargeter(target: str | Path, spec: str, settings: DictConfig, source: Skeleton) -> Retargeter:
     """The Retargeter of motion on `source` onto the skeleton of the BVH file `target`, with the joint
     map `spec` (`choose_joint_map`) and `settings` (the fields of RetargetSettings)."""

@@ -1,0 +1,1 @@
+"""The motion on the user's own character: joint maps for retargeting, and glTF export."""

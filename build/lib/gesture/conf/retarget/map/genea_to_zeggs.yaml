@@ -1,0 +1,59 @@
+# Joint map: the GENEA 2022 / Talking With Hands skeleton (the demo's and the checkpoints'; source)
+# onto the ZEGGS / BEAT 75-joint skeleton (target). `joints`: target joint -> the source joint it
+# follows. Unlisted target joints (Neck1, the *4 finger tips, ToeBase, the *End helpers) keep their
+# rest rotation. The feet follow b_*_foot, whose End Site is the toe.
+joints:
+  Hips: b_root
+  Spine: b_spine0
+  Spine1: b_spine1
+  Spine2: b_spine2
+  Spine3: b_spine3
+  Neck: b_neck0
+  Head: b_head
+  HeadEnd: b_head_null
+  LeftShoulder: b_l_shoulder
+  LeftArm: b_l_arm
+  LeftForeArm: b_l_forearm
+  LeftHand: b_l_wrist
+  LeftHandThumb1: b_l_thumb0
+  LeftHandThumb2: b_l_thumb1
+  LeftHandThumb3: b_l_thumb2
+  LeftHandIndex1: b_l_index1
+  LeftHandIndex2: b_l_index2
+  LeftHandIndex3: b_l_index3
+  LeftHandMiddle1: b_l_middle1
+  LeftHandMiddle2: b_l_middle2
+  LeftHandMiddle3: b_l_middle3
+  LeftHandRing1: b_l_ring1
+  LeftHandRing2: b_l_ring2
+  LeftHandRing3: b_l_ring3
+  LeftHandPinky1: b_l_pinky1
+  LeftHandPinky2: b_l_pinky2
+  LeftHandPinky3: b_l_pinky3
+  LeftHandThumb4: b_l_thumb3
+  LeftUpLeg: b_l_upleg
+  LeftLeg: b_l_leg
+  LeftFoot: b_l_foot
+  RightShoulder: b_r_shoulder
+  RightArm: b_r_arm
+  RightForeArm: b_r_forearm
+  RightHand: b_r_wrist
+  RightHandThumb1: b_r_thumb0
+  RightHandThumb2: b_r_thumb1
+  RightHandThumb3: b_r_thumb2
+  RightHandIndex1: b_r_index1
+  RightHandIndex2: b_r_index2
+  RightHandIndex3: b_r_index3
+  RightHandMiddle1: b_r_middle1
+  RightHandMiddle2: b_r_middle2
+  RightHandMiddle3: b_r_middle3
+  RightHandRing1: b_r_ring1
+  RightHandRing2: b_r_ring2
+  RightHandRing3: b_r_ring3
+  RightHandPinky1: b_r_pinky1
+  RightHandPinky2: b_r_pinky2
+  RightHandPinky3: b_r_pinky3
+  RightHandThumb4: b_r_thumb3
+  RightUpLeg: b_r_upleg
+  RightLeg: b_r_leg
+  RightFoot: b_r_foot

@@ -1,0 +1,36 @@
+"""`python -m gesture.export motion=x.bvh [output=x.glb]`: a BVH motion as glTF 2.0 binary, in metres
+with +Y up (the scale it applied is printed and stored in the file); docs/character.md.
+
+The settings are those of conf/export.yaml.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from gesture.character.gltf import GltfSettings, metres_per_unit, motion_to_glb
+from gesture.character.outputs import read_motion
+from gesture.cli import command
+from gesture.files import atomic_write_bytes
+
+
+def export(cfg: DictConfig) -> Path:
+    """Write `cfg.motion` as a .glb file; returns its path."""
+    motion = read_motion(cfg.motion)
+    settings = GltfSettings(**cfg.gltf)
+    output = Path(cfg.output) if cfg.output else Path(cfg.motion).with_suffix(".glb")
+    atomic_write_bytes(output, motion_to_glb(motion, settings))
+    print(
+        f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps, {motion.skeleton.num_joints} "
+        f"joints, metres = file units x {metres_per_unit(motion.skeleton, settings):g}, +Y up"
+    )
+    return output
+
+
+main = command("export")(export)
+
+
+if __name__ == "__main__":
+    main()
