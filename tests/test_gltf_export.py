@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -180,3 +181,21 @@ def test_an_output_folder_that_is_a_file_is_one_line(generated, run_main, tmp_pa
     assert stopped.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and str(a_file) in lines[0] and "a file is in the way" in lines[0], lines
+
+
+def test_the_scale_is_detected_or_set(generated, run_main, tmp_path) -> None:
+    """A figure in metres is exported as it is, one in cm at 0.01; `gltf.metres_per_unit` sets it."""
+    motion, _ = generated
+    sites = tuple(replace(site, offset=site.offset * METRES_PER_CM) for site in motion.skeleton.end_sites)
+    skeleton = replace(motion.skeleton, offsets=motion.skeleton.offsets * METRES_PER_CM, end_sites=sites)
+    positions = [c for j in range(skeleton.num_joints) for c in skeleton.position_columns(j)[0]]
+    values = motion.values.copy()
+    values[:, positions] *= METRES_PER_CM
+    in_metres = tmp_path / "metres.bvh"
+    write_bvh(Motion(skeleton, motion.frame_time, values), in_metres)
+    for settings, scale in (([], 1.0), (["gltf.metres_per_unit=0.5"], 0.5)):
+        run_main(export_main, f"motion={in_metres}", f"output={tmp_path / 'metres.glb'}", *settings)
+        gltf, found = gltf_positions(tmp_path / "metres.glb", BLENDER_FRAME)
+        assert gltf.asset.extras["metres_per_unit"] == scale
+        ours = joint_positions(motion)[BLENDER_FRAME] * METRES_PER_CM * scale
+        assert np.abs(found - ours).max() < POSITION_TOLERANCE_M

@@ -147,7 +147,12 @@ def test_onto_the_zeggs_skeleton(run_main, generated, zeggs, shared_data, tmp_pa
     source = read_bvh(generated)
     result = retarget(run_main, generated, shared_data / ZEGGS_SAMPLE, tmp_path / "on_zeggs.bvh")
     assert result.skeleton.names == zeggs.names and result.num_frames == source.num_frames
-    assert_follows(source, result, preset("genea_to_zeggs"), "Left", "Right")
+    joint_map = preset("genea_to_zeggs")
+    assert_follows(source, result, joint_map, "Left", "Right")
+    unmapped = [j for j, name in enumerate(zeggs.names) if name not in joint_map]
+    assert unmapped and not np.any(
+        result.values[:, [c for j in unmapped for c in zeggs.rotation_columns(j)[0]]]
+    )
     # The demo's hips do not move (test_onto_mixamo_names_in_metres moves them): the root stays at rest.
     assert np.allclose(result.values[:, :3], zeggs.offsets[0], atol=1e-5)
 
