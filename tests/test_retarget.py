@@ -198,6 +198,15 @@ def test_onto_an_a_pose_with_palms_forward_and_other_channel_orders(
     assert_follows(read_bvh(generated), result, preset("genea_to_zeggs"), "Left", "Right")
 
 
+def test_onto_a_skeleton_facing_another_way(run_main, generated, zeggs, tmp_path) -> None:
+    """Every OFFSET turned 90 degrees about Y (the figure faces +X, its arms lie along Z): the result
+    follows the source's world directions, so it turns to face where the source faces."""
+    turned = replace(zeggs, offsets=Rotation.from_rotvec([0, np.pi / 2, 0]).apply(zeggs.offsets))
+    target = skeleton_file(turned, tmp_path / "turned.bvh")
+    result = retarget(run_main, generated, target, tmp_path / "on_turned.bvh")
+    assert_follows(read_bvh(generated), result, preset("genea_to_zeggs"), "Left", "Right")
+
+
 def test_onto_mixamo_names_in_metres(run_main, generated, zeggs, tmp_path) -> None:
     """A Mixamo-named rig (`mixamorig:` names) in metres: `map=auto` picks the Mixamo preset, and
     the root translation is scaled by the hip heights, which turns cm into m."""
