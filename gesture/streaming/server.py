@@ -20,6 +20,7 @@ from gesture.streaming.protocol import INTERNAL_ERROR, TRY_LATER, excerpt
 from gesture.streaming.scheduler import StreamScheduler
 from gesture.streaming.settings import ServeSettings
 from gesture.streaming.ticks import Ticks
+from gesture.web.live_route import live_page_response
 
 log = logging.getLogger(__name__)
 LIBRARY_LOG = log.getChild("websockets")
@@ -81,9 +82,12 @@ class StreamingServer:
         )
 
     def check_origin(self, connection: ServerConnection, request: Request) -> Response | None:
-        """The opening handshake's Origin check: HTTP 403 (and a log line, within the rate) for an
+        """A plain GET of the live page's files gets them (`live_page_response`). The opening handshake's Origin check: HTTP 403 (and a log line, within the rate) for an
         Origin that `allowed_origins` does not hold, or more than one Origin header; a bug: HTTP 500
         and its traceback, within the rate (`_log_bug`), not the library's per request."""
+        page = live_page_response(connection, request)  # the live page's files (gesture.web), plain GETs
+        if page is not None:
+            return page
         host, port = connection.remote_address[:2]
         try:
             origins = request.headers.get_all("Origin")

@@ -1,0 +1,21 @@
+# Root config of `python -m gesture.view`: a local page that plays BVH motion with its speech.
+#   python -m gesture.view input=PATH [open=true] [port=0]
+# input: a .bvh file, a folder of them, or a list input=[a.bvh,b_folder]; each BVH's speech is NAME.wav
+# beside it or in a sibling wav/ folder (none: the figure plays silent, with a note on the page).
+defaults:
+  - _self_
+  - paths: default
+  - hydra: default
+
+task_name: view
+experiment_name: default
+input: ???
+# Loopback only: the page serves the files named in input to whoever reaches the port.
+host: 127.0.0.1
+# 0: any free port (the printed URL says which).
+port: 0
+# Open the page in the default browser too.
+open: false
+# The page draws at most this many figures.
+max_figures: 4
+debug: false

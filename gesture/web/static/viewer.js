@@ -1,0 +1,141 @@
+// The viewer page: the figures of /figures.json, their joint positions (/positions/K, float32,
+// computed by the server's forward kinematics) drawn frame by frame, the frame chosen by the
+// speech's clock (the audio element's currentTime), or by a silent clock where no figure has speech.
+// `window.viewer` holds the page's state for tests and benchmarks (docs/viewer.md).
+"use strict";
+
+const SPACING = 1.5; // side by side: figures this many of the widest figure's widths apart
+const FRAME_EPSILON = 1e-6; // frame = floor(t * fps + FRAME_EPSILON): t = 10 s at 30 fps is frame 300
+const BOUNDS_STRIDE = 10; // the camera frames every this-many-th frame of each motion
+const LABEL_GAP = 8; // CSS pixels between a figure's floor point and its label
+
+class SilentClock {
+  // A clock of the page's own where there is no speech: the same calls as an audio element's.
+  constructor(duration) { Object.assign(this, { duration, offset: 0, started: null, playbackRate: 1 }); }
+  get currentTime() {
+    const t = this.started === null ? this.offset : this.offset + ((performance.now() - this.started) / 1000) * this.playbackRate;
+    return Math.min(t, this.duration);
+  }
+  set currentTime(t) { this.offset = t; if (this.started !== null) this.started = performance.now(); }
+  get paused() { return this.started === null || this.currentTime >= this.duration; }
+  play() { if (this.currentTime >= this.duration) this.offset = 0; this.started = performance.now(); return Promise.resolve(); }
+  pause() { this.offset = this.currentTime; this.started = null; }
+  setRate(rate) { this.offset = this.currentTime; if (this.started !== null) this.started = performance.now(); this.playbackRate = rate; }
+}
+
+const $ = (id) => document.getElementById(id);
+
+function note(text, kind = "note") {
+  const line = document.createElement("div");
+  line.className = kind;
+  line.textContent = text;
+  $("notes").appendChild(line);
+}
+
+async function fetchOrSay(url, what) {
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`${what}: HTTP ${response.status}`);
+  return response;
+}
+
+function layout(figures, overlay) {
+  // Each figure's offset [x, 0, z]: its root's mean floor position moved to its slot.
+  const widths = figures.map((f) => { const [min, max] = Gesture.boundsOf([f.positions]); return max[0] - min[0]; });
+  const spacing = SPACING * Math.max(...widths, 1);
+  return figures.map((f, i) => {
+    let cx = 0, cz = 0;
+    const joints = f.parents.length;
+    for (let k = 0; k < f.frames; k++) { cx += f.positions[k * joints * 3]; cz += f.positions[k * joints * 3 + 2]; }
+    const slot = overlay ? 0 : (i - (figures.length - 1) / 2) * spacing;
+    return [slot - cx / f.frames, 0, -cz / f.frames];
+  });
+}
+
+function framePoints(figure, frame, offset) {
+  const joints = figure.parents.length, start = frame * joints * 3, points = new Array(joints * 3);
+  for (let i = 0; i < joints * 3; i++) points[i] = figure.positions[start + i] + offset[i % 3];
+  return points;
+}
+
+async function main() {
+  const scene = new Gesture.Scene($("scene"));
+  const viewer = (window.viewer = { ready: false, drawn: 0, firstFrameMs: null, error: null });
+  $("renderer").textContent = scene.painter.name;
+  const { figures } = await (await fetchOrSay("/figures.json", "the figures")).json();
+  for (const [i, figure] of figures.entries()) {
+    figure.positions = new Float32Array(await (await fetchOrSay(`/positions/${i}`, figure.label)).arrayBuffer());
+    figure.color = Gesture.COLORS[i % Gesture.COLORS.length];
+  }
+  const duration = Math.max(...figures.map((f) => f.frames / f.fps));
+  const voiced = figures.findIndex((f) => f.audio);
+  let clock;
+  if (voiced >= 0) {
+    clock = new Audio(URL.createObjectURL(await (await fetchOrSay(`/audio/${voiced}`, "the speech")).blob()));
+    clock.setRate = (rate) => { clock.playbackRate = rate; };
+    await new Promise((done) => { clock.addEventListener("loadedmetadata", done, { once: true }); });
+  } else {
+    clock = new SilentClock(duration);
+  }
+  for (const figure of figures) {
+    if (!figure.audio) note(`${figure.folder}/${figure.label}: no speech beside it or in a sibling wav/ folder; it plays silent`);
+  }
+  if (voiced >= 0 && figures.some((f) => f.audio) && figures.filter((f) => f.audio).length > 1) {
+    note(`the clock and the sound are ${figures[voiced].folder}/${figures[voiced].label}'s speech`);
+  }
+  const hidden = new URLSearchParams(location.search).get("figures") === "none";
+  let offsets = layout(figures, false);
+  const frame = () => {
+    const sampled = figures.map((f, i) => {
+      const points = [];
+      for (let k = 0; k < f.frames; k += BOUNDS_STRIDE) points.push(...framePoints(f, k, offsets[i]));
+      return points;
+    });
+    scene.setBounds(...Gesture.boundsOf(sampled));
+  };
+  frame();
+  $("scrub").max = duration;
+  $("scrub").step = 1 / Math.max(...figures.map((f) => f.fps));
+  $("play").onclick = () => (clock.paused ? clock.play() : clock.pause());
+  $("scrub").oninput = () => { clock.currentTime = Number($("scrub").value); };
+  $("speed").onchange = () => clock.setRate(Number($("speed").value));
+  $("overlay").onchange = () => { offsets = layout(figures, $("overlay").checked); frame(); };
+  $("reset").onclick = () => scene.reset();
+  window.addEventListener("keydown", (e) => { if (e.key === "r") scene.reset(); if (e.key === " ") $("play").onclick(); });
+  const labels = figures.map((f) => {
+    const label = document.createElement("div");
+    label.className = "label";
+    label.textContent = `${f.folder}/${f.label}`;
+    label.style.color = `rgb(${f.color.map((c) => Math.round(c * 255)).join(",")})`;
+    $("labels").appendChild(label);
+    return label;
+  });
+  Object.assign(viewer, {
+    play: () => clock.play(), pause: () => clock.pause(), seek: (t) => { clock.currentTime = t; },
+    setSpeed: (rate) => clock.setRate(rate), figures, duration, scene,
+  });
+  const draw = () => {
+    const t = clock.currentTime;
+    const shown = figures.map((f) => Math.max(0, Math.min(f.frames - 1, Math.floor(t * f.fps + FRAME_EPSILON))));
+    scene.draw(hidden ? [] : figures.map((f, i) => ({ points: framePoints(f, shown[i], offsets[i]), parents: f.parents, color: f.color })));
+    figures.forEach((f, i) => {
+      const pixel = scene.project([offsets[i][0] + f.positions[shown[i] * f.parents.length * 3], 0, offsets[i][2] + f.positions[shown[i] * f.parents.length * 3 + 2]]);
+      if (pixel) Object.assign(labels[i].style, { left: `${pixel[0]}px`, top: `${pixel[1] + LABEL_GAP}px` });
+    });
+    Object.assign(viewer, { time: t, frames: shown, frame: shown[0], offsets, playing: !clock.paused });
+    viewer.drawn += 1;
+    if (viewer.firstFrameMs === null) viewer.firstFrameMs = performance.now();
+    if (document.activeElement !== $("scrub")) $("scrub").value = t;
+    $("play").textContent = clock.paused ? "Play" : "Pause";
+    $("clock").textContent = `${t.toFixed(2)} s, frame ${shown[0]}`;
+    viewer.ready = true;
+    requestAnimationFrame(draw);
+  };
+  viewer.state = () => ({ ...scene.state(), time: viewer.time, frame: viewer.frame, frames: viewer.frames,
+    offsets: viewer.offsets, drawn: viewer.drawn, firstFrameMs: viewer.firstFrameMs, playing: viewer.playing, ready: viewer.ready });
+  requestAnimationFrame(draw);
+}
+
+main().catch((error) => {
+  window.viewer = Object.assign(window.viewer || {}, { error: String(error) });
+  note(`cannot show the motion: ${error.message} (is gesture.view still running?)`, "error");
+});

@@ -1,0 +1,90 @@
+"""The viewer's local HTTP server: one page, its scripts, and each figure's joint positions and
+speech (docs/viewer.md). The standard library's threading HTTP server, on loopback."""
+
+from __future__ import annotations
+
+import errno
+import json
+import logging
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+from gesture.errors import InputError
+from gesture.web.library import Figure
+from gesture.web.pages import VIEWER_PAGE, page_file
+
+log = logging.getLogger(__name__)
+
+
+class ViewerServer(ThreadingHTTPServer):
+    """Serves `figures` on `host:port` (port 0: any free port; `url` says which): `/` the page,
+    `/static/NAME` its files, `/figures.json` the figures' descriptions, `/positions/K` figure K's
+    positions as little-endian float32 `(frames, joints, 3)`, `/audio/K` its speech file.
+    InputError (one line) when the port is in use or cannot be bound."""
+
+    daemon_threads = True
+
+    def __init__(self, figures: list[Figure], host: str, port: int) -> None:
+        self.figures = figures
+        try:
+            super().__init__((host, port), ViewerHandler)
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                raise InputError(
+                    f"{host}:{port}: the port is in use (give another, port=0 picks a free one)"
+                ) from None
+            raise InputError(f"{host}:{port}: cannot listen: {error.strerror}") from None
+
+    @property
+    def url(self) -> str:
+        host, port = self.server_address[:2]
+        return f"http://{host}:{port}/"
+
+    def start(self) -> threading.Thread:
+        """Serve on a daemon thread until `shutdown()`; the thread."""
+        thread = threading.Thread(target=self.serve_forever, name="gesture-view", daemon=True)
+        thread.start()
+        return thread
+
+
+class ViewerHandler(BaseHTTPRequestHandler):
+    """GET requests of the viewer page; 404 for anything else it does not know."""
+
+    server: ViewerServer
+
+    def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
+        route = self.path.split("?", 1)[0]
+        figures = self.server.figures
+        if route == "/figures.json":
+            body = json.dumps({"figures": [figure.summary() for figure in figures]}).encode()
+            self._send(body, "application/json")
+        elif (index := _index(route, "/positions/", len(figures))) is not None:
+            self._send(figures[index].positions.astype("<f4").tobytes(), "application/octet-stream")
+        elif (index := _index(route, "/audio/", len(figures))) is not None and figures[index].audio:
+            self._send(figures[index].audio.read_bytes(), "audio/wav")
+        else:
+            found = page_file(VIEWER_PAGE if route == "/" else route.removeprefix("/static/"))
+            if found is None or not (route == "/" or route.startswith("/static/")):
+                self.send_error(HTTPStatus.NOT_FOUND)
+            else:
+                self._send(*found)
+
+    def _send(self, body: bytes, content_type: str) -> None:
+        self.send_response(HTTPStatus.OK)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, format: str, *args) -> None:  # noqa: A002 (the standard library's name)
+        log.debug("%s " + format, self.address_string(), *args)
+
+
+def _index(route: str, prefix: str, count: int) -> int | None:
+    """K of `PREFIXK` when it is a figure's index below `count`; else None."""
+    tail = route.removeprefix(prefix)
+    if route == tail or not tail.isdigit() or int(tail) >= count:
+        return None
+    return int(tail)
