@@ -21,7 +21,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("gesture.checkpoint",),
     ("gesture.generator", "gesture.generation_files"),
     ("gesture.training",),
-    ("gesture.evaluation", "gesture.render", "gesture.streaming"),
+    ("gesture.evaluation", "gesture.render", "gesture.streaming", "gesture.web"),
     (
         "gesture.__init__",
         "gesture.train",
@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.data.demo",
         "gesture.synthetic.__main__",
         "gesture.hydra_callbacks",
+        "gesture.view",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.

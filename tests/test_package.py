@@ -81,7 +81,8 @@ def test_the_wheel_carries_every_module_and_config_and_runs_from_another_folder(
         for path in (REPO / "gesture").rglob("*.py")
     }
     configs = {f"gesture/conf/{path.relative_to(CONF_DIR).as_posix()}" for path in CONF_DIR.rglob("*.yaml")}
-    assert packaged == modules | configs
+    pages = {f"gesture/web/static/{path.name}" for path in (REPO / "gesture" / "web" / "static").iterdir()}
+    assert packaged == modules | configs | pages
 
     python, site_packages = fresh_venv_with(wheel, tmp_path / "venv")
     elsewhere = tmp_path / "elsewhere"

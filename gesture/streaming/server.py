@@ -82,9 +82,10 @@ class StreamingServer:
         )
 
     def check_origin(self, connection: ServerConnection, request: Request) -> Response | None:
-        """A plain GET of the live page's files gets them (`live_page_response`). The opening handshake's Origin check: HTTP 403 (and a log line, within the rate) for an
-        Origin that `allowed_origins` does not hold, or more than one Origin header; a bug: HTTP 500
-        and its traceback, within the rate (`_log_bug`), not the library's per request."""
+        """A plain GET of the live page's files gets them (`live_page_response`). Else the opening
+        handshake's Origin check: HTTP 403 (and a log line, within the rate) for an Origin that
+        `allowed_origins` does not hold, or more than one Origin header; a bug: HTTP 500 and its
+        traceback, within the rate (`_log_bug`), not the library's per request."""
         page = live_page_response(connection, request)  # the live page's files (gesture.web), plain GETs
         if page is not None:
             return page

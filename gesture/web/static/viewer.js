@@ -111,7 +111,7 @@ async function main() {
   });
   Object.assign(viewer, {
     play: () => clock.play(), pause: () => clock.pause(), seek: (t) => { clock.currentTime = t; },
-    setSpeed: (rate) => clock.setRate(rate), figures, duration, scene,
+    setSpeed: (rate) => clock.setRate(rate), figures, duration, scene, clock,
   });
   const draw = () => {
     const t = clock.currentTime;

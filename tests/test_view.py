@@ -1,0 +1,112 @@
+"""`python -m gesture.view`: which files it shows, what its server sends the page, its bad input
+(tests/test_view_browser.py opens the page in a real browser)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import urllib.request
+
+import numpy as np
+import pytest
+
+from gesture.errors import InputError
+from gesture.motion import joint_positions, read_bvh, write_bvh
+from gesture.view import main
+from gesture.web.library import bvh_files, load_figures, speech_beside
+from gesture.web.pages import page_file
+from gesture.web.viewer_server import ViewerServer
+from tests.rest_motion import rest_pose
+
+
+@pytest.fixture
+def takes(tmp_path):
+    """A GENEA-like folder pair: bvh/a.bvh with wav/a.wav, and b.bvh with b.wav beside it."""
+    (tmp_path / "bvh").mkdir()
+    (tmp_path / "wav").mkdir()
+    write_bvh(rest_pose(12), tmp_path / "bvh" / "a.bvh")
+    write_bvh(rest_pose(9), tmp_path / "b.bvh")
+    for wav in (tmp_path / "wav" / "a.wav", tmp_path / "b.wav"):
+        wav.write_bytes(b"RIFF-not-checked")
+    return tmp_path
+
+
+def test_inputs_are_files_folders_and_lists_in_order(takes):
+    assert bvh_files([str(takes / "b.bvh"), str(takes / "bvh")], 4) == [
+        takes / "b.bvh",
+        takes / "bvh" / "a.bvh",
+    ]
+    assert speech_beside(takes / "bvh" / "a.bvh") == takes / "wav" / "a.wav"
+    assert speech_beside(takes / "b.bvh") == takes / "b.wav"
+    (takes / "b.wav").unlink()
+    assert speech_beside(takes / "b.bvh") is None
+
+
+@pytest.mark.parametrize(
+    ("given", "message"),
+    [("wav", "no .bvh files in this folder"), ("wav/a.wav", "not a .bvh file"), ("gone", "no such file")],
+)
+def test_bad_inputs_are_one_line_naming_the_path(takes, given, message):
+    with pytest.raises(InputError, match=message):
+        bvh_files([str(takes / given)], 4)
+
+
+def test_more_figures_than_the_page_shows_is_refused(takes):
+    with pytest.raises(InputError, match="at most 1"):
+        bvh_files([str(takes / "b.bvh"), str(takes / "bvh")], 1)
+
+
+def test_the_server_sends_our_kinematics_positions_and_the_speech(takes):
+    (takes / "b.wav").unlink()
+    figures = load_figures([str(takes / "bvh"), str(takes / "b.bvh")], 4)
+    server = ViewerServer(figures, "127.0.0.1", 0)
+    server.start()
+    try:
+        described = json.load(urllib.request.urlopen(server.url + "figures.json"))["figures"]
+        assert [(f["label"], f["folder"], f["audio"], f["frames"]) for f in described] == [
+            ("a.bvh", "bvh", True, 12), ("b.bvh", takes.name, False, 9)
+        ]  # fmt: skip
+        sent = np.frombuffer(urllib.request.urlopen(server.url + "positions/0").read(), "<f4")
+        expected = joint_positions(read_bvh(takes / "bvh" / "a.bvh")).astype(np.float32)
+        np.testing.assert_array_equal(sent.reshape(expected.shape), expected)
+        assert described[0]["parents"] == list(read_bvh(takes / "bvh" / "a.bvh").skeleton.parents)
+        assert urllib.request.urlopen(server.url + "audio/0").read() == b"RIFF-not-checked"
+        assert urllib.request.urlopen(server.url).read() == page_file("viewer.html")[0]
+        for missing in ("audio/1", "positions/2", "static/../library.py", "static/nothing.js"):
+            with pytest.raises(urllib.error.HTTPError, match="404"):
+                urllib.request.urlopen(server.url + missing)
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_command_line_bad_input_is_one_line_and_exit_2(takes, run_main, capsys):
+    with pytest.raises(SystemExit) as exited:
+        run_main(main, f"input={takes / 'wav'}")
+    assert exited.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"error: {takes / 'wav'}: no .bvh files in this folder  (debug=true shows the traceback)"
+    ]
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(takes, run_main, capsys):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(SystemExit) as exited:
+            run_main(main, f"input={takes / 'b.bvh'}", f"port={port}")
+    assert exited.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: 127.0.0.1:{port}: the port is in use")
+
+
+def test_a_bvh_without_frames_is_refused(takes):
+    empty = takes / "empty.bvh"
+    shutil.copy(takes / "b.bvh", empty)
+    text = empty.read_text()
+    head = text[: text.index("Frames:")]
+    empty.write_text(head + "Frames: 0\nFrame Time: 0.0333333\n")
+    with pytest.raises(InputError, match="empty.bvh"):
+        load_figures([str(empty)], 4)

@@ -1,0 +1,180 @@
+"""The viewer and the live page in a real headless Chromium (experiments/browser.py: the DevTools
+protocol, WebGL through SwiftShader): the figures are drawn where our forward kinematics puts them,
+the frame follows the speech's clock, and the live page streams a microphone to a real
+`gesture.serve` and draws what `gesture.stream` gives for the samples it sent (docs/viewer.md)."""
+
+from __future__ import annotations
+
+import base64
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+import soundfile
+
+from experiments.browser import AUTOPLAY, SOFTWARE_WEBGL, Browser, fake_microphone
+from experiments.serve_process import ServerProcess
+from gesture.generator import generate_motion
+from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
+from gesture.streaming import StreamingGenerator, load_streaming_model
+from gesture.web.library import load_figures
+from gesture.web.viewer_server import ViewerServer
+from tests.real_programs import require_program
+from tests.streaming_checkpoint import RATE, SECONDS, STREAMING, checkpoint_for, speech_like
+
+pytestmark = [require_program("chromium", "apt-get install chromium"), pytest.mark.real]
+
+LOAD_S = 30.0
+COLOURED = 40  # a pixel whose RGB spread is over this is a figure's: the floor and background are grey
+STREAM_TOLERANCE = 1e-5  # degrees: streamed against offline motion at 44.1 kHz (docs/streaming.md, Exactness)
+
+
+@pytest.fixture(scope="module")
+def demo_takes(demo_dataset, tmp_path_factory):
+    """The demo's natural motion of one validation recording (its speech in the sibling wav/) and
+    a tiny net's generated motion of the same speech (no speech beside it): their BVH paths."""
+    natural = sorted((demo_dataset / "val" / "bvh").glob("*.bvh"))[0]
+    speech = demo_dataset / "val" / "wav" / f"{natural.stem}.wav"
+    folder = tmp_path_factory.mktemp("generated")
+    checkpoint = checkpoint_for(folder, speech_like(SECONDS), *STREAMING)
+    generated = folder / "generated" / natural.name
+    generated.parent.mkdir()
+    write_bvh(generate_motion(checkpoint, speech), generated)
+    return natural, generated
+
+
+@pytest.fixture(scope="module")
+def viewer(demo_takes):
+    server = ViewerServer(load_figures([str(path) for path in demo_takes], 4), "127.0.0.1", 0)
+    server.start()
+    yield server
+    server.shutdown()
+    server.server_close()
+
+
+def open_viewer(browser: Browser, url: str) -> dict:
+    browser.open(url)
+    browser.wait_for("window.viewer && (window.viewer.ready || window.viewer.error)", LOAD_S)
+    assert browser.evaluate("window.viewer.error") is None
+    return browser.evaluate("viewer.state()")
+
+
+def projected(state: dict, points: np.ndarray) -> np.ndarray:
+    """`(n, 2)` integer viewport pixels (x, y) of world `points` `(n, 3)` through the page's camera."""
+    view = np.array(state["view"]).reshape(4, 4).T  # column-major, as WebGL holds it
+    projection = np.array(state["projection"]).reshape(4, 4).T
+    clip = (projection @ view @ np.c_[points, np.ones(len(points))].T).T
+    ndc = clip[:, :2] / clip[:, 3:]
+    canvas = state["canvas"]
+    x = canvas["left"] + (ndc[:, 0] + 1) / 2 * canvas["width"]
+    y = canvas["top"] + (1 - ndc[:, 1]) / 2 * canvas["height"]
+    return np.floor(np.c_[x, y]).astype(int)
+
+
+def coloured(pixels: np.ndarray) -> np.ndarray:
+    """Which of `(n, 3)` RGB pixels are a figure's colour (draw.js Gesture.COLORS), not the grey
+    background or floor grid (anti-aliased or not)."""
+    return pixels.max(axis=-1).astype(int) - pixels.min(axis=-1) > COLOURED
+
+
+def seek_and_hold(browser: Browser, seconds: float, frame: int) -> dict:
+    browser.evaluate(f"viewer.pause(); viewer.seek({seconds})")
+    browser.wait_for(f"viewer.frame === {frame} && viewer.drawn > 2", LOAD_S)
+    browser.evaluate("document.getElementById('labels').hidden = true")  # HTML text, not the scene
+    drawn = browser.evaluate("viewer.drawn")
+    browser.wait_for(f"viewer.drawn > {drawn + 1}", LOAD_S)  # a frame drawn without the labels
+    return browser.evaluate("viewer.state()")
+
+
+@pytest.mark.parametrize("renderer", ["webgl", "2d"])
+def test_figures_are_drawn_where_our_kinematics_puts_them(demo_takes, viewer, renderer):
+    query = "?renderer=2d" if renderer == "2d" else ""
+    frame = 60
+    with Browser(*SOFTWARE_WEBGL) as browser:
+        open_viewer(browser, viewer.url + query)
+        state = seek_and_hold(browser, frame / 30, frame)
+        assert state["renderer"] == "2d canvas" if renderer == "2d" else "SwiftShader" in state["renderer"]
+        joints = np.concatenate([
+            joint_positions(read_bvh(path))[shown] + offset
+            for path, shown, offset in zip(demo_takes, state["frames"], state["offsets"], strict=True)
+        ])  # fmt: skip
+        pixels = projected(state, joints)
+        drawn = browser.screenshot()[pixels[:, 1], pixels[:, 0]]
+        assert coloured(drawn).all()
+        # The same page and camera with the figures hidden: those pixels are floor or background.
+        open_viewer(browser, viewer.url + (query + "&" if query else "?") + "figures=none")
+        empty_state = seek_and_hold(browser, frame / 30, frame)
+        assert np.allclose(empty_state["view"], state["view"]) and empty_state["offsets"] == state["offsets"]
+        empty = browser.screenshot()[pixels[:, 1], pixels[:, 0]]
+        assert not coloured(empty).any()
+
+
+def generated_label(demo_takes) -> str:
+    """The generated take's folder and name as the page labels it."""
+    return f"{demo_takes[1].parent.name}/{demo_takes[1].name}"
+
+
+def test_the_frame_follows_the_speech_clock_and_silence_is_noted(demo_takes, viewer):
+    with Browser(*SOFTWARE_WEBGL, AUTOPLAY) as browser:
+        open_viewer(browser, viewer.url)
+        notes = browser.evaluate("document.getElementById('notes').textContent")
+        assert f"{generated_label(demo_takes)}: no speech" in notes and "plays silent" in notes
+        assert seek_and_hold(browser, 10, 300)["frames"] == [300, 300]
+        browser.evaluate("viewer.seek(0); viewer.play()")
+        browser.wait_for("viewer.playing && viewer.frame < 30", LOAD_S)  # drawn since the seek
+        samples, began = [], time.monotonic()
+        while time.monotonic() - began < 5:
+            samples.append(browser.evaluate("[viewer.clock.currentTime, viewer.frame]"))
+            time.sleep(0.1)
+    times = np.array([t for t, _ in samples])
+    assert times[-1] - times[0] > 4  # the speech played
+    for t, shown in samples:
+        assert abs(shown - math.floor(30 * t)) <= 1, (t, shown)
+
+
+def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tmp_path):
+    checkpoint = checkpoint_for(tmp_path, speech_like(SECONDS), *STREAMING)
+    microphone = tmp_path / "speech.wav"
+    soundfile.write(microphone, speech_like(6.0, seed=1), RATE, subtype="PCM_16")
+    with (
+        ServerProcess(checkpoint, tmp_path, "capacity_probe_s=0", "token=secret") as server,
+        Browser(*SOFTWARE_WEBGL, AUTOPLAY, *fake_microphone(microphone)) as browser,
+    ):
+        page = server.url.replace("ws://", "http://") + "/?autostart=1"
+        browser.open(page + "&token=wrong")
+        browser.wait_for("window.live && live.state === 'failed'", LOAD_S)
+        assert "token" in browser.evaluate("document.getElementById('status').textContent")
+        browser.open(page + "&token=secret")
+        browser.wait_for("window.live && live.frames.length >= 60", LOAD_S)
+        browser.evaluate("live.stop()")
+        browser.wait_for("live.state === 'ended'", LOAD_S)
+        sent = np.frombuffer(base64.b64decode(browser.evaluate("live.sentBase64()")), "<f4")
+        rate = browser.evaluate("live.sampleRate")
+        received = np.array(browser.evaluate("live.frames"))
+        drawn = np.array(browser.evaluate("live.frames.map((_, k) => live.positionsOf(k))"))
+        latency = browser.evaluate("document.getElementById('latency').textContent")
+    model = load_streaming_model(checkpoint)
+    stream = StreamingGenerator(model, rate)
+    values = np.concatenate([stream.push(sent), stream.finish()])
+    np.testing.assert_allclose(received, values, atol=STREAM_TOLERANCE, rtol=0)
+    motion = Motion(skeleton=model.template.skeleton, frame_time=1 / model.fps, values=values)
+    positions = joint_positions(motion).reshape(len(values), -1)
+    np.testing.assert_allclose(
+        drawn, positions, atol=STREAM_TOLERANCE * math.pi / 180 * np.abs(positions).max() * 10
+    )
+    assert re.search(r"latency speech to drawn frame: \d+ ms median", latency), latency
+
+
+def test_live_page_says_when_the_server_stops(tmp_path):
+    checkpoint = checkpoint_for(tmp_path, speech_like(SECONDS), *STREAMING)
+    microphone = tmp_path / "speech.wav"
+    soundfile.write(microphone, speech_like(6.0, seed=1), RATE, subtype="PCM_16")
+    with Browser(*SOFTWARE_WEBGL, AUTOPLAY, *fake_microphone(microphone)) as browser:
+        with ServerProcess(checkpoint, tmp_path, "capacity_probe_s=0") as server:
+            browser.open(server.url.replace("ws://", "http://") + "/?autostart=1")
+            browser.wait_for("window.live && live.frames.length > 0", LOAD_S)
+        browser.wait_for("live.state === 'failed'", LOAD_S)
+        status = browser.evaluate("document.getElementById('status').textContent")
+    assert "closed before the stream's end: 1001" in status and "stopping" in status
