@@ -2,8 +2,9 @@
 
 Composes `conf/serve.yaml`, loads a streaming checkpoint once and serves it to any number of clients
 (`gesture.streaming.server`), after a log line of how many streams this machine steps in real time
-(`gesture.streaming.capacity`), until SIGTERM or SIGINT (Ctrl-C), which close every connection (1001).
-docs/streaming.md describes the protocol, its limits and the access policy.
+(`gesture.streaming.capacity`), and the live page at its root (docs/viewer.md), until SIGTERM or
+SIGINT (Ctrl-C), which close every connection (1001). docs/streaming.md describes the protocol,
+its limits and the access policy.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ async def serve_until_stopped(cfg: DictConfig) -> None:
             "serving %s on %s://%s:%d (algorithmic latency %.3f s at %d Hz, more at other rates)",
             cfg.checkpoint, server.scheme, cfg.host, port, model.algorithmic_latency_s, model.sample_rate,
         )  # fmt: skip
+        log.info("live page (microphone to motion): %s://%s:%d/", server.page_scheme, cfg.host, port)
         received = await stopped
         await server.shut_down(listening, f"the server is stopping ({signal.Signals(received).name})")
 

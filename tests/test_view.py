@@ -15,6 +15,7 @@ from gesture.errors import InputError
 from gesture.motion import joint_positions, read_bvh, write_bvh
 from gesture.view import main
 from gesture.web.library import bvh_files, load_figures, speech_beside
+from gesture.web.live_route import live_page_response
 from gesture.web.pages import page_file
 from gesture.web.viewer_server import ViewerServer
 from tests.rest_motion import rest_pose
@@ -110,3 +111,24 @@ def test_a_bvh_without_frames_is_refused(takes):
     empty.write_text(head + "Frames: 0\nFrame Time: 0.0333333\n")
     with pytest.raises(InputError, match="empty.bvh"):
         load_figures([str(empty)], 4)
+
+
+class _Connection:
+    """The one call `live_page_response` makes of a server connection (for a missing file)."""
+
+    def respond(self, status, text):
+        return (status, text)
+
+
+def test_the_streaming_port_serves_the_live_page_to_plain_gets_only():
+    from websockets.datastructures import Headers
+    from websockets.http11 import Request
+
+    page = live_page_response(_Connection(), Request("/?token=x", Headers()))
+    assert (page.status_code, page.body) == (200, page_file("live.html")[0])
+    script = live_page_response(_Connection(), Request("/static/live.js", Headers()))
+    assert script.headers["Content-Type"].startswith("text/javascript") and b"WebSocket" in script.body
+    assert live_page_response(_Connection(), Request("/static/none.js", Headers()))[0] == 404
+    assert live_page_response(_Connection(), Request("/stream", Headers())) is None
+    upgrade = Headers([("Upgrade", "websocket"), ("Connection", "Upgrade")])
+    assert live_page_response(_Connection(), Request("/", upgrade)) is None

@@ -59,6 +59,11 @@ class StreamingServer:
     def scheme(self) -> str:
         return "wss" if self.tls else "ws"
 
+    @property
+    def page_scheme(self) -> str:
+        """The live page's URL scheme (`gesture.web.live_route`): https with TLS, else http."""
+        return "https" if self.tls else "http"
+
     async def start(self, host: str, port: int) -> Server:
         """Listen on `host:port` (port 0: any free port; `Server.sockets` says which); a warning when
         `host` serves beyond loopback without a token."""

@@ -59,7 +59,7 @@ function framePoints(figure, frame, offset) {
 
 async function main() {
   const scene = new Gesture.Scene($("scene"));
-  const viewer = (window.viewer = { ready: false, drawn: 0, firstFrameMs: null, error: null });
+  const viewer = (window.viewer = { ready: false, drawn: 0, drawMs: 0, firstFrameMs: null, error: null });
   $("renderer").textContent = scene.painter.name;
   const { figures } = await (await fetchOrSay("/figures.json", "the figures")).json();
   for (const [i, figure] of figures.entries()) {
@@ -114,6 +114,7 @@ async function main() {
     setSpeed: (rate) => clock.setRate(rate), figures, duration, scene, clock,
   });
   const draw = () => {
+    const began = performance.now();
     const t = clock.currentTime;
     const shown = figures.map((f) => Math.max(0, Math.min(f.frames - 1, Math.floor(t * f.fps + FRAME_EPSILON))));
     scene.draw(hidden ? [] : figures.map((f, i) => ({ points: framePoints(f, shown[i], offsets[i]), parents: f.parents, color: f.color })));
@@ -123,6 +124,7 @@ async function main() {
     });
     Object.assign(viewer, { time: t, frames: shown, frame: shown[0], offsets, playing: !clock.paused });
     viewer.drawn += 1;
+    viewer.drawMs += performance.now() - began;
     if (viewer.firstFrameMs === null) viewer.firstFrameMs = performance.now();
     if (document.activeElement !== $("scrub")) $("scrub").value = t;
     $("play").textContent = clock.paused ? "Play" : "Pause";
