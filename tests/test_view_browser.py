@@ -161,9 +161,9 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
     np.testing.assert_allclose(received, values, atol=STREAM_TOLERANCE, rtol=0)
     motion = Motion(skeleton=model.template.skeleton, frame_time=1 / model.fps, values=values)
     positions = joint_positions(motion).reshape(len(values), -1)
-    np.testing.assert_allclose(
-        drawn, positions, atol=STREAM_TOLERANCE * math.pi / 180 * np.abs(positions).max() * 10
-    )
+    # Each joint's rotation within the tolerance turns every joint below it by at most that angle.
+    reach = np.abs(positions).max() * motion.skeleton.num_joints
+    np.testing.assert_allclose(drawn, positions, atol=math.radians(STREAM_TOLERANCE) * reach, rtol=0)
     assert re.search(r"latency speech to drawn frame: \d+ ms median", latency), latency
 
 
