@@ -43,6 +43,7 @@ COMMAND_CONFIGS = {
     "gesture.synthetic": "synthetic",
     "gesture.serve": "serve",
     "gesture.stream": "stream",
+    "gesture.view": "view",
 }
 """Each command's root config under conf/: the `config_name` of its module's `@hydra.main`, or
 the config its `run_command(...)` composes."""

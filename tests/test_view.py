@@ -132,3 +132,10 @@ def test_the_streaming_port_serves_the_live_page_to_plain_gets_only():
     assert live_page_response(_Connection(), Request("/stream", Headers())) is None
     upgrade = Headers([("Upgrade", "websocket"), ("Connection", "Upgrade")])
     assert live_page_response(_Connection(), Request("/", upgrade)) is None
+
+
+def test_a_bvh_that_does_not_parse_is_one_line_naming_it(takes):
+    broken = takes / "broken.bvh"
+    broken.write_text("HIERARCHY\nROOT Hips\n{\n")
+    with pytest.raises(InputError, match="broken.bvh"):
+        load_figures([str(broken)], 4)
