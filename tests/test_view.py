@@ -18,6 +18,7 @@ from gesture.web.library import bvh_files, load_figures, speech_beside
 from gesture.web.live_route import live_page_response
 from gesture.web.pages import page_file
 from gesture.web.viewer_server import ViewerServer
+from tests.real_programs import require_program
 from tests.rest_motion import rest_pose
 
 
@@ -139,3 +140,24 @@ def test_a_bvh_that_does_not_parse_is_one_line_naming_it(takes):
     broken.write_text("HIERARCHY\nROOT Hips\n{\n")
     with pytest.raises(InputError, match="broken.bvh"):
         load_figures([str(broken)], 4)
+
+
+@require_program("chromium", "apt-get install chromium")
+def test_the_page_draws_in_headless_chromium_with_software_webgl(takes):
+    """The smoke test of `make test` (tests/test_view_browser.py holds the long ones), on a speech
+    file that is no audio: the page plays silent and says so."""
+    from experiments.browser import SOFTWARE_WEBGL, Browser
+
+    server = ViewerServer(load_figures([str(takes / "b.bvh")], 4), "127.0.0.1", 0)
+    server.start()
+    try:
+        with Browser(*SOFTWARE_WEBGL) as browser:
+            browser.open(server.url)
+            browser.wait_for("window.viewer && (viewer.ready || viewer.error)", 30)
+            state = browser.evaluate("viewer.state()")
+            notes = browser.evaluate("document.getElementById('notes').textContent")
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert "SwiftShader" in state["renderer"] and state["frames"] == [0]
+    assert f"{takes.name}/b.bvh: the browser cannot play its speech file; it plays silent" in notes

@@ -1,7 +1,8 @@
 """The viewer and the live page in a real headless Chromium (experiments/browser.py: the DevTools
 protocol, WebGL through SwiftShader): the figures are drawn where our forward kinematics puts them,
 the frame follows the speech's clock, and the live page streams a microphone to a real
-`gesture.serve` and draws what `gesture.stream` gives for the samples it sent (docs/viewer.md)."""
+`gesture.serve`, draws what `gesture.stream` gives for the samples it sent, and saves and replays
+the session (docs/viewer.md)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import soundfile
 from experiments.browser import AUTOPLAY, SOFTWARE_WEBGL, Browser, fake_microphone
 from experiments.serve_process import ServerProcess
 from gesture.generator import generate_motion
-from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
+from gesture.motion import Motion, joint_positions, parse_bvh, read_bvh, write_bvh
 from gesture.streaming import StreamingGenerator, load_streaming_model
 from gesture.web.library import load_figures
 from gesture.web.viewer_server import ViewerServer
@@ -155,6 +156,10 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
         received = np.array(browser.evaluate("live.frames"))
         drawn = np.array(browser.evaluate("live.frames.map((_, k) => live.positionsOf(k))"))
         latency = browser.evaluate("document.getElementById('latency').textContent")
+        saved = parse_bvh(browser.evaluate("fetch(document.getElementById('save').href).then(r => r.text())"))
+        browser.evaluate("document.getElementById('replay').click()")
+        browser.wait_for("live.shown < 10", LOAD_S)  # the replay starts from the first frame
+        browser.wait_for("live.shown >= 30", LOAD_S)  # and plays on with its speech's clock
     model = load_streaming_model(checkpoint)
     stream = StreamingGenerator(model, rate)
     values = np.concatenate([stream.push(sent), stream.finish()])
@@ -165,6 +170,7 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
     reach = np.abs(positions).max() * motion.skeleton.num_joints
     np.testing.assert_allclose(drawn, positions, atol=math.radians(STREAM_TOLERANCE) * reach, rtol=0)
     assert re.search(r"latency speech to drawn frame: \d+ ms median", latency), latency
+    np.testing.assert_array_equal(saved.values, received)  # the session saved as BVH, every digit
 
 
 def test_live_page_says_when_the_server_stops(tmp_path):

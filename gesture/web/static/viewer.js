@@ -68,18 +68,24 @@ async function main() {
   }
   const duration = Math.max(...figures.map((f) => f.frames / f.fps));
   const voiced = figures.findIndex((f) => f.audio);
-  let clock;
+  let clock = new SilentClock(duration);
   if (voiced >= 0) {
-    clock = new Audio(URL.createObjectURL(await (await fetchOrSay(`/audio/${voiced}`, "the speech")).blob()));
-    clock.setRate = (rate) => { clock.playbackRate = rate; };
-    await new Promise((done) => { clock.addEventListener("loadedmetadata", done, { once: true }); });
-  } else {
-    clock = new SilentClock(duration);
+    const audio = new Audio(URL.createObjectURL(await (await fetchOrSay(`/audio/${voiced}`, "the speech")).blob()));
+    const playable = await new Promise((done) => {
+      audio.addEventListener("loadedmetadata", () => done(true), { once: true });
+      audio.addEventListener("error", () => done(false), { once: true });
+    });
+    if (playable) {
+      clock = audio;
+      clock.setRate = (rate) => { clock.playbackRate = rate; };
+    } else {
+      note(`${figures[voiced].folder}/${figures[voiced].label}: the browser cannot play its speech file; it plays silent`);
+    }
   }
   for (const figure of figures) {
     if (!figure.audio) note(`${figure.folder}/${figure.label}: no speech beside it or in a sibling wav/ folder; it plays silent`);
   }
-  if (voiced >= 0 && figures.some((f) => f.audio) && figures.filter((f) => f.audio).length > 1) {
+  if (figures.filter((f) => f.audio).length > 1) {
     note(`the clock and the sound are ${figures[voiced].folder}/${figures[voiced].label}'s speech`);
   }
   const hidden = new URLSearchParams(location.search).get("figures") === "none";
