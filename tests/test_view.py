@@ -4,8 +4,13 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
+import signal
 import socket
+import subprocess
+import sys
 import urllib.request
 
 import numpy as np
@@ -161,3 +166,21 @@ def test_the_page_draws_in_headless_chromium_with_software_webgl(takes):
         server.server_close()
     assert "SwiftShader" in state["renderer"] and state["frames"] == [0]
     assert f"{takes.name}/b.bvh: the browser cannot play its speech file; it plays silent" in notes
+
+
+def test_the_command_prints_its_url_serves_it_and_stops_on_ctrl_c(takes):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "gesture.view", f"input={takes / 'bvh'}", f"hydra.run.dir={takes / 'run'}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )  # fmt: skip
+    try:
+        for line in process.stdout:
+            if found := re.search(r"viewer: (http://127\.0\.0\.1:\d+/)", line):
+                break
+        assert found, "no URL printed"
+        assert b"viewer.js" in urllib.request.urlopen(found[1]).read()
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=20) == 0
+    finally:
+        process.kill()
+        process.wait()

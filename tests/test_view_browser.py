@@ -112,6 +112,14 @@ def test_figures_are_drawn_where_our_kinematics_puts_them(demo_takes, viewer, re
         assert not coloured(empty).any()
 
 
+SHOWN_AT_REFRESH = (
+    "new Promise((done) => requestAnimationFrame(() => done([viewer.clock.currentTime, viewer.frame])))"
+)
+"""The audio element's clock and the frame drawn, read at a display refresh just after the page's
+own drawing (its callback was queued first): the frame on screen for that refresh and the clock
+then, without the wait of a page loaded by software rendering for its next refresh."""
+
+
 def generated_label(demo_takes) -> str:
     """The generated take's folder and name as the page labels it."""
     return f"{demo_takes[1].parent.name}/{demo_takes[1].name}"
@@ -127,7 +135,7 @@ def test_the_frame_follows_the_speech_clock_and_silence_is_noted(demo_takes, vie
         browser.wait_for("viewer.playing && viewer.frame < 30", LOAD_S)  # drawn since the seek
         samples, began = [], time.monotonic()
         while time.monotonic() - began < 5:
-            samples.append(browser.evaluate("[viewer.clock.currentTime, viewer.frame]"))
+            samples.append(browser.evaluate(SHOWN_AT_REFRESH))
             time.sleep(0.1)
     times = np.array([t for t, _ in samples])
     assert times[-1] - times[0] > 4  # the speech played

@@ -203,8 +203,7 @@ Gesture.Scene = class Scene {
   }
   project(p) {
     // CSS pixels from the canvas's top left of world point p (null behind the camera).
-    const pixel = projectWith(this.matrices().mvp, p, this.canvas.clientWidth, this.canvas.clientHeight);
-    return pixel;
+    return projectWith(this.matrices().mvp, p, this.canvas.clientWidth, this.canvas.clientHeight);
   }
   state() {
     const { view, projection } = this.matrices(), box = this.canvas.getBoundingClientRect();

@@ -106,7 +106,11 @@ async function main() {
   $("speed").onchange = () => clock.setRate(Number($("speed").value));
   $("overlay").onchange = () => { offsets = layout(figures, $("overlay").checked); frame(); };
   $("reset").onclick = () => scene.reset();
-  window.addEventListener("keydown", (e) => { if (e.key === "r") scene.reset(); if (e.key === " ") $("play").onclick(); });
+  window.addEventListener("keydown", (e) => {
+    if (e.target !== document.body) return; // a focused control handles its own keys
+    if (e.key === "r") scene.reset();
+    if (e.key === " ") { e.preventDefault(); $("play").onclick(); }
+  });
   const labels = figures.map((f) => {
     const label = document.createElement("div");
     label.className = "label";
