@@ -181,7 +181,7 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
     np.testing.assert_array_equal(saved.values, received)  # the session saved as BVH, every digit
 
 
-def test_live_page_says_when_the_server_stops(tmp_path):
+def test_live_page_says_when_the_server_stops_and_when_it_is_gone(tmp_path):
     checkpoint = checkpoint_for(tmp_path, speech_like(SECONDS), *STREAMING)
     microphone = tmp_path / "speech.wav"
     soundfile.write(microphone, speech_like(6.0, seed=1), RATE, subtype="PCM_16")
@@ -191,4 +191,9 @@ def test_live_page_says_when_the_server_stops(tmp_path):
             browser.wait_for("window.live && live.frames.length > 0", LOAD_S)
         browser.wait_for("live.state === 'failed'", LOAD_S)
         status = browser.evaluate("document.getElementById('status').textContent")
+        browser.evaluate("document.getElementById('start').click()")  # try again: no server now
+        assert browser.evaluate("live.state") != "failed"
+        browser.wait_for("live.state === 'failed'", LOAD_S)
+        retried = browser.evaluate("document.getElementById('status').textContent")
     assert "closed before the stream's end: 1001" in status and "stopping" in status
+    assert "cannot reach the streaming server" in retried

@@ -35,8 +35,9 @@ function captureTime(sample) {
 function fail(text) {
   live.error = text;
   live.state = "failed";
-  say(text, "error");
+  say(`${text}. Press "Start speaking" to try again.`, "error");
   finishCapture();
+  $("start").disabled = false;
 }
 
 let capture = null, socket = null, pending = [], pendingLength = 0, sentLength = 0;
@@ -85,12 +86,29 @@ function onMessage(event) {
 }
 
 async function start() {
+  // A new session: what the last one sent, received and measured is dropped.
+  Object.assign(live, { state: "starting", error: null, sent: [], captured: [], frames: [], arrivals: [], latencies: [],
+    hierarchy: null });
+  pending = []; pendingLength = 0; sentLength = 0;
   $("start").disabled = true;
+  $("replay").disabled = true;
+  $("save").hidden = true;
   say("asking for the microphone...");
-  const media = await navigator.mediaDevices.getUserMedia({ audio: { echoCancellation: false, noiseSuppression: false,
-    autoGainControl: false, channelCount: 1 } });
+  let media;
+  try {
+    media = await navigator.mediaDevices.getUserMedia({ audio: { echoCancellation: false, noiseSuppression: false,
+      autoGainControl: false, channelCount: 1 } });
+  } catch (error) {
+    return fail(`no microphone: ${error.message}`);
+  }
   const context = new AudioContext();
-  await context.audioWorklet.addModule("/static/capture.js");
+  try {
+    await context.audioWorklet.addModule("/static/capture.js");
+  } catch (error) {
+    media.getTracks().forEach((track) => track.stop());
+    context.close();
+    return fail(`cannot reach the streaming server at ${location.host} (is gesture.serve running?): ${error.message}`);
+  }
   const tap = new AudioWorkletNode(context, "gesture-capture");
   const silent = context.createGain();
   silent.gain.value = 0;
@@ -153,7 +171,7 @@ function startReplay() {
 function main() {
   const scene = new Gesture.Scene($("scene"));
   $("renderer").textContent = scene.painter.name;
-  $("start").onclick = () => start().catch((error) => fail(`no microphone: ${error.message}`));
+  $("start").onclick = () => start().catch((error) => fail(`the stream could not start: ${error.message}`));
   $("stop").onclick = stop;
   $("replay").onclick = startReplay;
   $("reset").onclick = () => scene.reset();
