@@ -16,6 +16,7 @@ import webbrowser
 from omegaconf import DictConfig, ListConfig
 
 from gesture.cli import command
+from gesture.streaming.access import beyond_loopback
 from gesture.web.library import load_figures
 from gesture.web.viewer_server import ViewerServer
 
@@ -28,6 +29,10 @@ def view(cfg: DictConfig) -> None:
     inputs = list(cfg.input) if isinstance(cfg.input, ListConfig) else [str(cfg.input)]
     figures = load_figures([str(given) for given in inputs], cfg.max_figures)
     server = ViewerServer(figures, cfg.host, cfg.port)
+    if beyond_loopback(cfg.host):
+        log.warning(
+            "host=%s: the page and its motion and speech files are served to anyone who reaches it", cfg.host
+        )
     for figure in figures:
         if figure.audio is None:
             log.warning("%s: no speech beside it or in a sibling wav/: it plays silent", figure.bvh)
