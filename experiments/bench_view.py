@@ -16,6 +16,7 @@ Run as `python -m experiments.bench_view`.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -62,19 +63,26 @@ def swinging_takes(folder: Path, seconds: float) -> list[Path]:
     return paths
 
 
-def viewer_figures(paths: list[Path], rounds: int, draw_s: float) -> tuple[list[float], float, float, str]:
-    """The page's load-to-first-frame seconds per round, frames drawn per second while playing, the
-    page's own milliseconds per drawn frame (its script and WebGL calls, not the rasterising), and
-    the renderer it drew with."""
+def viewer_figures(
+    paths: list[Path], rounds: int, draw_s: float
+) -> tuple[list[float], list[tuple[float, float]], float, float, str]:
+    """The page's load-to-first-frame seconds per round and, of them, `(scene, fetched)`: the
+    seconds until its scripts ran and its canvas (the WebGL context) was made, and until its motion
+    and speech were loaded too; frames drawn per second while playing, the page's own milliseconds
+    per drawn frame (its script and WebGL calls, not the rasterising), and the renderer it drew with."""
     server = ViewerServer(load_figures([str(path) for path in paths], FIGURES), "127.0.0.1", 0)
     server.start()
-    loads = []
+    loads, fetches = [], []
     try:
         with Browser(*SOFTWARE_WEBGL, AUTOPLAY) as browser:
             for _ in range(rounds):
                 browser.open(server.url)
                 browser.wait_for("window.viewer && window.viewer.firstFrameMs !== null", LOAD_TIMEOUT_S)
-                loads.append(browser.evaluate("viewer.firstFrameMs") / 1000)
+                first, scene, fetched = browser.evaluate(
+                    "[viewer.firstFrameMs, viewer.sceneMs, viewer.fetchedMs]"
+                )
+                loads.append(first / 1000)
+                fetches.append((scene / 1000, fetched / 1000))
             browser.evaluate("viewer.play()")
             before, before_ms = browser.evaluate("[viewer.drawn, viewer.drawMs]")
             time.sleep(draw_s)
@@ -84,7 +92,7 @@ def viewer_figures(paths: list[Path], rounds: int, draw_s: float) -> tuple[list[
     finally:
         server.shutdown()
         server.server_close()
-    return loads, drawn / draw_s, (after_ms - before_ms) / drawn, renderer
+    return loads, fetches, drawn / draw_s, (after_ms - before_ms) / drawn, renderer
 
 
 def live_latencies(folder: Path, live_s: float) -> tuple[np.ndarray, float, int]:
@@ -115,28 +123,32 @@ def main(
     """Run both measurements; a Markdown table and the three targets."""
     with tempfile.TemporaryDirectory(prefix="bench_view_") as scratch:
         folder = Path(scratch)
-        loads, fps, draw_ms, renderer = viewer_figures(swinging_takes(folder, seconds), rounds, draw_s)
+        loads, fetches, fps, draw_ms, renderer = viewer_figures(
+            swinging_takes(folder, seconds), rounds, draw_s
+        )
         latencies, algorithmic, rate = live_latencies(folder, live_s)
     software = "software rendering, " if "SwiftShader" in renderer else ""
     p50, p95 = np.percentile(latencies, [50, 95])
     load = float(np.median(loads))
+    scene, fetched = np.median(fetches, axis=0)
+    parts = f"{scene:.2f} s to the scripts and the canvas (WebGL context), {fetched:.2f} s to the motion and speech"
     lines = [
         f"Headless Chromium, renderer `{renderer}` ({software}{FIGURES} figures of "
         f"{demo_skeleton().num_joints} joints, {seconds:g} s at {FPS} fps; {rounds} page loads). Live: "
         f"demo streaming net (random weights), fake microphone at {rate} Hz for {live_s:g} s, "
-        f"{latencies.size} frames drawn.",
+        f"{latencies.size} frames drawn. Load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores.",
         "",
         "| measure | value | beside |",
         "|---|---|---|",
-        f"| page load to first drawn frame | {load:.3f} s (median of {rounds}) | |",
+        f"| page load to first drawn frame | {load:.3f} s (median of {rounds}) | {parts} |",
         f"| frames drawn per second, {FIGURES} figures ({software or 'GPU, '}requestAnimationFrame) | "
         f"{fps:.1f} | the motion's {FPS} fps; the page's own work {draw_ms:.1f} ms per frame |",
         f"| live latency, speech to drawn frame, p50 | {p50:.3f} s | algorithmic latency {algorithmic:.3f} s |",
         f"| live latency, speech to drawn frame, p95 | {p95:.3f} s | {p95 - algorithmic:+.3f} s beyond it |",
     ]
     targets = [
-        Target("viewer: page load to first drawn frame (s)", load, LOAD_GOAL_S, "{:.2f}",
-               rounds=tuple(loads)),
+        Target("viewer: page load to first drawn frame (s)", load, LOAD_GOAL_S, "{:.2f}", rounds=tuple(loads),
+               limit=f"{parts}, then the first draw"),
         Target(f"viewer: frames drawn per second, {FIGURES} figures ({software}headless)", fps, DRAW_GOAL_FPS,
                "{:.1f}", higher_is_better=True,
                limit=f"the page's own work is {draw_ms:.1f} ms of a frame's {1000 / FPS:.1f} ms; the rest is the "

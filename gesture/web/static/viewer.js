@@ -59,7 +59,8 @@ function framePoints(figure, frame, offset) {
 
 async function main() {
   const scene = new Gesture.Scene($("scene"));
-  const viewer = (window.viewer = { ready: false, drawn: 0, drawMs: 0, firstFrameMs: null, error: null });
+  const viewer = (window.viewer = { ready: false, drawn: 0, drawMs: 0, firstFrameMs: null, error: null,
+    sceneMs: performance.now() });
   $("renderer").textContent = scene.painter.name;
   const { figures } = await (await fetchOrSay("/figures.json", "the figures")).json();
   for (const [i, figure] of figures.entries()) {
@@ -82,6 +83,7 @@ async function main() {
       note(`${figures[voiced].folder}/${figures[voiced].label}: the browser cannot play its speech file; it plays silent`);
     }
   }
+  viewer.fetchedMs = performance.now();
   for (const figure of figures) {
     if (!figure.audio) note(`${figure.folder}/${figure.label}: no speech beside it or in a sibling wav/ folder; it plays silent`);
   }
