@@ -1,5 +1,6 @@
 # Root config of `python -m gesture.view`: a local page that plays BVH motion with its speech.
 #   python -m gesture.view input=PATH [open=true] [port=0]
+#   python -m gesture.view live=true checkpoint=PATH [port=8765]   # the live page: gesture.serve's server
 # input: a .bvh file, a folder of them, or a list input=[a.bvh,b_folder]; each BVH's speech is NAME.wav
 # beside it or in a sibling wav/ folder (none: the figure plays silent, with a note on the page).
 defaults:
@@ -9,7 +10,12 @@ defaults:
 
 task_name: view
 experiment_name: default
-input: ???
+# Required unless live=true.
+input: null
+# live=true: serve `checkpoint` (a streaming checkpoint) as `python -m gesture.serve` does, with
+# conf/serve.yaml's settings and host and port from here, the live microphone page at its root.
+live: false
+checkpoint: null
 # Loopback only: the page serves the files named in input to whoever reaches the port.
 host: 127.0.0.1
 # 0: any free port (the printed URL says which).

@@ -1,5 +1,7 @@
 """`python -m gesture.view input=PATH [open=true] [port=0]`: a local page that plays motion.
 
+(`live=true checkpoint=PATH`: the live page instead, served by `gesture.serve`'s server.)
+
 Composes `conf/view.yaml`, reads every BVH of `input` (a file, a folder, a list) with its speech,
 computes their joint positions by our forward kinematics, and serves one page on loopback that
 draws them side by side in sync with the speech (`gesture.web`, docs/viewer.md). Prints the page's
@@ -16,6 +18,9 @@ import webbrowser
 from omegaconf import DictConfig, ListConfig
 
 from gesture.cli import command
+from gesture.config import compose_config
+from gesture.errors import InputError
+from gesture.serve import serve_until_interrupted
 from gesture.streaming.access import beyond_loopback
 from gesture.web.library import load_figures
 from gesture.web.viewer_server import ViewerServer
@@ -24,8 +29,13 @@ log = logging.getLogger(__name__)
 
 
 def view(cfg: DictConfig) -> None:
-    """Serve the page of `cfg.input`'s motions until a stop signal; InputError for bad input or a
-    port in use."""
+    """Serve the page of `cfg.input`'s motions (with `cfg.live`, the live page: `serve_live`) until a
+    stop signal; InputError for bad or missing input or a port in use."""
+    if cfg.live:
+        serve_live(cfg)
+        return
+    if cfg.input is None:
+        raise InputError("pass input=FILE_OR_FOLDER (or input=[a,b]), or live=true checkpoint=PATH")
     inputs = list(cfg.input) if isinstance(cfg.input, ListConfig) else [str(cfg.input)]
     figures = load_figures([str(given) for given in inputs], cfg.max_figures)
     server = ViewerServer(figures, cfg.host, cfg.port)
@@ -47,6 +57,15 @@ def view(cfg: DictConfig) -> None:
     server.shutdown()
     server.server_close()
     log.info("stopped")
+
+
+def serve_live(cfg: DictConfig) -> None:
+    """`gesture.serve` on `cfg.checkpoint` at `cfg.host:cfg.port` (conf/serve.yaml's other settings),
+    which serves the live page at its root, until a stop signal; InputError without a checkpoint."""
+    if cfg.checkpoint is None:
+        raise InputError("live=true needs checkpoint=PATH (a streaming checkpoint, docs/streaming.md)")
+    overrides = [f"checkpoint={cfg.checkpoint}", f"host={cfg.host}", f"port={cfg.port}", f"debug={cfg.debug}"]
+    serve_until_interrupted(compose_config("serve", overrides))
 
 
 main = command("view")(view)

@@ -184,3 +184,37 @@ def test_the_command_prints_its_url_serves_it_and_stops_on_ctrl_c(takes):
     finally:
         process.kill()
         process.wait()
+
+
+def test_no_input_is_one_line_and_exit_2(run_main, capsys):
+    for arguments in ((), ("live=true",)):
+        with pytest.raises(SystemExit) as exited:
+            run_main(main, *arguments)
+        assert exited.value.code == 2
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert line.startswith(
+            "error: pass input=" if not arguments else "error: live=true needs checkpoint="
+        )
+
+
+@pytest.mark.real
+def test_live_true_serves_the_live_page_of_a_streaming_checkpoint(tmp_path):
+    from tests.streaming_checkpoint import SECONDS, STREAMING, checkpoint_for, speech_like
+
+    checkpoint = checkpoint_for(tmp_path, speech_like(SECONDS), *STREAMING)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "gesture.view", "live=true", f"checkpoint={checkpoint}",
+         f"hydra.run.dir={tmp_path / 'run'}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )  # fmt: skip
+    try:
+        for line in process.stdout:
+            if found := re.search(r"live page \(microphone to motion\): (http://127\.0\.0\.1:\d+/)", line):
+                break
+        assert found, "no live page URL printed"
+        assert urllib.request.urlopen(found[1]).read() == page_file("live.html")[0]
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=30) == 0
+    finally:
+        process.kill()
+        process.wait()
