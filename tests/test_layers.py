@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("gesture.checkpoint",),
     ("gesture.generator", "gesture.generation_files"),
     ("gesture.training",),
-    ("gesture.evaluation", "gesture.render", "gesture.streaming"),
+    ("gesture.evaluation", "gesture.render", "gesture.streaming", "gesture.web"),
     (
         "gesture.__init__",
         "gesture.train",
@@ -36,6 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.hydra_callbacks",
         "gesture.retarget",
         "gesture.export",
+        "gesture.view",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.

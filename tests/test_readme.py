@@ -45,6 +45,7 @@ COMMAND_CONFIGS = {
     "gesture.stream": "stream",
     "gesture.retarget": "retarget",
     "gesture.export": "export",
+    "gesture.view": "view",
 }
 """Each command's root config under conf/: the `config_name` of its module's `@hydra.main`, or
 the config its `run_command(...)` composes."""

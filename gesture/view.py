@@ -1,0 +1,75 @@
+"""`python -m gesture.view input=PATH [open=true] [port=0]`: a local page that plays motion.
+
+(`live=true checkpoint=PATH`: the live page instead, served by `gesture.serve`'s server.)
+
+Composes `conf/view.yaml`, reads every BVH of `input` (a file, a folder, a list) with its speech,
+computes their joint positions by our forward kinematics, and serves one page on loopback that
+draws them side by side in sync with the speech (`gesture.web`, docs/viewer.md). Prints the page's
+URL and serves until Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import webbrowser
+
+from omegaconf import DictConfig, ListConfig
+
+from gesture.cli import command
+from gesture.config import compose_config
+from gesture.errors import InputError
+from gesture.serve import serve_until_interrupted
+from gesture.streaming.access import beyond_loopback
+from gesture.web.library import load_figures
+from gesture.web.viewer_server import ViewerServer
+
+log = logging.getLogger(__name__)
+
+
+def view(cfg: DictConfig) -> None:
+    """Serve the page of `cfg.input`'s motions (with `cfg.live`, the live page: `serve_live`) until a
+    stop signal; InputError for bad or missing input or a port in use."""
+    if cfg.live:
+        serve_live(cfg)
+        return
+    if cfg.input is None:
+        raise InputError("pass input=FILE_OR_FOLDER (or input=[a,b]), or live=true checkpoint=PATH")
+    inputs = list(cfg.input) if isinstance(cfg.input, ListConfig) else [str(cfg.input)]
+    figures = load_figures([str(given) for given in inputs], cfg.max_figures)
+    server = ViewerServer(figures, cfg.host, cfg.port)
+    if beyond_loopback(cfg.host):
+        log.warning(
+            "host=%s: the page and its motion and speech files are served to anyone who reaches it", cfg.host
+        )
+    for figure in figures:
+        if figure.audio is None:
+            log.warning("%s: no speech beside it or in a sibling wav/: it plays silent", figure.bvh)
+    stopped = threading.Event()
+    for stop in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(stop, lambda *_: stopped.set())
+    server.start()
+    print(f"viewer: {server.url}  ({len(figures)} figures; Ctrl-C stops)", flush=True)
+    if cfg.open:
+        webbrowser.open(server.url)
+    stopped.wait()
+    server.shutdown()
+    server.server_close()
+    log.info("stopped")
+
+
+def serve_live(cfg: DictConfig) -> None:
+    """`gesture.serve` on `cfg.checkpoint` at `cfg.host:cfg.port` (conf/serve.yaml's other settings),
+    which serves the live page at its root, until a stop signal; InputError without a checkpoint."""
+    if cfg.checkpoint is None:
+        raise InputError("live=true needs checkpoint=PATH (a streaming checkpoint, docs/streaming.md)")
+    overrides = [f"checkpoint={cfg.checkpoint}", f"host={cfg.host}", f"port={cfg.port}", f"debug={cfg.debug}"]
+    serve_until_interrupted(compose_config("serve", overrides))
+
+
+main = command("view")(view)
+
+
+if __name__ == "__main__":
+    main()
