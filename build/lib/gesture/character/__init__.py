@@ -1,1 +1,0 @@
-"""The motion on the user's own character: joint maps for retargeting, and glTF export."""

@@ -1,1 +1,0 @@
-# No logger (tests, quick checks).

@@ -1,5 +1,0 @@
-defaults:
-  - default
-
-accelerator: cpu
-devices: 1
