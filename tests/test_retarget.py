@@ -266,3 +266,33 @@ def test_bad_input_is_one_line(run_main, generated, zeggs, tmp_path, capsys) -> 
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), lines
         assert str(named) in lines[0] and re.search(problem, lines[0]), lines[0]
+
+
+def test_a_map_without_the_hips_leaves_the_root_at_rest(run_main, generated, zeggs, tmp_path) -> None:
+    """An arms-only map: the root does not follow the shoulder (which moves with the spine)."""
+    arms = tmp_path / "arms.yaml"
+    sides = {"Left": "l", "Right": "r"}
+    joints = {f"{s}{j}": f"b_{c}_{g}" for s, c in sides.items() for j, g in ARM_JOINTS.items()}
+    arms.write_text(yaml.safe_dump({"joints": joints}))
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    source = read_bvh(generated)
+    source.values[:, :3] += np.linspace(0, 50, source.num_frames)[:, None]
+    moving = tmp_path / "moving.bvh"
+    write_bvh(source, moving)
+    result = retarget(run_main, moving, target, tmp_path / "arms_on.bvh", f"map={arms}")
+    assert np.allclose(result.values[:, :3], zeggs.offsets[0], atol=1e-5)
+
+
+ARM_JOINTS = {"Arm": "arm", "ForeArm": "forearm", "Hand": "wrist"}
+
+
+def test_a_root_offset_of_zero_stands_on_the_floor(run_main, generated, zeggs, tmp_path) -> None:
+    """A CMU-style target (ROOT OFFSET 0 0 0, its feet below the origin at rest): the result's lowest
+    rest point lands on the source's floor (y = 0), not 87 cm below it."""
+    flat = zeggs.offsets.copy()
+    flat[0] = 0.0
+    target = skeleton_file(replace(zeggs, offsets=flat), tmp_path / "zero_root.bvh")
+    result = retarget(run_main, generated, target, tmp_path / "on_zero_root.bvh")
+    hips_height = zeggs.offsets[0, 1] - rest_positions(zeggs)[:, 1].min()
+    assert np.allclose(result.values[:, 1], hips_height, atol=1e-5)
+    assert np.allclose(result.values[:, [0, 2]], 0.0, atol=1e-5)

@@ -13,14 +13,20 @@ from the two skeletons' rest poses (their OFFSETs, every rotation zero), so that
 - a joint with several mapped children (hips, chest, wrist) takes the rotation that best matches all
   its child bones (they can only all match when the two rest poses agree on their angles).
 
-Unmapped target joints keep their rest rotation (zero channels). The target's root moves with the
-shallowest mapped joint: its source joint's displacement from rest, scaled by the ratio of the two
-skeletons' hip heights (which also converts cm to m). Both skeletons share the world's axes (Y up,
-as BVH files are). Non-root position channels of the target hold its OFFSETs.
+Unmapped target joints keep their rest rotation (zero channels). The target's root translation
+follows its hips only: the mapped target root, else the one shallowest mapped joint on the root's
+trunk (every joint above it unmapped, with a single child); it moves by its source joint's
+displacement from rest, scaled by the ratio of the two skeletons' hip heights (which also converts
+cm to m). A map without the hips (arms only) leaves the root at rest. A skeleton's floor is y = 0,
+or its lowest rest point where that lies below 0 (a ROOT OFFSET of 0 0 0, the CMU convention, keeps
+the hip height in the channels): the target's root is placed so that its floor lands on the
+source's. Both skeletons share the world's axes (Y up, as BVH files are). Non-root position channels
+of the target hold its OFFSETs.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -31,6 +37,8 @@ from gesture.motion.alignment import best_rotation, shortest_rotation
 from gesture.motion.kinematics import world_transforms
 from gesture.motion.rotations import continuous_euler, matrix_to_euler
 from gesture.motion.skeleton import POSITION_CHANNELS, Motion, Skeleton
+
+log = logging.getLogger(__name__)
 
 SHOWN = 5
 """How many joints an error message names."""
@@ -100,7 +108,10 @@ class Retargeter:
         self.bones = self._bones()
         self.anchor = min(self.sources, key=lambda j: (_depth(target, j), j))
         self.root = _root_of(target, self.anchor)
+        self.hips = _hips(target, self.sources)
         self.scale = settings.scale if settings.scale is not None else self._hip_height_ratio(target_name)
+        self.base = self.rest_target[self.root].copy()
+        self.base[1] += self.scale * _floor(rest_points(source)) - _floor(rest_points(target))
 
     def retarget(self, motion: Motion) -> Motion:
         """`motion` (on the source skeleton) on the target skeleton, at the same frame time."""
@@ -126,9 +137,12 @@ class Retargeter:
             columns, axes = target.position_columns(joint)
             values[:, columns] = target.offsets[joint][axes]
         self._fill_rotations(values, local, by_order, previous)
-        displacement = positions[:, self.sources[self.anchor]] - self.rest_source[self.sources[self.anchor]]
         columns, axes = target.position_columns(self.root)
-        values[:, columns] = (self.rest_target[self.root] + self.scale * displacement)[:, axes]
+        root = np.broadcast_to(self.base, (motion.num_frames, 3))
+        if self.hips is not None:
+            hips = self.sources[self.hips]
+            root = root + self.scale * (positions[:, hips] - self.rest_source[hips])
+        values[:, columns] = root[:, axes]
         return values
 
     def _fill_rotations(
@@ -233,20 +247,45 @@ class Retargeter:
         return self.rest_source[bottom] - self.rest_source[top]
 
     def _hip_height_ratio(self, target_name: str) -> float:
-        """The target's hip height over the source's: of the shallowest mapped joint with two or more
-        mapped bones (the hips), else of the anchor, each above its skeleton's lowest rest point."""
-        hips = next(
-            (j for j in sorted(self.sources) if len(_mapped_below(self.target, j, self.sources)) > 1),
-            self.anchor,
-        )
-        target_height = self.rest_target[hips][1] - rest_points(self.target)[:, 1].min()
-        source_height = self.rest_source[self.sources[hips]][1] - rest_points(self.source)[:, 1].min()
-        if target_height <= 0 or source_height <= 0:
-            raise InputError(
-                f"{target_name}: cannot compare hip heights (joint {self.target.names[hips]!r} is not above "
-                "the lowest joint of both skeletons); set retarget.scale=FACTOR for the root translation"
+        """The target's hip height over the source's, each above its skeleton's lowest rest point: of
+        the hips (`_hips`; else, a map without them, logged, the anchor: the shallowest mapped joint),
+        or of the first mapped joint below them above that point in both skeletons (a root on the
+        floor: GENEA's body_world). InputError naming the skeleton where no such joint is."""
+        top = self.hips
+        if top is None:
+            top = self.anchor
+            log.info(
+                "%s: the joint map leaves the hips out; the root stays at rest, its scale is the ratio "
+                "of %s's heights",
+                target_name,
+                self.target.names[top],
             )
-        return float(target_height / source_height)
+        target_floor = rest_points(self.target)[:, 1].min()
+        source_floor = rest_points(self.source)[:, 1].min()
+        candidates = [top, *(j for j in _mapped_descendants(self.target, top, self.sources))]
+        for joint in sorted(candidates, key=lambda j: (_depth(self.target, j), j)):
+            target_height = self.rest_target[joint][1] - target_floor
+            source_height = self.rest_source[self.sources[joint]][1] - source_floor
+            if target_height > 0 and source_height > 0:
+                return float(target_height / source_height)
+        failing = [
+            name
+            for name, height in (
+                (
+                    f"{target_name} (joint {self.target.names[top]!r})",
+                    self.rest_target[top][1] - target_floor,
+                ),
+                (
+                    f"the motion's skeleton (joint {self.source.names[self.sources[top]]!r})",
+                    self.rest_source[self.sources[top]][1] - source_floor,
+                ),
+            )
+            if height <= 0
+        ]
+        raise InputError(
+            f"{' and '.join(failing)}: cannot compare hip heights (no mapped joint from there down is above "
+            "the lowest joint of its skeleton); map one or set retarget.scale=FACTOR"
+        )
 
 
 def _check_map(
@@ -296,6 +335,25 @@ def _shown(names: list[str]) -> str:
 
 def _height(points: np.ndarray) -> float:
     return float(np.ptp(points[:, 1])) or float(np.ptp(points))
+
+
+def _floor(points: np.ndarray) -> float:
+    """A skeleton's floor height: 0, or its lowest rest point where that lies below 0."""
+    return min(0.0, float(points[:, 1].min()))
+
+
+def _hips(skeleton: Skeleton, mapped: Mapping[int, int]) -> int | None:
+    """The mapped joint that carries the root translation: the root if mapped, else the one
+    shallowest mapped joint whose joints above are all unmapped with a single child; None if none."""
+    children = [0] * skeleton.num_joints
+    for parent in skeleton.parents:
+        if parent >= 0:
+            children[parent] += 1
+    for joint in sorted(mapped, key=lambda j: (_depth(skeleton, j), j)):
+        above = _ancestors(skeleton, joint)
+        if all(a not in mapped and children[a] == 1 for a in above):
+            return joint
+    return None
 
 
 def _depth(skeleton: Skeleton, joint: int) -> int:
