@@ -76,7 +76,8 @@ def decoding_threads(threads: int | str | None, sample_s: float) -> int | None:
 
 
 def generate(cfg: DictConfig) -> list[Path]:
-    """Generate the BVH files `cfg` describes; returns their paths (input order).
+    """Generate the files `cfg` describes (each of `cfg.format` per input); returns every file
+    written (input order, then format order).
 
     Files that cannot be read are skipped: the others are written (and rendered), then the
     `GenerationFailures` error naming the skipped ones is raised.
@@ -99,25 +100,29 @@ def generate(cfg: DictConfig) -> list[Path]:
     )
     inputs = audio_inputs(cfg.input, cfg.extensions)
     writer = motion_writer(cfg, generator.template.skeleton)  # on the user's skeleton: docs/character.md
-    if cfg.render and "bvh" not in writer.formats:
-        raise InputError(
-            f"render=true draws the BVH files: format={cfg.format} writes none (use format=[bvh,glb])"
-        )
+    files: dict[Path, list[Path]] = {}
+
+    def write(motion, path: Path) -> Path:
+        """Every format's file; the BVH one stands for them (it is what render=true draws)."""
+        written_now = writer(motion, path)
+        primary = next((f for f in written_now if f.suffix == ".bvh"), written_now[0])
+        files[primary] = written_now
+        return primary
+
     try:
         written = generate_files(
-            generator,
-            inputs,
-            Path(cfg.output),
-            cfg.batch_size,
-            progress=cfg.progress,
-            write=lambda motion, path: writer(motion, path)[0],
+            generator, inputs, Path(cfg.output), cfg.batch_size, progress=cfg.progress, write=write
         )
     except GenerationFailures as failures:
         render_outputs(cfg, failures.written, inputs)
         raise
     render_outputs(cfg, written, inputs)
-    print(f"wrote {len(written)} {'+'.join(writer.formats).upper()} file(s) to {cfg.output}")
-    return written
+    every = [f for primary in written for f in files[primary]]
+    print(
+        f"wrote {len(written)} {'+'.join(writer.formats).upper()} file(s) to {cfg.output}: "
+        + ", ".join(f.name for f in every)
+    )
+    return every
 
 
 def render_outputs(cfg: DictConfig, written: list[Path], inputs: list[Path]) -> None:

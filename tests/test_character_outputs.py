@@ -80,3 +80,23 @@ def test_rendering_needs_bvh(checkpoint, run_main, tmp_path, capsys) -> None:
         run_main(generate_main, f"checkpoint={checkpoint}", f"input={tmp_path}", "render=true", "format=glb")
     assert stopped.value.code == 2
     assert "render=true draws the BVH files: format=glb writes none" in capsys.readouterr().err
+
+
+def test_rendering_draws_the_bvh_whatever_the_format_order(
+    checkpoint, run_main, tmp_path, capsys, monkeypatch
+) -> None:
+    """format=[glb,bvh] render=true: the render reads the .bvh (not the .glb), and both are reported."""
+    import gesture.render
+
+    drawn = []
+    monkeypatch.setattr(
+        gesture.render, "render_video", lambda motion, audio, path, natural: drawn.append(path)
+    )
+    monkeypatch.setattr(gesture.render, "render_contact_sheet", lambda motion, path, frames: None)
+    wav = tmp_path / "speech.wav"
+    soundfile.write(wav, speech_like(SECONDS, seed=4), RATE)
+    out = tmp_path / "out"
+    settings = ["format=[glb,bvh]", "render=true", "progress=false"]
+    run_main(generate_main, f"checkpoint={checkpoint}", f"input={wav}", f"output={out}", *settings)
+    assert drawn == [out / "speech.mp4"]
+    assert "speech.glb, speech.bvh" in capsys.readouterr().out
