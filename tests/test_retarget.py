@@ -18,7 +18,7 @@ from gesture.character.maps import MAPS_DIR
 from gesture.config import CONF_DIR
 from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
 from gesture.motion.kinematics import world_transforms
-from gesture.motion.retarget import Retargeter, RetargetSettings, rest_positions
+from gesture.motion.retarget import Retargeter, RetargetSettings, rest_points, rest_positions
 from gesture.motion.rotations import TAIT_BRYAN_ORDERS
 from gesture.motion.skeleton import Skeleton
 from gesture.retarget import main
@@ -296,3 +296,54 @@ def test_a_root_offset_of_zero_stands_on_the_floor(run_main, generated, zeggs, t
     hips_height = zeggs.offsets[0, 1] - rest_positions(zeggs)[:, 1].min()
     assert np.allclose(result.values[:, 1], hips_height, atol=1e-5)
     assert np.allclose(result.values[:, [0, 2]], 0.0, atol=1e-5)
+
+
+def without(skeleton: Skeleton, names: tuple[str, ...]) -> Skeleton:
+    """`skeleton` without the joints `names` and everything below them (an upper-body rig)."""
+    gone = {skeleton.index(n) for n in names}
+    gone |= {j for j in range(skeleton.num_joints) if gone & set(_ancestors(skeleton, j))}
+    kept = [j for j in range(skeleton.num_joints) if j not in gone]
+    new = {old: i for i, old in enumerate(kept)}
+    return Skeleton(
+        names=tuple(skeleton.names[j] for j in kept),
+        parents=tuple(new.get(skeleton.parents[j], -1) for j in kept),
+        offsets=skeleton.offsets[kept],
+        channels=tuple(skeleton.channels[j] for j in kept),
+        end_sites=tuple(replace(s, parent=new[s.parent]) for s in skeleton.end_sites if s.parent in new),
+    )
+
+
+def test_auto_takes_the_preset_that_overlaps_most(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    """An upper-body ZEGGS rig (no legs) without pinkies: `map=auto` takes genea_to_zeggs without the
+    joints the rig lacks (logged); with no legs below the hips the root's scale is the ratio of the
+    heights above them (1 here: the same skeleton), not that of a joint above the hips."""
+    rig = without(zeggs, ("LeftUpLeg", "RightUpLeg", "LeftHandPinky1", "RightHandPinky1"))
+    target = skeleton_file(rig, tmp_path / "upper.bvh")
+    source = read_bvh(generated)
+    source.values[:, :3] += np.linspace(0, 50, source.num_frames)[:, None]
+    moving = tmp_path / "moving.bvh"
+    write_bvh(source, moving)
+    result = retarget(run_main, moving, target, tmp_path / "on_upper.bvh")
+    logged = "".join(capsys.readouterr())
+    assert "map genea_to_zeggs without" in logged and "no legs below Hips" in logged, logged
+    joint_map = {t: s for t, s in preset("genea_to_zeggs").items() if t in rig.names}
+    angles = bone_angles(source, result, joint_map)
+    chains = np.concatenate([found for found, chain in angles.values() if chain])
+    assert chains.mean() < MEAN_BOUND_DEG
+    rest = rest_points(source.skeleton)
+    ratio = (rest_points(rig)[:, 1].max() - rig.offsets[0, 1]) / (
+        rest[:, 1].max() - rest_positions(source.skeleton)[source.skeleton.index("b_root"), 1]
+    )
+    walked = result.values[-1, :3] - result.values[0, :3]
+    assert np.allclose(walked, 50 * ratio, rtol=1e-4), (walked, ratio)
+
+
+def test_a_map_naming_a_joint_twice_is_refused(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("joints:\n  Hips: b_root\n  LeftArm: b_l_arm\n  LeftArm: b_r_arm\n")
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    with pytest.raises(SystemExit) as stopped:
+        run_main(main, f"motion={generated}", f"target={target}", f"map={twice}", f"output={tmp_path}/x.bvh")
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert str(twice) in line and "'LeftArm' is given twice (line 4)" in line, line

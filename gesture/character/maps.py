@@ -10,6 +10,7 @@ A map file holds `joints:`, target joint name -> the source joint it follows:
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import yaml
@@ -18,10 +19,29 @@ from gesture.config import CONF_DIR
 from gesture.errors import InputError
 from gesture.motion.skeleton import Skeleton
 
+log = logging.getLogger(__name__)
+
 MAPS_DIR = CONF_DIR / "retarget" / "map"
 AUTO = "auto"
 SAME_NAMES = "same names"
 MAP_SUFFIXES = (".yaml", ".yml")
+
+
+class _DuplicateKey(Exception):
+    """A key twice in one mapping of a map file."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a key given twice in one mapping (YAML keeps the last silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, str) and key in seen:
+                raise _DuplicateKey(f"{key!r} is given twice (line {key_node.start_mark.line + 1})")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def preset_names() -> list[str]:
@@ -32,7 +52,7 @@ def preset_names() -> list[str]:
 def read_joint_map(spec: str) -> tuple[dict[str, str], str]:
     """`(map, its name in messages)` of `spec`: a preset's name or a YAML file's path (ending in
     .yaml or .yml). InputError for an unknown preset, an unreadable file or one that does not hold
-    `joints:` of joint names."""
+    `joints:` of joint names, or one naming a target joint twice."""
     is_file = spec.endswith(MAP_SUFFIXES)
     path = Path(spec) if is_file else MAPS_DIR / f"{spec}.yaml"
     if not is_file and not path.is_file():
@@ -40,11 +60,13 @@ def read_joint_map(spec: str) -> tuple[dict[str, str], str]:
             f"map={spec}: no such preset (presets: {', '.join(preset_names())}, {AUTO}); or pass map=FILE.yaml"
         )
     try:
-        content = yaml.safe_load(path.read_text(encoding="utf-8"))
+        content = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(
             f"{path}: cannot read the joint map ({getattr(error, 'strerror', None) or error})"
         ) from None
+    except _DuplicateKey as error:
+        raise InputError(f"{path}: {error}; each joint once") from None
     except yaml.YAMLError as error:
         raise InputError(f"{path}: not YAML ({' '.join(str(error).split())})") from None
     joints = content.get("joints") if isinstance(content, dict) else None
@@ -63,20 +85,23 @@ def choose_joint_map(
     spec: str, source: Skeleton, target: Skeleton, target_name: str
 ) -> tuple[dict[str, str], str]:
     """The map `spec` names (`read_joint_map`), or for `auto` the one that maps the most target
-    joints among the maps that fit both skeletons wholly: each preset, and the joints both have by
-    name. InputError when none fits."""
+    joints: the joints both skeletons have by name, or a preset restricted to the joints of it both
+    skeletons have (an upper-body rig, fewer fingers); the preset's joints left out are logged.
+    InputError when none shares a joint with both."""
     if spec != AUTO:
         return read_joint_map(spec)
-    candidates = [({n: n for n in target.names if n in source.names}, SAME_NAMES)]
+    candidates = [({n: n for n in target.names if n in source.names}, SAME_NAMES, 0)]
     for name in preset_names():
         joints, label = read_joint_map(name)
-        if set(joints) <= set(target.names) and set(joints.values()) <= set(source.names):
-            candidates.append((joints, label))
-    joints, label = max(candidates, key=lambda candidate: len(candidate[0]))
+        kept = {t: s for t, s in joints.items() if t in target.names and s in source.names}
+        candidates.append((kept, label, len(joints) - len(kept)))
+    joints, label, left_out = max(candidates, key=lambda candidate: len(candidate[0]))
     if not joints:
         raise InputError(
             f"{target_name}: no joint map fits this skeleton (no joint name in common with the motion's "
-            f"skeleton, root {source.names[0]!r}, and no preset's joints all in it: {', '.join(preset_names())}); "
+            f"skeleton, root {source.names[0]!r}, nor with a preset: {', '.join(preset_names())}); "
             "pass map=FILE.yaml (docs/character.md)"
         )
+    if left_out:
+        log.info("%s: %s without %d of its joints, which this skeleton lacks", target_name, label, left_out)
     return joints, label

@@ -250,7 +250,8 @@ class Retargeter:
         """The target's hip height over the source's, each above its skeleton's lowest rest point: of
         the hips (`_hips`; else, a map without them, logged, the anchor: the shallowest mapped joint),
         or of the first mapped joint below them above that point in both skeletons (a root on the
-        floor: GENEA's body_world). InputError naming the skeleton where no such joint is."""
+        floor: GENEA's body_world); for a target without legs (its hips its lowest point), the ratio
+        of the heights above the hips (logged). InputError naming the skeleton where none is found."""
         top = self.hips
         if top is None:
             top = self.anchor
@@ -260,28 +261,24 @@ class Retargeter:
                 target_name,
                 self.target.names[top],
             )
-        target_floor = rest_points(self.target)[:, 1].min()
-        source_floor = rest_points(self.source)[:, 1].min()
+        target_y, source_y = rest_points(self.target)[:, 1], rest_points(self.source)[:, 1]
+        hips_y, source_hips_y = self.rest_target[top][1], self.rest_source[self.sources[top]][1]
+        above = (target_y.max() - hips_y, source_y.max() - source_hips_y)
+        if hips_y <= target_y.min() and source_hips_y > source_y.min() and min(above) > 0:
+            name = self.target.names[top]
+            log.info(
+                "%s: no legs below %s; the scale is the ratio of the heights above it", target_name, name
+            )
+            return float(above[0] / above[1])
         candidates = [top, *(j for j in _mapped_descendants(self.target, top, self.sources))]
         for joint in sorted(candidates, key=lambda j: (_depth(self.target, j), j)):
-            target_height = self.rest_target[joint][1] - target_floor
-            source_height = self.rest_source[self.sources[joint]][1] - source_floor
+            target_height = self.rest_target[joint][1] - target_y.min()
+            source_height = self.rest_source[self.sources[joint]][1] - source_y.min()
             if target_height > 0 and source_height > 0:
                 return float(target_height / source_height)
-        failing = [
-            name
-            for name, height in (
-                (
-                    f"{target_name} (joint {self.target.names[top]!r})",
-                    self.rest_target[top][1] - target_floor,
-                ),
-                (
-                    f"the motion's skeleton (joint {self.source.names[self.sources[top]]!r})",
-                    self.rest_source[self.sources[top]][1] - source_floor,
-                ),
-            )
-            if height <= 0
-        ]
+        failing = [f"{target_name} (joint {self.target.names[top]!r})"] if hips_y <= target_y.min() else []
+        if source_hips_y <= source_y.min():
+            failing.append(f"the motion's skeleton (joint {self.source.names[self.sources[top]]!r})")
         raise InputError(
             f"{' and '.join(failing)}: cannot compare hip heights (no mapped joint from there down is above "
             "the lowest joint of its skeleton); map one or set retarget.scale=FACTOR"
