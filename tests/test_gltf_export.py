@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from gesture.export import main as export_main
 from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
+from gesture.motion.skeleton import Skeleton
 from gesture.retarget import main as retarget_main
 from tests.real_programs import require_program
 from tests.retarget_checks import ZEGGS_SAMPLE, demo_motion
@@ -199,3 +200,29 @@ def test_the_scale_is_detected_or_set(generated, run_main, tmp_path) -> None:
         assert gltf.asset.extras["metres_per_unit"] == scale
         ours = joint_positions(motion)[BLENDER_FRAME] * METRES_PER_CM * scale
         assert np.abs(found - ours).max() < POSITION_TOLERANCE_M
+
+
+@pytest.mark.parametrize("case", ["one joint", "zero offsets"])
+def test_a_skeleton_without_bones_exports_its_joints_unskinned(generated, run_main, tmp_path, case) -> None:
+    """No bone long enough for a box: the file holds the joints and their animation, no mesh or skin,
+    and (where the validator is installed) the validator finds nothing."""
+    motion, _ = generated
+    skeleton = motion.skeleton
+    if case == "one joint":
+        skeleton = Skeleton(("root",), (-1,), np.zeros((1, 3)), (skeleton.channels[0],))
+        values = motion.values[:, : skeleton.num_channels]
+    else:
+        skeleton, values = (
+            replace(skeleton, offsets=np.zeros_like(skeleton.offsets), end_sites=()),
+            motion.values,
+        )
+    source = tmp_path / "boneless.bvh"
+    write_bvh(Motion(skeleton, motion.frame_time, values), source)
+    output = tmp_path / "boneless.glb"
+    run_main(export_main, f"motion={source}", f"output={output}")
+    gltf = pygltflib.GLTF2().load(str(output))
+    assert not gltf.meshes and not gltf.skins and len(gltf.nodes) == skeleton.num_joints
+    assert len(gltf.animations[0].channels) >= skeleton.num_joints
+    if VALIDATOR_PRESENT:
+        issues = validate(output)["issues"]
+        assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"]

@@ -16,7 +16,7 @@ import numpy as np
 import pygltflib
 from scipy.spatial.transform import Rotation
 
-from gesture.character.boxes import bone_boxes
+from gesture.character.boxes import Boxes, bone_boxes
 from gesture.errors import InputError
 from gesture.motion.kinematics import local_rotations, local_translations
 from gesture.motion.retarget import rest_points, rest_positions
@@ -54,7 +54,9 @@ def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
 
 
 def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
-    """The .glb bytes of `motion` (see the module docstring). InputError for a motion without frames."""
+    """The .glb bytes of `motion` (see the module docstring); a skeleton with no bone long enough for
+    a box (one joint, all OFFSETs zero) gets no mesh or skin, its joints alone. InputError for a
+    motion without frames."""
     if motion.num_frames == 0:
         raise InputError("the motion has no frames; a glTF animation needs at least one")
     skeleton = motion.skeleton
@@ -62,22 +64,7 @@ def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
     packer = _Packer()
     rest = rest_positions(skeleton) * scale
     boxes = bone_boxes(skeleton, scale, settings)
-    attributes = pygltflib.Attributes(
-        POSITION=packer.add(boxes.positions, "VEC3", pygltflib.ARRAY_BUFFER, bounds=True),
-        NORMAL=packer.add(boxes.normals, "VEC3", pygltflib.ARRAY_BUFFER),
-        JOINTS_0=packer.add(boxes.joints, "VEC4", pygltflib.ARRAY_BUFFER),
-        WEIGHTS_0=packer.add(boxes.weights, "VEC4", pygltflib.ARRAY_BUFFER),
-    )
-    indices = packer.add(boxes.indices, "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER)
-    inverse_bind = np.tile(np.eye(4), (skeleton.num_joints, 1, 1))
-    inverse_bind[:, 3, :3] = -rest  # column-major: the translation is the 4th column
-    skin = pygltflib.Skin(
-        inverseBindMatrices=packer.add(inverse_bind.reshape(-1, 16), "MAT4"),
-        joints=list(range(skeleton.num_joints)),
-        skeleton=0,
-    )
     nodes = _joint_nodes(skeleton, scale)
-    nodes.append(pygltflib.Node(name="figure", mesh=0, skin=0))
     roots = [j for j, p in enumerate(skeleton.parents) if p < 0]
     gltf = pygltflib.GLTF2(
         asset=pygltflib.Asset(
@@ -86,14 +73,38 @@ def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
             extras={"metres_per_unit": scale, "up": "+Y", "frames_per_second": motion.fps},
         ),
         scene=0,
-        scenes=[pygltflib.Scene(nodes=[*roots, len(nodes) - 1])],
         nodes=nodes,
-        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=attributes, indices=indices)])],
-        skins=[skin],
-        animations=[_animation(motion, scale, settings, packer)],
     )
+    if len(boxes.indices):  # else no bone is long enough for a box: the joints alone, unskinned
+        gltf.meshes, gltf.skins = [_mesh(boxes, packer)], [_skin(rest, packer)]
+        nodes.append(pygltflib.Node(name="figure", mesh=0, skin=0))
+    gltf.scenes = [pygltflib.Scene(nodes=[*roots, *range(skeleton.num_joints, len(nodes))])]
+    gltf.animations = [_animation(motion, scale, settings, packer)]
     packer.attach(gltf)
     return b"".join(gltf.save_to_bytes())
+
+
+def _mesh(boxes: Boxes, packer: _Packer) -> pygltflib.Mesh:
+    """The boxes as one mesh primitive, skinned by JOINTS_0 and WEIGHTS_0."""
+    attributes = pygltflib.Attributes(
+        POSITION=packer.add(boxes.positions, "VEC3", pygltflib.ARRAY_BUFFER, bounds=True),
+        NORMAL=packer.add(boxes.normals, "VEC3", pygltflib.ARRAY_BUFFER),
+        JOINTS_0=packer.add(boxes.joints, "VEC4", pygltflib.ARRAY_BUFFER),
+        WEIGHTS_0=packer.add(boxes.weights, "VEC4", pygltflib.ARRAY_BUFFER),
+    )
+    indices = packer.add(boxes.indices, "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER)
+    return pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=attributes, indices=indices)])
+
+
+def _skin(rest: np.ndarray, packer: _Packer) -> pygltflib.Skin:
+    """The skin of every joint, bound at its rest position `rest` `(joints, 3)` (metres)."""
+    inverse_bind = np.tile(np.eye(4), (len(rest), 1, 1))
+    inverse_bind[:, 3, :3] = -rest  # column-major: the translation is the 4th column
+    return pygltflib.Skin(
+        inverseBindMatrices=packer.add(inverse_bind.reshape(-1, 16), "MAT4"),
+        joints=list(range(len(rest))),
+        skeleton=0,
+    )
 
 
 def _joint_nodes(skeleton: Skeleton, scale: float) -> list[pygltflib.Node]:
