@@ -226,3 +226,28 @@ def test_a_skeleton_without_bones_exports_its_joints_unskinned(generated, run_ma
     if VALIDATOR_PRESENT:
         issues = validate(output)["issues"]
         assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"]
+
+
+@pytest.mark.parametrize(
+    ("command", "setting"),
+    [
+        ("export", "gltf.metres_per_unit=abc"),
+        ("export", "gltf.metres_per_unit=0"),
+        ("export", "gltf.box_width_fraction=-1"),
+        ("retarget", "retarget.scale=-1"),
+        ("retarget", "retarget.scale=0"),
+        ("retarget", "retarget.scale=abc"),
+    ],
+)
+def test_a_setting_that_is_no_positive_number_is_one_line(
+    generated, shared_data, run_main, tmp_path, capsys, command, setting
+) -> None:
+    """A non-number, 0 or below (a negative root scale would mirror the figure, 0 freeze it)."""
+    arguments = [f"motion={generated[1]}", f"output={tmp_path / 'x.glb'}", setting]
+    if command == "retarget":
+        arguments += [f"target={shared_data / ZEGGS_SAMPLE}", "format=glb"]
+    with pytest.raises(SystemExit) as stopped:
+        run_main(export_main if command == "export" else retarget_main, *arguments)
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {setting}: a positive number"), line

@@ -17,7 +17,7 @@ import pygltflib
 from scipy.spatial.transform import Rotation
 
 from gesture.character.boxes import Boxes, bone_boxes
-from gesture.errors import InputError
+from gesture.errors import InputError, require_positive
 from gesture.motion.kinematics import local_rotations, local_translations
 from gesture.motion.retarget import rest_points, rest_positions
 from gesture.motion.skeleton import Motion, Skeleton
@@ -28,7 +28,8 @@ _ALIGNMENT = 4
 
 @dataclass(frozen=True)
 class GltfSettings:
-    """`metres_per_unit`: the size of a file unit, None to detect it (cm when the figure is taller
+    """InputError (at construction) for a setting that is not a positive number (`still_tolerance_m`:
+    0 or more; `metres_per_unit`: or None). `metres_per_unit`: the size of a file unit, None to detect it (cm when the figure is taller
     than `metres_height_limit` units, else m); `box_width_fraction`: a bone's box is this fraction of
     its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
     whose translation never leaves its rest OFFSET by more than this gets no translation channel."""
@@ -41,13 +42,17 @@ class GltfSettings:
     still_tolerance_m: float
     generator: str
 
+    def __post_init__(self) -> None:
+        require_positive("gltf.metres_per_unit", self.metres_per_unit, optional=True)
+        for name in ("metres_height_limit", "box_width_fraction", "box_min_width_m", "box_max_width_m"):
+            require_positive(f"gltf.{name}", getattr(self, name))
+        require_positive("gltf.still_tolerance_m", self.still_tolerance_m, zero=True)
+
 
 def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
     """The size in metres of one of `skeleton`'s file units: `settings.metres_per_unit`, or detected
     from the rest pose's height (0.01 above `metres_height_limit` units, else 1)."""
     if settings.metres_per_unit is not None:
-        if not settings.metres_per_unit > 0:
-            raise InputError(f"metres_per_unit must be positive, got {settings.metres_per_unit}")
         return float(settings.metres_per_unit)
     height = float(np.ptp(rest_points(skeleton)[:, 1]))
     return 0.01 if height > settings.metres_height_limit else 1.0

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gesture.errors import InputError
+from gesture.errors import InputError, require_positive
 from gesture.motion.alignment import best_rotation, shortest_rotation
 from gesture.motion.kinematics import world_transforms
 from gesture.motion.rotations import continuous_euler, matrix_to_euler
@@ -46,11 +46,17 @@ SHOWN = 5
 
 @dataclass(frozen=True)
 class RetargetSettings:
-    """`scale`: root translation factor, None for the ratio of hip heights; `min_bone_fraction`: bones shorter than this fraction of the figure's height (zero-length
-    helper joints) are ignored in the alignment."""
+    """`scale`: root translation factor, None for the ratio of hip heights; `min_bone_fraction`:
+    bones shorter than this fraction of the figure's height (zero-length helper joints) are ignored
+    in the alignment. InputError (at construction) for a scale that is
+    not a positive number (a negative one would mirror the root, 0 freeze it) or a fraction below 0."""
 
     scale: float | None
     min_bone_fraction: float
+
+    def __post_init__(self) -> None:
+        require_positive("retarget.scale", self.scale, optional=True)
+        require_positive("retarget.min_bone_fraction", self.min_bone_fraction, zero=True)
 
 
 def rest_positions(skeleton: Skeleton) -> np.ndarray:
