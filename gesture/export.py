@@ -10,18 +10,18 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from gesture.character.gltf import GltfSettings, metres_per_unit, motion_to_glb
-from gesture.character.outputs import read_motion
+from gesture.character.gltf import GltfSettings, metres_per_unit
+from gesture.character.outputs import MotionWriter, output_path, read_motion
 from gesture.cli import command
-from gesture.files import atomic_write_bytes
 
 
 def export(cfg: DictConfig) -> Path:
-    """Write `cfg.motion` as a .glb file; returns its path."""
+    """Write `cfg.motion` as a .glb file (`output`'s suffix .glb or none); returns its path. OS
+    failures are InputErrors naming the output."""
     motion = read_motion(cfg.motion)
     settings = GltfSettings(**cfg.gltf)
-    output = Path(cfg.output) if cfg.output else Path(cfg.motion).with_suffix(".glb")
-    atomic_write_bytes(output, motion_to_glb(motion, settings))
+    default = Path(cfg.motion).with_suffix(".glb")
+    (output,) = MotionWriter(["glb"], settings)(motion, output_path(cfg.output, default, ["glb"]))
     print(
         f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps, {motion.skeleton.num_joints} "
         f"joints, metres = file units x {metres_per_unit(motion.skeleton, settings):g}, +Y up"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from gesture.character.outputs import motion_writer, read_motion
+from gesture.character.outputs import motion_writer, output_path, read_motion
 from gesture.cli import command
 
 
@@ -20,10 +20,8 @@ def retarget(cfg: DictConfig) -> list[Path]:
     writer = motion_writer(cfg, motion.skeleton)
     retargeter = writer.retargeter
     source = Path(cfg.motion)
-    output = (
-        Path(cfg.output) if cfg.output else source.with_name(f"{source.stem}_on_{Path(cfg.target).stem}.bvh")
-    )
-    written = writer(motion, output)
+    default = source.with_name(f"{source.stem}_on_{Path(cfg.target).stem}.{writer.formats[0]}")
+    written = writer(motion, output_path(cfg.output, default, writer.formats))
     print(
         f"wrote {', '.join(map(str, written))}: {motion.num_frames} frames on {cfg.target} "
         f"({len(retargeter.sources)} of {retargeter.target.num_joints} joints follow the motion, root "

@@ -251,3 +251,25 @@ def test_a_setting_that_is_no_positive_number_is_one_line(
     assert stopped.value.code == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert line.startswith(f"error: {setting}: a positive number"), line
+
+
+def test_output_and_target_errors_name_them(generated, run_main, tmp_path, capsys) -> None:
+    """A folder or an unwritable place as the output, a wrong suffix, a target that is missing or a
+    folder: one line naming the output or `target=`, not a temporary file."""
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    motion = f"motion={generated[1]}"
+    cases = [
+        (export_main, [f"output={folder}"], f"output={folder}: is a folder"),
+        (export_main, ["output=/proc/x.glb"], "/proc/x.glb: cannot write the GLB file"),
+        (export_main, [f"output={tmp_path}/x.bvh"], "the suffix .bvh is none of the formats (glb)"),
+        (retarget_main, [f"target={folder}", f"output={tmp_path}/r.bvh"], f"target={folder}: cannot read"),
+        (retarget_main, [f"target={tmp_path}/none.bvh"], f"target={tmp_path}/none.bvh: cannot read"),
+        (retarget_main, [f"target={generated[1]}", f"output={tmp_path}/r.txt"], "the suffix .txt is none"),
+    ]
+    for main, settings, expected in cases:
+        with pytest.raises(SystemExit) as stopped:
+            run_main(main, motion, *settings)
+        assert stopped.value.code == 2, settings
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert expected in line and ".tmp" not in line, line

@@ -41,8 +41,14 @@ def read_motion(path: str | Path) -> Motion:
 
 def build_retargeter(target: str | Path, spec: str, settings: DictConfig, source: Skeleton) -> Retargeter:
     """The Retargeter of motion on `source` onto the skeleton of the BVH file `target`, with the joint
-    map `spec` (`choose_joint_map`) and `settings` (the fields of RetargetSettings)."""
-    target_skeleton = read_bvh(target).skeleton
+    map `spec` (`choose_joint_map`) and `settings` (the fields of RetargetSettings). InputError
+    naming `target=` when it cannot be read (missing, a folder)."""
+    try:
+        target_skeleton = read_bvh(target).skeleton
+    except OSError as error:
+        raise InputError(
+            f"target={target}: cannot read the target skeleton ({error.strerror or error}); pass a BVH file"
+        ) from None
     joint_map, label = choose_joint_map(spec, source, target_skeleton, str(target))
     return Retargeter(
         source,
@@ -81,6 +87,23 @@ class MotionWriter:
                 ) from None
             written.append(target)
         return written
+
+
+def output_path(output: str | Path | None, default: Path, formats: Sequence[str]) -> Path:
+    """The path a command writes (each format's suffix replacing its own): `output`, or `default`
+    when it is None. InputError for an `output` that is a folder, or whose suffix is none of `formats` (`r.txt` would
+    silently become r.bvh)."""
+    if not output:
+        return default
+    path = Path(output)
+    if path.is_dir():
+        raise InputError(f"output={output}: is a folder; name the file ({path / default.name})")
+    if path.suffix and path.suffix.lower().lstrip(".") not in formats:
+        raise InputError(
+            f"output={output}: the suffix {path.suffix} is none of the formats ({', '.join(formats)}); "
+            f"name it .{formats[0]} or leave the suffix out"
+        )
+    return path
 
 
 def motion_writer(cfg: DictConfig, source: Skeleton) -> MotionWriter:
