@@ -273,3 +273,21 @@ def test_output_and_target_errors_name_them(generated, run_main, tmp_path, capsy
         assert stopped.value.code == 2, settings
         (line,) = capsys.readouterr().err.strip().splitlines()
         assert expected in line and ".tmp" not in line, line
+
+
+@pytest.mark.parametrize(("unit", "size"), [("mm", 0.001), ("inch", 0.0254), ("m", 1.0)])
+def test_the_unit_is_the_one_giving_a_plausible_height(generated, run_main, tmp_path, unit, size) -> None:
+    """The demo figure (cm) rewritten in mm, inches or m exports at its real height."""
+    motion, _ = generated
+    factor = METRES_PER_CM / size
+    sites = tuple(replace(site, offset=site.offset * factor) for site in motion.skeleton.end_sites)
+    skeleton = replace(motion.skeleton, offsets=motion.skeleton.offsets * factor, end_sites=sites)
+    source = tmp_path / f"in_{unit}.bvh"
+    write_bvh(Motion(skeleton, motion.frame_time, motion.values[:2]), source)
+    run_main(export_main, f"motion={source}", f"output={tmp_path / 'x.glb'}")
+    assert pygltflib.GLTF2().load(str(tmp_path / "x.glb")).asset.extras["metres_per_unit"] == size
+
+
+def test_a_figure_taller_than_the_bound_is_warned_of(generated, run_main, tmp_path, capsys) -> None:
+    run_main(export_main, f"motion={generated[1]}", f"output={tmp_path / 'x.glb'}", "gltf.metres_per_unit=1")
+    assert "the exported figure is" in capsys.readouterr().err

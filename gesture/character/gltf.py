@@ -10,6 +10,8 @@ pygltflib (`pygltflib.GLTF2`), not hand-packed.
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +24,8 @@ from gesture.motion.kinematics import local_rotations, local_translations
 from gesture.motion.retarget import rest_points, rest_positions
 from gesture.motion.skeleton import Motion, Skeleton
 
+log = logging.getLogger(__name__)
+
 _COMPONENTS = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 _ALIGNMENT = 4
 
@@ -29,13 +33,16 @@ _ALIGNMENT = 4
 @dataclass(frozen=True)
 class GltfSettings:
     """InputError (at construction) for a setting that is not a positive number (`still_tolerance_m`:
-    0 or more; `metres_per_unit`: or None). `metres_per_unit`: the size of a file unit, None to detect it (cm when the figure is taller
-    than `metres_height_limit` units, else m); `box_width_fraction`: a bone's box is this fraction of
-    its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
+    0 or more; `metres_per_unit`: or None). `metres_per_unit`: the size of a file unit, None to
+    detect it among `units` (name -> metres, in order of preference) by `plausible_height_m`
+    (`metres_per_unit()`); `tall_warning_m`: a warning for a taller figure; `box_width_fraction`: a
+    bone's box is this fraction of its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
     whose translation never leaves its rest OFFSET by more than this gets no translation channel."""
 
     metres_per_unit: float | None
-    metres_height_limit: float
+    units: Mapping[str, float]
+    plausible_height_m: Sequence[float]
+    tall_warning_m: float
     box_width_fraction: float
     box_min_width_m: float
     box_max_width_m: float
@@ -44,28 +51,46 @@ class GltfSettings:
 
     def __post_init__(self) -> None:
         require_positive("gltf.metres_per_unit", self.metres_per_unit, optional=True)
-        for name in ("metres_height_limit", "box_width_fraction", "box_min_width_m", "box_max_width_m"):
+        for name in ("tall_warning_m", "box_width_fraction", "box_min_width_m", "box_max_width_m"):
             require_positive(f"gltf.{name}", getattr(self, name))
+        for name, size in self.units.items():
+            require_positive(f"gltf.units.{name}", size)
+        low, high = self.plausible_height_m
+        require_positive("gltf.plausible_height_m[0]", low)
+        require_positive("gltf.plausible_height_m[1]", high - low)
         require_positive("gltf.still_tolerance_m", self.still_tolerance_m, zero=True)
 
 
 def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
     """The size in metres of one of `skeleton`'s file units: `settings.metres_per_unit`, or detected
-    from the rest pose's height (0.01 above `metres_height_limit` units, else 1)."""
-    if settings.metres_per_unit is not None:
-        return float(settings.metres_per_unit)
+    from the rest pose's height: the first of `settings.units` under which it lies within
+    `plausible_height_m`, else the one nearest that range by ratio (m for a figure of no height)."""
     height = float(np.ptp(rest_points(skeleton)[:, 1]))
-    return 0.01 if height > settings.metres_height_limit else 1.0
+    scale = settings.metres_per_unit
+    if scale is None and height > 0:
+        low, high = settings.plausible_height_m
+
+        def distance(size: float) -> float:
+            return max(np.log(low / (height * size)), np.log(height * size / high), 0.0)
+
+        scale = min(settings.units.values(), key=distance)  # min keeps the first of equals
+    return 1.0 if scale is None else float(scale)
 
 
 def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
     """The .glb bytes of `motion` (see the module docstring); a skeleton with no bone long enough for
-    a box (one joint, all OFFSETs zero) gets no mesh or skin, its joints alone. InputError for a
-    motion without frames."""
+    a box (one joint, all OFFSETs zero) gets no mesh or skin, its joints alone. Logs a warning for
+    a figure taller than `settings.tall_warning_m`. InputError for a motion without frames."""
     if motion.num_frames == 0:
         raise InputError("the motion has no frames; a glTF animation needs at least one")
     skeleton = motion.skeleton
     scale = metres_per_unit(skeleton, settings)
+    if (height := float(np.ptp(rest_points(skeleton)[:, 1])) * scale) > settings.tall_warning_m:
+        log.warning(
+            "the exported figure is %.3g m tall (file units x %g); set gltf.metres_per_unit if that is wrong",
+            height,
+            scale,
+        )
     packer = _Packer()
     rest = rest_positions(skeleton) * scale
     boxes = bone_boxes(skeleton, scale, settings)
