@@ -34,6 +34,22 @@ source's when the source's rest pose is retargeted (the hands differ: ZEGGS's fi
 so the hand is not turned about its own axis (the "flipped hands" of retargeting); so does each bone
 out of a joint with several (hips to legs are 29 degrees apart in the two rest poses, which no
 rotation of the hips can change)."""
+BRANCHING_BONES = (
+    *(f"Hips->{j}" for j in ("LeftUpLeg", "RightUpLeg", "Spine")),
+    *(f"{{chest}}->{j}" for j in ("LeftShoulder", "Neck", "RightShoulder")),
+    *(
+        f"{s}Hand->{s}Hand{f}1"
+        for s in ("Left", "Right")
+        for f in ("Index", "Middle", "Pinky", "Ring", "Thumb")
+    ),
+)
+"""The bones out of a joint with several mapped bones (ZEGGS names; `{chest}`: Spine3, Mixamo's
+Spine2). Issue 30's bound (2 degrees mean,
+10 worst) holds for the chain bones only: these keep, within RIGID_BOUND_DEG, the angle they make
+with the source's in the retargeted rest pose, and that angle is how the two rest poses differ there
+(Hips->UpLeg 29 degrees, the fingers' bases 1 to 6): one rotation of the hips cannot point the spine
+and both legs where GENEA's point when their angles differ. Counting these bones too, the mean is
+2.08 degrees (docs/character.md, known limits)."""
 PALM_BOUND_DEG = 15.0
 """The palm's normal in the retargeted rest pose against the source's: the two hands differ (ZEGGS's
 fingers spread wider, its hand tilts), about 11 degrees here; a flipped or quarter-turned hand is
@@ -93,10 +109,16 @@ def retargeted_rest(source: Motion, result: Motion, joint_map: dict[str, str]) -
     return Retargeter(source.skeleton, result.skeleton, joint_map, settings).retarget(at_rest(source))
 
 
-def assert_follows(source: Motion, result: Motion, joint_map: dict[str, str], left: str, right: str) -> None:
-    """The bounds on chain bones, bones out of branching joints, and palms (`left`/`right` + Hand,
-    HandIndex1, HandPinky1)."""
+def assert_follows(
+    source: Motion, result: Motion, joint_map: dict[str, str], left: str, right: str, chest: str = "Spine3"
+) -> None:
+    """The bounds on chain bones (MEAN_BOUND_DEG, WORST_BOUND_DEG), the BRANCHING_BONES (their rest
+    offset kept within RIGID_BOUND_DEG), and palms (`left`/`right` + Hand, HandIndex1, HandPinky1)."""
     angles = bone_angles(source, result, joint_map)
+    prefix = left.removesuffix("Left")
+    bones = (bone.format(chest=chest) for bone in BRANCHING_BONES)
+    branching = {"->".join(prefix + j for j in bone.split("->")) for bone in bones}
+    assert {name for name, (_, chain) in angles.items() if not chain} == branching
     result_at_rest = retargeted_rest(source, result, joint_map)
     rest = bone_angles(at_rest(source), result_at_rest, joint_map)
     chains = {name: found for name, (found, chain) in angles.items() if chain}
@@ -218,7 +240,7 @@ def test_onto_mixamo_names_in_metres(run_main, generated, zeggs, tmp_path) -> No
     write_bvh(source, moving)
     result = retarget(run_main, moving, target, tmp_path / "on_mixamo.bvh")
     joint_map = preset("genea_to_mixamo")
-    assert_follows(source, result, joint_map, "mixamorig:Left", "mixamorig:Right")
+    assert_follows(source, result, joint_map, "mixamorig:Left", "mixamorig:Right", chest="Spine2")
     source_hips = rest_positions(source.skeleton)[source.skeleton.index("b_root"), 1]  # demo feet at y = 0
     ratio = (zeggs.offsets[0, 1] / 100 - rest_positions(skeleton)[:, 1].min()) / source_hips
     walked = result.values[-1, :3] - result.values[0, :3]
