@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from gesture.character.outputs import motion_writer, parse_formats
+from gesture.character.outputs import check_map_needs_target, motion_writer, parse_formats
 from gesture.cli import command
 from gesture.errors import InputError
 from gesture.generation_files import GenerationFailures, audio_inputs, generate_files
@@ -82,6 +82,7 @@ def generate(cfg: DictConfig) -> list[Path]:
     Files that cannot be read are skipped: the others are written (and rendered), then the
     `GenerationFailures` error naming the skipped ones is raised.
     """
+    check_map_needs_target(cfg)
     if cfg.render and "bvh" not in parse_formats(cfg.format):
         raise InputError(
             f"render=true draws the BVH files: format={cfg.format} writes none (use format=[bvh,glb])"

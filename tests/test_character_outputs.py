@@ -100,3 +100,11 @@ def test_rendering_draws_the_bvh_whatever_the_format_order(
     run_main(generate_main, f"checkpoint={checkpoint}", f"input={wav}", f"output={out}", *settings)
     assert drawn == [out / "speech.mp4"]
     assert "speech.glb, speech.bvh" in capsys.readouterr().out
+
+
+def test_a_map_without_a_target_is_one_line(checkpoint, run_main, tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as stopped:
+        run_main(generate_main, f"checkpoint={checkpoint}", f"input={tmp_path}", "map=genea_to_zeggs")
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "map=genea_to_zeggs needs target=AVATAR.bvh" in line, line

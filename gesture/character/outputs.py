@@ -9,7 +9,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from gesture.character.gltf import GltfSettings, motion_to_glb
-from gesture.character.maps import choose_joint_map
+from gesture.character.maps import AUTO, choose_joint_map
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import Motion, read_bvh, write_bvh
@@ -20,9 +20,10 @@ FORMATS = ("bvh", "glb")
 
 
 def parse_formats(value: str | Sequence[str]) -> tuple[str, ...]:
-    """`bvh`, `glb`, `bvh,glb` (or a list of them) -> the formats in that order; InputError otherwise."""
+    """`bvh`, `glb`, `bvh,glb` (or a list of them) -> the formats in that order, each once
+    (`[bvh,bvh]` writes one file); InputError otherwise."""
     names = value.split(",") if isinstance(value, str) else list(value)
-    formats = tuple(name.strip().lower() for name in names if name.strip())
+    formats = tuple(dict.fromkeys(name.strip().lower() for name in names if name.strip()))
     unknown = [name for name in formats if name not in FORMATS]
     if unknown or not formats:
         raise InputError(f"format={value}: choose bvh, glb or [bvh,glb]")
@@ -106,8 +107,15 @@ def output_path(output: str | Path | None, default: Path, formats: Sequence[str]
     return path
 
 
+def check_map_needs_target(cfg: DictConfig) -> None:
+    """InputError when `cfg.map` names a map (not `auto`) but `cfg.target` is null: nothing to map onto."""
+    if cfg.target is None and cfg.map != AUTO:
+        raise InputError(f"map={cfg.map} needs target=AVATAR.bvh, the skeleton to map onto (none is given)")
+
+
 def motion_writer(cfg: DictConfig, source: Skeleton) -> MotionWriter:
     """The MotionWriter of a command's `format`, `gltf`, `target`, `map` and `retarget` settings
-    for motion on `source`."""
+    for motion on `source`. InputError (`check_map_needs_target`) for a map without a target."""
+    check_map_needs_target(cfg)
     retargeter = None if cfg.target is None else build_retargeter(cfg.target, cfg.map, cfg.retarget, source)
     return MotionWriter(parse_formats(cfg.format), GltfSettings(**cfg.gltf), retargeter)
