@@ -291,3 +291,15 @@ def test_the_unit_is_the_one_giving_a_plausible_height(generated, run_main, tmp_
 def test_a_figure_taller_than_the_bound_is_warned_of(generated, run_main, tmp_path, capsys) -> None:
     run_main(export_main, f"motion={generated[1]}", f"output={tmp_path / 'x.glb'}", "gltf.metres_per_unit=1")
     assert "the exported figure is" in capsys.readouterr().err
+
+
+def test_a_rounded_frame_time_is_snapped_to_whole_frames(generated, run_main, tmp_path) -> None:
+    """A BVH's `Frame Time: 0.0333333` exports as 1/30 s, so that keyframe 239 lands on frame 239."""
+    motion, _ = generated
+    source = tmp_path / "rounded.bvh"
+    write_bvh(Motion(motion.skeleton, 0.0333333, motion.values), source)
+    run_main(export_main, f"motion={source}", f"output={tmp_path / 'x.glb'}")
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "x.glb"))
+    times = accessor(gltf, gltf.binary_blob(), gltf.animations[0].samplers[0].input)[:, 0]
+    assert np.array_equal(times, (np.arange(motion.num_frames) / 30).astype(np.float32))
+    assert gltf.asset.extras["frames_per_second"] == 30

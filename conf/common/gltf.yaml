@@ -17,5 +17,8 @@ box_min_width_m: 0.01
 box_max_width_m: 0.08
 # A joint whose translation never leaves its rest OFFSET by more than this gets no translation channel.
 still_tolerance_m: 1.0e-6
+# A frame time within this fraction of 1/round(fps) is taken as that (a BVH's 0.0333333 as 1/30), so
+# that keyframes land on whole frames (Blender: 239, not 238.9997).
+frame_time_tolerance: 1.0e-4
 # The file's asset.generator.
 generator: gesture

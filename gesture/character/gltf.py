@@ -37,7 +37,8 @@ class GltfSettings:
     detect it among `units` (name -> metres, in order of preference) by `plausible_height_m`
     (`metres_per_unit()`); `tall_warning_m`: a warning for a taller figure; `box_width_fraction`: a
     bone's box is this fraction of its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
-    whose translation never leaves its rest OFFSET by more than this gets no translation channel."""
+    whose translation never leaves its rest OFFSET by more than this gets no translation channel;
+    `frame_time_tolerance`: see `frame_time`."""
 
     metres_per_unit: float | None
     units: Mapping[str, float]
@@ -47,6 +48,7 @@ class GltfSettings:
     box_min_width_m: float
     box_max_width_m: float
     still_tolerance_m: float
+    frame_time_tolerance: float
     generator: str
 
     def __post_init__(self) -> None:
@@ -59,6 +61,7 @@ class GltfSettings:
         require_positive("gltf.plausible_height_m[0]", low)
         require_positive("gltf.plausible_height_m[1]", high - low)
         require_positive("gltf.still_tolerance_m", self.still_tolerance_m, zero=True)
+        require_positive("gltf.frame_time_tolerance", self.frame_time_tolerance, zero=True)
 
 
 def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
@@ -75,6 +78,15 @@ def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
 
         scale = min(settings.units.values(), key=distance)  # min keeps the first of equals
     return 1.0 if scale is None else float(scale)
+
+
+def frame_time(motion: Motion, settings: GltfSettings) -> float:
+    """The keyframes' spacing in seconds: 1/round(fps) when the motion's frame time is within
+    `settings.frame_time_tolerance` of it (relative: a BVH's 0.0333333 is 1/30, so keyframes land on
+    whole frames in Blender), else the motion's own."""
+    whole = 1.0 / max(1, round(motion.fps))
+    close = abs(motion.frame_time - whole) <= settings.frame_time_tolerance * whole
+    return whole if close else motion.frame_time
 
 
 def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
@@ -100,7 +112,11 @@ def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
         asset=pygltflib.Asset(
             version="2.0",
             generator=settings.generator,
-            extras={"metres_per_unit": scale, "up": "+Y", "frames_per_second": motion.fps},
+            extras={
+                "metres_per_unit": scale,
+                "up": "+Y",
+                "frames_per_second": 1.0 / frame_time(motion, settings),
+            },
         ),
         scene=0,
         nodes=nodes,
@@ -153,7 +169,8 @@ def _animation(motion: Motion, scale: float, settings: GltfSettings, packer: _Pa
     """Rotation channels of every joint with rotation channels, translation channels of the joints
     whose translation moves, sampled linearly at every frame."""
     skeleton = motion.skeleton
-    times = packer.add((np.arange(motion.num_frames) * motion.frame_time)[:, None], "SCALAR", bounds=True)
+    seconds = np.arange(motion.num_frames) * frame_time(motion, settings)
+    times = packer.add(seconds[:, None], "SCALAR", bounds=True)
     quaternions = Rotation.from_matrix(local_rotations(motion).reshape(-1, 3, 3)).as_quat()
     quaternions = quaternions.reshape(motion.num_frames, skeleton.num_joints, 4)
     # Linear interpolation runs between neighbouring keys: keep each on the same side as the one before.
