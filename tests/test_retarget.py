@@ -369,3 +369,25 @@ def test_a_map_naming_a_joint_twice_is_refused(run_main, generated, zeggs, tmp_p
     assert stopped.value.code == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert str(twice) in line and "'LeftArm' is given twice (line 4)" in line, line
+
+
+def test_a_format_given_twice_writes_one_file(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    retarget(run_main, generated, target, tmp_path / "twice.bvh", "format=[bvh,bvh]")
+    assert capsys.readouterr().out.startswith(f"wrote {tmp_path / 'twice.bvh'}: ")
+
+
+def test_hip_heights_that_fail_on_the_source_name_only_the_source(
+    run_main, generated, zeggs, tmp_path, capsys
+) -> None:
+    """`Hips: body_world`: GENEA's world node lies on its floor, the ZEGGS hips do not."""
+    world = tmp_path / "world.yaml"
+    world.write_text("joints:\n  Hips: body_world\n")
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    with pytest.raises(SystemExit) as stopped:
+        run_main(main, f"motion={generated}", f"target={target}", f"map={world}", f"output={tmp_path}/x.bvh")
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("error: the motion's skeleton (joint 'body_world'): cannot compare hip heights"), (
+        line
+    )
