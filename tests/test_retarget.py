@@ -360,15 +360,22 @@ def test_auto_takes_the_preset_that_overlaps_most(run_main, generated, zeggs, tm
     assert np.allclose(walked, 50 * ratio, rtol=1e-4), (walked, ratio)
 
 
-def test_a_map_naming_a_joint_twice_is_refused(run_main, generated, zeggs, tmp_path, capsys) -> None:
-    twice = tmp_path / "twice.yaml"
-    twice.write_text("joints:\n  Hips: b_root\n  LeftArm: b_l_arm\n  LeftArm: b_r_arm\n")
+def map_file_error(run_main, generated: Path, zeggs: Skeleton, tmp_path: Path, capsys, text: str) -> str:
+    """The one error line of retargeting onto ZEGGS with the map file holding `text` (exit 2)."""
+    path = tmp_path / "map.yaml"
+    path.write_text(text)
     target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
     with pytest.raises(SystemExit) as stopped:
-        run_main(main, f"motion={generated}", f"target={target}", f"map={twice}", f"output={tmp_path}/x.bvh")
+        run_main(main, f"motion={generated}", f"target={target}", f"map={path}", f"output={tmp_path}/x.bvh")
     assert stopped.value.code == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert str(twice) in line and "'LeftArm' is given twice (line 4)" in line, line
+    return line
+
+
+def test_a_map_naming_a_joint_twice_is_refused(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    text = "joints:\n  Hips: b_root\n  LeftArm: b_l_arm\n  LeftArm: b_r_arm\n"
+    line = map_file_error(run_main, generated, zeggs, tmp_path, capsys, text)
+    assert str(tmp_path / "map.yaml") in line and "'LeftArm' is given twice (line 4)" in line, line
 
 
 def test_a_format_given_twice_writes_one_file(run_main, generated, zeggs, tmp_path, capsys) -> None:
@@ -381,13 +388,7 @@ def test_hip_heights_that_fail_on_the_source_name_only_the_source(
     run_main, generated, zeggs, tmp_path, capsys
 ) -> None:
     """`Hips: body_world`: GENEA's world node lies on its floor, the ZEGGS hips do not."""
-    world = tmp_path / "world.yaml"
-    world.write_text("joints:\n  Hips: body_world\n")
-    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
-    with pytest.raises(SystemExit) as stopped:
-        run_main(main, f"motion={generated}", f"target={target}", f"map={world}", f"output={tmp_path}/x.bvh")
-    assert stopped.value.code == 2
-    (line,) = capsys.readouterr().err.strip().splitlines()
+    line = map_file_error(run_main, generated, zeggs, tmp_path, capsys, "joints:\n  Hips: body_world\n")
     assert line.startswith("error: the motion's skeleton (joint 'body_world'): cannot compare hip heights"), (
         line
     )
