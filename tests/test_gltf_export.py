@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from gesture.export import main as export_main
 from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
+from gesture.motion.skeleton import Skeleton
 from gesture.retarget import main as retarget_main
 from tests.real_programs import require_program
 from tests.retarget_checks import ZEGGS_SAMPLE, demo_motion
@@ -199,3 +200,106 @@ def test_the_scale_is_detected_or_set(generated, run_main, tmp_path) -> None:
         assert gltf.asset.extras["metres_per_unit"] == scale
         ours = joint_positions(motion)[BLENDER_FRAME] * METRES_PER_CM * scale
         assert np.abs(found - ours).max() < POSITION_TOLERANCE_M
+
+
+@pytest.mark.parametrize("case", ["one joint", "zero offsets"])
+def test_a_skeleton_without_bones_exports_its_joints_unskinned(generated, run_main, tmp_path, case) -> None:
+    """No bone long enough for a box: the file holds the joints and their animation, no mesh or skin,
+    and (where the validator is installed) the validator finds nothing."""
+    motion, _ = generated
+    skeleton = motion.skeleton
+    if case == "one joint":
+        skeleton = Skeleton(("root",), (-1,), np.zeros((1, 3)), (skeleton.channels[0],))
+        values = motion.values[:, : skeleton.num_channels]
+    else:
+        skeleton, values = (
+            replace(skeleton, offsets=np.zeros_like(skeleton.offsets), end_sites=()),
+            motion.values,
+        )
+    source = tmp_path / "boneless.bvh"
+    write_bvh(Motion(skeleton, motion.frame_time, values), source)
+    output = tmp_path / "boneless.glb"
+    run_main(export_main, f"motion={source}", f"output={output}")
+    gltf = pygltflib.GLTF2().load(str(output))
+    assert not gltf.meshes and not gltf.skins and len(gltf.nodes) == skeleton.num_joints
+    assert len(gltf.animations[0].channels) >= skeleton.num_joints
+    if VALIDATOR_PRESENT:
+        issues = validate(output)["issues"]
+        assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"]
+
+
+@pytest.mark.parametrize(
+    ("command", "setting"),
+    [
+        ("export", "gltf.metres_per_unit=abc"),
+        ("export", "gltf.metres_per_unit=0"),
+        ("export", "gltf.box_width_fraction=-1"),
+        ("retarget", "retarget.scale=-1"),
+        ("retarget", "retarget.scale=0"),
+        ("retarget", "retarget.scale=abc"),
+    ],
+)
+def test_a_setting_that_is_no_positive_number_is_one_line(
+    generated, shared_data, run_main, tmp_path, capsys, command, setting
+) -> None:
+    """A non-number, 0 or below (a negative root scale would mirror the figure, 0 freeze it)."""
+    arguments = [f"motion={generated[1]}", f"output={tmp_path / 'x.glb'}", setting]
+    if command == "retarget":
+        arguments += [f"target={shared_data / ZEGGS_SAMPLE}", "format=glb"]
+    with pytest.raises(SystemExit) as stopped:
+        run_main(export_main if command == "export" else retarget_main, *arguments)
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: {setting}: a positive number"), line
+
+
+def test_output_and_target_errors_name_them(generated, run_main, tmp_path, capsys) -> None:
+    """A folder or an unwritable place as the output, a wrong suffix, a target that is missing or a
+    folder: one line naming the output or `target=`, not a temporary file."""
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    motion = f"motion={generated[1]}"
+    cases = [
+        (export_main, [f"output={folder}"], f"output={folder}: is a folder"),
+        (export_main, ["output=/proc/x.glb"], "/proc/x.glb: cannot write the GLB file"),
+        (export_main, [f"output={tmp_path}/x.bvh"], "the suffix .bvh is none of the formats (glb)"),
+        (retarget_main, [f"target={folder}", f"output={tmp_path}/r.bvh"], f"target={folder}: cannot read"),
+        (retarget_main, [f"target={tmp_path}/none.bvh"], f"target={tmp_path}/none.bvh: cannot read"),
+        (retarget_main, [f"target={generated[1]}", f"output={tmp_path}/r.txt"], "the suffix .txt is none"),
+    ]
+    for main, settings, expected in cases:
+        with pytest.raises(SystemExit) as stopped:
+            run_main(main, motion, *settings)
+        assert stopped.value.code == 2, settings
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert expected in line and ".tmp" not in line, line
+
+
+@pytest.mark.parametrize(("unit", "size"), [("mm", 0.001), ("inch", 0.0254), ("m", 1.0)])
+def test_the_unit_is_the_one_giving_a_plausible_height(generated, run_main, tmp_path, unit, size) -> None:
+    """The demo figure (cm) rewritten in mm, inches or m exports at its real height."""
+    motion, _ = generated
+    factor = METRES_PER_CM / size
+    sites = tuple(replace(site, offset=site.offset * factor) for site in motion.skeleton.end_sites)
+    skeleton = replace(motion.skeleton, offsets=motion.skeleton.offsets * factor, end_sites=sites)
+    source = tmp_path / f"in_{unit}.bvh"
+    write_bvh(Motion(skeleton, motion.frame_time, motion.values[:2]), source)
+    run_main(export_main, f"motion={source}", f"output={tmp_path / 'x.glb'}")
+    assert pygltflib.GLTF2().load(str(tmp_path / "x.glb")).asset.extras["metres_per_unit"] == size
+
+
+def test_a_figure_taller_than_the_bound_is_warned_of(generated, run_main, tmp_path, capsys) -> None:
+    run_main(export_main, f"motion={generated[1]}", f"output={tmp_path / 'x.glb'}", "gltf.metres_per_unit=1")
+    assert "the exported figure is" in capsys.readouterr().err
+
+
+def test_a_rounded_frame_time_is_snapped_to_whole_frames(generated, run_main, tmp_path) -> None:
+    """A BVH's `Frame Time: 0.0333333` exports as 1/30 s, so that keyframe 239 lands on frame 239."""
+    motion, _ = generated
+    source = tmp_path / "rounded.bvh"
+    write_bvh(Motion(motion.skeleton, 0.0333333, motion.values), source)
+    run_main(export_main, f"motion={source}", f"output={tmp_path / 'x.glb'}")
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "x.glb"))
+    times = accessor(gltf, gltf.binary_blob(), gltf.animations[0].samplers[0].input)[:, 0]
+    assert np.array_equal(times, (np.arange(motion.num_frames) / 30).astype(np.float32))
+    assert gltf.asset.extras["frames_per_second"] == 30

@@ -18,7 +18,7 @@ from gesture.character.maps import MAPS_DIR
 from gesture.config import CONF_DIR
 from gesture.motion import Motion, joint_positions, read_bvh, write_bvh
 from gesture.motion.kinematics import world_transforms
-from gesture.motion.retarget import Retargeter, RetargetSettings, rest_positions
+from gesture.motion.retarget import Retargeter, RetargetSettings, rest_points, rest_positions
 from gesture.motion.rotations import TAIT_BRYAN_ORDERS
 from gesture.motion.skeleton import Skeleton
 from gesture.retarget import main
@@ -34,6 +34,22 @@ source's when the source's rest pose is retargeted (the hands differ: ZEGGS's fi
 so the hand is not turned about its own axis (the "flipped hands" of retargeting); so does each bone
 out of a joint with several (hips to legs are 29 degrees apart in the two rest poses, which no
 rotation of the hips can change)."""
+BRANCHING_BONES = (
+    *(f"Hips->{j}" for j in ("LeftUpLeg", "RightUpLeg", "Spine")),
+    *(f"{{chest}}->{j}" for j in ("LeftShoulder", "Neck", "RightShoulder")),
+    *(
+        f"{s}Hand->{s}Hand{f}1"
+        for s in ("Left", "Right")
+        for f in ("Index", "Middle", "Pinky", "Ring", "Thumb")
+    ),
+)
+"""The bones out of a joint with several mapped bones (ZEGGS names; `{chest}`: Spine3, Mixamo's
+Spine2). Issue 30's bound (2 degrees mean,
+10 worst) holds for the chain bones only: these keep, within RIGID_BOUND_DEG, the angle they make
+with the source's in the retargeted rest pose, and that angle is how the two rest poses differ there
+(Hips->UpLeg 29 degrees, the fingers' bases 1 to 6): one rotation of the hips cannot point the spine
+and both legs where GENEA's point when their angles differ. Counting these bones too, the mean is
+2.08 degrees (docs/character.md, known limits)."""
 PALM_BOUND_DEG = 15.0
 """The palm's normal in the retargeted rest pose against the source's: the two hands differ (ZEGGS's
 fingers spread wider, its hand tilts), about 11 degrees here; a flipped or quarter-turned hand is
@@ -93,10 +109,16 @@ def retargeted_rest(source: Motion, result: Motion, joint_map: dict[str, str]) -
     return Retargeter(source.skeleton, result.skeleton, joint_map, settings).retarget(at_rest(source))
 
 
-def assert_follows(source: Motion, result: Motion, joint_map: dict[str, str], left: str, right: str) -> None:
-    """The bounds on chain bones, bones out of branching joints, and palms (`left`/`right` + Hand,
-    HandIndex1, HandPinky1)."""
+def assert_follows(
+    source: Motion, result: Motion, joint_map: dict[str, str], left: str, right: str, chest: str = "Spine3"
+) -> None:
+    """The bounds on chain bones (MEAN_BOUND_DEG, WORST_BOUND_DEG), the BRANCHING_BONES (their rest
+    offset kept within RIGID_BOUND_DEG), and palms (`left`/`right` + Hand, HandIndex1, HandPinky1)."""
     angles = bone_angles(source, result, joint_map)
+    prefix = left.removesuffix("Left")
+    bones = (bone.format(chest=chest) for bone in BRANCHING_BONES)
+    branching = {"->".join(prefix + j for j in bone.split("->")) for bone in bones}
+    assert {name for name, (_, chain) in angles.items() if not chain} == branching
     result_at_rest = retargeted_rest(source, result, joint_map)
     rest = bone_angles(at_rest(source), result_at_rest, joint_map)
     chains = {name: found for name, (found, chain) in angles.items() if chain}
@@ -218,7 +240,7 @@ def test_onto_mixamo_names_in_metres(run_main, generated, zeggs, tmp_path) -> No
     write_bvh(source, moving)
     result = retarget(run_main, moving, target, tmp_path / "on_mixamo.bvh")
     joint_map = preset("genea_to_mixamo")
-    assert_follows(source, result, joint_map, "mixamorig:Left", "mixamorig:Right")
+    assert_follows(source, result, joint_map, "mixamorig:Left", "mixamorig:Right", chest="Spine2")
     source_hips = rest_positions(source.skeleton)[source.skeleton.index("b_root"), 1]  # demo feet at y = 0
     ratio = (zeggs.offsets[0, 1] / 100 - rest_positions(skeleton)[:, 1].min()) / source_hips
     walked = result.values[-1, :3] - result.values[0, :3]
@@ -266,3 +288,107 @@ def test_bad_input_is_one_line(run_main, generated, zeggs, tmp_path, capsys) -> 
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), lines
         assert str(named) in lines[0] and re.search(problem, lines[0]), lines[0]
+
+
+def test_a_map_without_the_hips_leaves_the_root_at_rest(run_main, generated, zeggs, tmp_path) -> None:
+    """An arms-only map: the root does not follow the shoulder (which moves with the spine)."""
+    arms = tmp_path / "arms.yaml"
+    sides = {"Left": "l", "Right": "r"}
+    joints = {f"{s}{j}": f"b_{c}_{g}" for s, c in sides.items() for j, g in ARM_JOINTS.items()}
+    arms.write_text(yaml.safe_dump({"joints": joints}))
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    source = read_bvh(generated)
+    source.values[:, :3] += np.linspace(0, 50, source.num_frames)[:, None]
+    moving = tmp_path / "moving.bvh"
+    write_bvh(source, moving)
+    result = retarget(run_main, moving, target, tmp_path / "arms_on.bvh", f"map={arms}")
+    assert np.allclose(result.values[:, :3], zeggs.offsets[0], atol=1e-5)
+
+
+ARM_JOINTS = {"Arm": "arm", "ForeArm": "forearm", "Hand": "wrist"}
+
+
+def test_a_root_offset_of_zero_stands_on_the_floor(run_main, generated, zeggs, tmp_path) -> None:
+    """A CMU-style target (ROOT OFFSET 0 0 0, its feet below the origin at rest): the result's lowest
+    rest point lands on the source's floor (y = 0), not 87 cm below it."""
+    flat = zeggs.offsets.copy()
+    flat[0] = 0.0
+    target = skeleton_file(replace(zeggs, offsets=flat), tmp_path / "zero_root.bvh")
+    result = retarget(run_main, generated, target, tmp_path / "on_zero_root.bvh")
+    hips_height = zeggs.offsets[0, 1] - rest_positions(zeggs)[:, 1].min()
+    assert np.allclose(result.values[:, 1], hips_height, atol=1e-5)
+    assert np.allclose(result.values[:, [0, 2]], 0.0, atol=1e-5)
+
+
+def without(skeleton: Skeleton, names: tuple[str, ...]) -> Skeleton:
+    """`skeleton` without the joints `names` and everything below them (an upper-body rig)."""
+    gone = {skeleton.index(n) for n in names}
+    gone |= {j for j in range(skeleton.num_joints) if gone & set(_ancestors(skeleton, j))}
+    kept = [j for j in range(skeleton.num_joints) if j not in gone]
+    new = {old: i for i, old in enumerate(kept)}
+    return Skeleton(
+        names=tuple(skeleton.names[j] for j in kept),
+        parents=tuple(new.get(skeleton.parents[j], -1) for j in kept),
+        offsets=skeleton.offsets[kept],
+        channels=tuple(skeleton.channels[j] for j in kept),
+        end_sites=tuple(replace(s, parent=new[s.parent]) for s in skeleton.end_sites if s.parent in new),
+    )
+
+
+def test_auto_takes_the_preset_that_overlaps_most(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    """An upper-body ZEGGS rig (no legs) without pinkies: `map=auto` takes genea_to_zeggs without the
+    joints the rig lacks (logged); with no legs below the hips the root's scale is the ratio of the
+    heights above them (1 here: the same skeleton), not that of a joint above the hips."""
+    rig = without(zeggs, ("LeftUpLeg", "RightUpLeg", "LeftHandPinky1", "RightHandPinky1"))
+    target = skeleton_file(rig, tmp_path / "upper.bvh")
+    source = read_bvh(generated)
+    source.values[:, :3] += np.linspace(0, 50, source.num_frames)[:, None]
+    moving = tmp_path / "moving.bvh"
+    write_bvh(source, moving)
+    result = retarget(run_main, moving, target, tmp_path / "on_upper.bvh")
+    logged = "".join(capsys.readouterr())
+    assert "map genea_to_zeggs without" in logged and "no legs below Hips" in logged, logged
+    joint_map = {t: s for t, s in preset("genea_to_zeggs").items() if t in rig.names}
+    angles = bone_angles(source, result, joint_map)
+    chains = np.concatenate([found for found, chain in angles.values() if chain])
+    assert chains.mean() < MEAN_BOUND_DEG
+    rest = rest_points(source.skeleton)
+    ratio = (rest_points(rig)[:, 1].max() - rig.offsets[0, 1]) / (
+        rest[:, 1].max() - rest_positions(source.skeleton)[source.skeleton.index("b_root"), 1]
+    )
+    walked = result.values[-1, :3] - result.values[0, :3]
+    assert np.allclose(walked, 50 * ratio, rtol=1e-4), (walked, ratio)
+
+
+def map_file_error(run_main, generated: Path, zeggs: Skeleton, tmp_path: Path, capsys, text: str) -> str:
+    """The one error line of retargeting onto ZEGGS with the map file holding `text` (exit 2)."""
+    path = tmp_path / "map.yaml"
+    path.write_text(text)
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    with pytest.raises(SystemExit) as stopped:
+        run_main(main, f"motion={generated}", f"target={target}", f"map={path}", f"output={tmp_path}/x.bvh")
+    assert stopped.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    return line
+
+
+def test_a_map_naming_a_joint_twice_is_refused(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    text = "joints:\n  Hips: b_root\n  LeftArm: b_l_arm\n  LeftArm: b_r_arm\n"
+    line = map_file_error(run_main, generated, zeggs, tmp_path, capsys, text)
+    assert str(tmp_path / "map.yaml") in line and "'LeftArm' is given twice (line 4)" in line, line
+
+
+def test_a_format_given_twice_writes_one_file(run_main, generated, zeggs, tmp_path, capsys) -> None:
+    target = skeleton_file(zeggs, tmp_path / "zeggs.bvh")
+    retarget(run_main, generated, target, tmp_path / "twice.bvh", "format=[bvh,bvh]")
+    assert capsys.readouterr().out.startswith(f"wrote {tmp_path / 'twice.bvh'}: ")
+
+
+def test_hip_heights_that_fail_on_the_source_name_only_the_source(
+    run_main, generated, zeggs, tmp_path, capsys
+) -> None:
+    """`Hips: body_world`: GENEA's world node lies on its floor, the ZEGGS hips do not."""
+    line = map_file_error(run_main, generated, zeggs, tmp_path, capsys, "joints:\n  Hips: body_world\n")
+    assert line.startswith("error: the motion's skeleton (joint 'body_world'): cannot compare hip heights"), (
+        line
+    )

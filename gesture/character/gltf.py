@@ -10,17 +10,21 @@ pygltflib (`pygltflib.GLTF2`), not hand-packed.
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pygltflib
 from scipy.spatial.transform import Rotation
 
-from gesture.character.boxes import bone_boxes
-from gesture.errors import InputError
+from gesture.character.boxes import Boxes, bone_boxes
+from gesture.errors import InputError, require_positive
 from gesture.motion.kinematics import local_rotations, local_translations
 from gesture.motion.retarget import rest_points, rest_positions
 from gesture.motion.skeleton import Motion, Skeleton
+
+log = logging.getLogger(__name__)
 
 _COMPONENTS = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 _ALIGNMENT = 4
@@ -28,40 +32,106 @@ _ALIGNMENT = 4
 
 @dataclass(frozen=True)
 class GltfSettings:
-    """`metres_per_unit`: the size of a file unit, None to detect it (cm when the figure is taller
-    than `metres_height_limit` units, else m); `box_width_fraction`: a bone's box is this fraction of
-    its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
-    whose translation never leaves its rest OFFSET by more than this gets no translation channel."""
+    """InputError (at construction) for a setting that is not a positive number (`still_tolerance_m`:
+    0 or more; `metres_per_unit`: or None). `metres_per_unit`: the size of a file unit, None to
+    detect it among `units` (name -> metres, in order of preference) by `plausible_height_m`
+    (`metres_per_unit()`); `tall_warning_m`: a warning for a taller figure; `box_width_fraction`: a
+    bone's box is this fraction of its length wide, within [`box_min_width_m`, `box_max_width_m`]; `still_tolerance_m`: a joint
+    whose translation never leaves its rest OFFSET by more than this gets no translation channel;
+    `frame_time_tolerance`: see `frame_time`."""
 
     metres_per_unit: float | None
-    metres_height_limit: float
+    units: Mapping[str, float]
+    plausible_height_m: Sequence[float]
+    tall_warning_m: float
     box_width_fraction: float
     box_min_width_m: float
     box_max_width_m: float
     still_tolerance_m: float
+    frame_time_tolerance: float
     generator: str
+
+    def __post_init__(self) -> None:
+        require_positive("gltf.metres_per_unit", self.metres_per_unit, optional=True)
+        for name in ("tall_warning_m", "box_width_fraction", "box_min_width_m", "box_max_width_m"):
+            require_positive(f"gltf.{name}", getattr(self, name))
+        for name, size in self.units.items():
+            require_positive(f"gltf.units.{name}", size)
+        low, high = self.plausible_height_m
+        require_positive("gltf.plausible_height_m[0]", low)
+        require_positive("gltf.plausible_height_m[1]", high - low)
+        require_positive("gltf.still_tolerance_m", self.still_tolerance_m, zero=True)
+        require_positive("gltf.frame_time_tolerance", self.frame_time_tolerance, zero=True)
 
 
 def metres_per_unit(skeleton: Skeleton, settings: GltfSettings) -> float:
     """The size in metres of one of `skeleton`'s file units: `settings.metres_per_unit`, or detected
-    from the rest pose's height (0.01 above `metres_height_limit` units, else 1)."""
-    if settings.metres_per_unit is not None:
-        if not settings.metres_per_unit > 0:
-            raise InputError(f"metres_per_unit must be positive, got {settings.metres_per_unit}")
-        return float(settings.metres_per_unit)
+    from the rest pose's height: the first of `settings.units` under which it lies within
+    `plausible_height_m`, else the one nearest that range by ratio (m for a figure of no height)."""
     height = float(np.ptp(rest_points(skeleton)[:, 1]))
-    return 0.01 if height > settings.metres_height_limit else 1.0
+    scale = settings.metres_per_unit
+    if scale is None and height > 0:
+        low, high = settings.plausible_height_m
+
+        def distance(size: float) -> float:
+            return max(np.log(low / (height * size)), np.log(height * size / high), 0.0)
+
+        scale = min(settings.units.values(), key=distance)  # min keeps the first of equals
+    return 1.0 if scale is None else float(scale)
+
+
+def frame_time(motion: Motion, settings: GltfSettings) -> float:
+    """The keyframes' spacing in seconds: 1/round(fps) when the motion's frame time is within
+    `settings.frame_time_tolerance` of it (relative: a BVH's 0.0333333 is 1/30, so keyframes land on
+    whole frames in Blender), else the motion's own."""
+    whole = 1.0 / max(1, round(motion.fps))
+    close = abs(motion.frame_time - whole) <= settings.frame_time_tolerance * whole
+    return whole if close else motion.frame_time
 
 
 def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
-    """The .glb bytes of `motion` (see the module docstring). InputError for a motion without frames."""
+    """The .glb bytes of `motion` (see the module docstring); a skeleton with no bone long enough for
+    a box (one joint, all OFFSETs zero) gets no mesh or skin, its joints alone. Logs a warning for
+    a figure taller than `settings.tall_warning_m`. InputError for a motion without frames."""
     if motion.num_frames == 0:
         raise InputError("the motion has no frames; a glTF animation needs at least one")
     skeleton = motion.skeleton
     scale = metres_per_unit(skeleton, settings)
+    if (height := float(np.ptp(rest_points(skeleton)[:, 1])) * scale) > settings.tall_warning_m:
+        log.warning(
+            "the exported figure is %.3g m tall (file units x %g); set gltf.metres_per_unit if that is wrong",
+            height,
+            scale,
+        )
     packer = _Packer()
     rest = rest_positions(skeleton) * scale
     boxes = bone_boxes(skeleton, scale, settings)
+    nodes = _joint_nodes(skeleton, scale)
+    roots = [j for j, p in enumerate(skeleton.parents) if p < 0]
+    gltf = pygltflib.GLTF2(
+        asset=pygltflib.Asset(
+            version="2.0",
+            generator=settings.generator,
+            extras={
+                "metres_per_unit": scale,
+                "up": "+Y",
+                "frames_per_second": 1.0 / frame_time(motion, settings),
+            },
+        ),
+        scene=0,
+        nodes=nodes,
+    )
+    if len(boxes.indices):  # else no bone is long enough for a box: the joints alone, unskinned
+        gltf.meshes, gltf.skins = [_mesh(boxes, packer)], [_skin(rest, packer)]
+        nodes.append(pygltflib.Node(name="figure", mesh=0, skin=0))
+    gltf.scenes = [pygltflib.Scene(nodes=[*roots, *range(skeleton.num_joints, len(nodes))])]
+    gltf.animations = [_animation(motion, scale, settings, packer)]
+    packer.attach(gltf)
+    return b"".join(gltf.save_to_bytes())
+
+
+def _mesh(boxes: Boxes, packer: _Packer) -> pygltflib.Mesh:
+    """The boxes as one mesh primitive, skinned by JOINTS_0 and WEIGHTS_0."""
     attributes = pygltflib.Attributes(
         POSITION=packer.add(boxes.positions, "VEC3", pygltflib.ARRAY_BUFFER, bounds=True),
         NORMAL=packer.add(boxes.normals, "VEC3", pygltflib.ARRAY_BUFFER),
@@ -69,31 +139,18 @@ def motion_to_glb(motion: Motion, settings: GltfSettings) -> bytes:
         WEIGHTS_0=packer.add(boxes.weights, "VEC4", pygltflib.ARRAY_BUFFER),
     )
     indices = packer.add(boxes.indices, "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER)
-    inverse_bind = np.tile(np.eye(4), (skeleton.num_joints, 1, 1))
+    return pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=attributes, indices=indices)])
+
+
+def _skin(rest: np.ndarray, packer: _Packer) -> pygltflib.Skin:
+    """The skin of every joint, bound at its rest position `rest` `(joints, 3)` (metres)."""
+    inverse_bind = np.tile(np.eye(4), (len(rest), 1, 1))
     inverse_bind[:, 3, :3] = -rest  # column-major: the translation is the 4th column
-    skin = pygltflib.Skin(
+    return pygltflib.Skin(
         inverseBindMatrices=packer.add(inverse_bind.reshape(-1, 16), "MAT4"),
-        joints=list(range(skeleton.num_joints)),
+        joints=list(range(len(rest))),
         skeleton=0,
     )
-    nodes = _joint_nodes(skeleton, scale)
-    nodes.append(pygltflib.Node(name="figure", mesh=0, skin=0))
-    roots = [j for j, p in enumerate(skeleton.parents) if p < 0]
-    gltf = pygltflib.GLTF2(
-        asset=pygltflib.Asset(
-            version="2.0",
-            generator=settings.generator,
-            extras={"metres_per_unit": scale, "up": "+Y", "frames_per_second": motion.fps},
-        ),
-        scene=0,
-        scenes=[pygltflib.Scene(nodes=[*roots, len(nodes) - 1])],
-        nodes=nodes,
-        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=attributes, indices=indices)])],
-        skins=[skin],
-        animations=[_animation(motion, scale, settings, packer)],
-    )
-    packer.attach(gltf)
-    return b"".join(gltf.save_to_bytes())
 
 
 def _joint_nodes(skeleton: Skeleton, scale: float) -> list[pygltflib.Node]:
@@ -112,7 +169,8 @@ def _animation(motion: Motion, scale: float, settings: GltfSettings, packer: _Pa
     """Rotation channels of every joint with rotation channels, translation channels of the joints
     whose translation moves, sampled linearly at every frame."""
     skeleton = motion.skeleton
-    times = packer.add((np.arange(motion.num_frames) * motion.frame_time)[:, None], "SCALAR", bounds=True)
+    seconds = np.arange(motion.num_frames) * frame_time(motion, settings)
+    times = packer.add(seconds[:, None], "SCALAR", bounds=True)
     quaternions = Rotation.from_matrix(local_rotations(motion).reshape(-1, 3, 3)).as_quat()
     quaternions = quaternions.reshape(motion.num_frames, skeleton.num_joints, 4)
     # Linear interpolation runs between neighbouring keys: keep each on the same side as the one before.
