@@ -22,7 +22,7 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 from gesture.config import CONF_DIR, check_moved_keys, compose_config
 from gesture.errors import InputError
-from gesture.hydra_extras import check_plugins
+from gesture.hydra_extras import check_plugins, check_sbatch
 
 T = TypeVar("T")
 
@@ -88,12 +88,13 @@ def command(config: str) -> Callable[[Callable[[DictConfig], T]], Callable[[], N
 def check_command_line(config: str, arguments: Sequence[str]) -> None:
     """InputError for the first problem of the command line `arguments` of the command configured
     by `conf/<config>.yaml`: an earlier form (`--output DIR`, `--debug`, a bare path), a key that
-    moved, a choice whose Hydra plugin is missing, and for a single run (no `-m`, `--cfg`, ...) a
+    moved, a choice whose Hydra plugin is missing, a SLURM launcher without sbatch, and for a single run (no `-m`, `--cfg`, ...) a
     setting Hydra refuses (an unknown key) or a required setting left out."""
     parsed, unknown = get_args_parser().parse_known_args(list(arguments))
     check_key_value_form(config, arguments, [*parsed.overrides, *unknown])
     check_moved_keys(parsed.overrides)
     check_plugins(parsed.overrides)
+    check_sbatch(parsed.overrides)
     if any(getattr(parsed, flag) for flag in _NOT_A_SINGLE_RUN):
         return
     try:

@@ -2,13 +2,15 @@
 
 `check_plugins` looks at the command line before Hydra composes it (`gesture.cli.check_command_line`)
 and stops a choice whose plugin is missing (`hparams_search=optuna` without the Optuna sweeper,
-`hydra/launcher=slurm` without submitit) with an InputError naming the extra to install.
+`hydra/launcher=slurm` without submitit) with an InputError naming the extra to install, and a SLURM
+launcher where no `sbatch` is on PATH.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -35,10 +37,13 @@ PLUGIN_CHOICES: dict[tuple[str, str], PluginExtra] = {
     ("hparams_search", "optuna"): _OPTUNA,
     ("hydra/sweeper", "optuna"): _OPTUNA,
     ("hydra/launcher", "slurm"): _SUBMITIT,
+    ("hydra/launcher", "slurm_gpu"): _SUBMITIT,
     ("hydra/launcher", "local"): _SUBMITIT,
     ("hydra/launcher", "submitit_slurm"): _SUBMITIT,
     ("hydra/launcher", "submitit_local"): _SUBMITIT,
 }
+# Launchers that submit every job with SLURM's sbatch.
+SLURM_LAUNCHERS = ("slurm", "slurm_gpu", "submitit_slurm")
 
 
 def plugin_installed(module: str) -> bool:
@@ -75,4 +80,17 @@ def check_plugins(overrides: list[str]) -> None:
         if plugin is not None and not plugin_installed(plugin.module):
             raise InputError(
                 f"{override} needs {plugin.description}, which is not installed: {install_command(plugin.extra)}"
+            )
+
+
+def check_sbatch(overrides: list[str]) -> None:
+    """InputError when the command line picks a SLURM launcher (`SLURM_LAUNCHERS`) and no `sbatch`
+    is on PATH (this machine is not one of a SLURM cluster)."""
+    for override in overrides:
+        key, _, value = override.lstrip("+").partition("=")
+        if key == "hydra/launcher" and value in SLURM_LAUNCHERS and shutil.which("sbatch") is None:
+            raise InputError(
+                f"{override} submits each job with SLURM's sbatch, which is not on PATH: run the sweep on "
+                "a machine of the cluster (a login node), or use hydra/launcher=local (local processes); "
+                "tests/slurm/start_cluster.sh starts a one-node cluster on this machine"
             )

@@ -25,6 +25,7 @@ from gesture.cli import command
 from gesture.config import check_config_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
+from gesture.slurm import requeued_job_checkpoint
 from gesture.training.figures import FreeRunFigure
 
 log = logging.getLogger(__name__)
@@ -121,7 +122,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     datamodule.check_root()
     if cfg.test:
         check_test_split(datamodule.root, datamodule.hparams.splits.get("test"))
-    ckpt_path = resolve_ckpt_path(cfg, multirun)
+    ckpt_path = requeued_job_checkpoint(Path(cfg.paths.output_dir)) or resolve_ckpt_path(cfg, multirun)
     model = hydra.utils.instantiate(cfg.model)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)
     parameters = sum(p.numel() for p in model.net.parameters())

@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.data.demo",
         "gesture.synthetic.__main__",
         "gesture.hydra_callbacks",
+        "gesture.slurm",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.

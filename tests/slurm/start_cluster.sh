@@ -120,6 +120,8 @@ TaskPlugin=task/none
 MpiDefault=none
 ReturnToService=2
 SchedulerType=sched/backfill
+# Scheduling passes every few seconds (defaults: 60 s, backfill 30 s), so that a requeued job starts soon.
+SchedulerParameters=sched_interval=2,bf_interval=2
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core_Memory
 DefMemPerCPU=$DEFAULT_MEM_PER_CPU_MB
@@ -166,7 +168,7 @@ mkdir -p "$STATE"/{etc,run,log,munge,mariadb,spool/ctld,spool/d}
 chmod 0700 "$STATE/munge"
 STARTED=()
 write_munge_key
-[[ -s $STATE/etc/slurm.conf ]] || write_configs
+alive slurmctld || write_configs
 if ! alive munged && munge_answers >/dev/null 2>&1; then
     echo "a munged not started here answers at $MUNGE_SOCKET: using it"
 else

@@ -1,13 +1,25 @@
-# SLURM through submitit: pip install -e '.[slurm]', then
-#   python -m gesture.train -m +experiment=genea22 hydra/launcher=slurm trainer=ddp trainer.devices=4
-# Each sweep job becomes one SLURM job; Lightning picks up the SLURM environment for DDP.
+# SLURM through submitit, on CPUs (pip install -e '.[slurm]'; conf/hydra/launcher/slurm_gpu.yaml for GPUs):
+#   python -m gesture.train -m +experiment=demo hydra/launcher=slurm hydra.launcher.partition=cpu \
+#       model.optimizer.lr=1e-3,2e-3
+# Each sweep job becomes one SLURM job (a task of one job array) running trainer.devices tasks, one
+# process each, which Lightning's DDP takes its ranks from (trainer=ddp trainer.accelerator=cpu).
+# A job signalled before its time limit (USR2, signal_delay_s before it) is requeued by submitit, a
+# preempted one by SLURM; either resumes its own run folder's last.ckpt (docs/cluster.md).
+# The launcher is submitit's, with submission and job failures told in one line (gesture/slurm.py).
 defaults:
   - submitit_slurm
 
+_target_: hydra_plugins.gesture_slurm.GestureSlurmLauncher
+# The settings a cluster asks for: partition, account (and qos), the time limit (minutes), memory (GB).
+partition: null
+account: null
 timeout_min: 2880
+mem_gb: 8
 nodes: 1
 tasks_per_node: ${trainer.devices}
-gpus_per_node: ${trainer.devices}
-cpus_per_task: 8
-mem_gb: 64
-partition: null
+cpus_per_task: 2
+gpus_per_node: null
+# USR2 this many seconds before the time limit: submitit requeues the job, which then resumes.
+signal_delay_s: 90
+# How many time-limit requeues a job gets (preemptions do not count).
+max_num_timeout: 20

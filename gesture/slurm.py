@@ -1,0 +1,120 @@
+"""SLURM jobs of a sweep (`hydra/launcher=slurm`, hydra_plugins/gesture_slurm): where a requeued job
+resumes, and the one line a sweep prints when SLURM refused its jobs or one ended without a result.
+
+A job that SLURM requeues (preempted, or requeued by submitit at the USR2 it gets
+`hydra.launcher.signal_delay_s` before its time limit) runs again with the same settings in the same
+run folder; `requeued_job_checkpoint` has it resume that folder's last.ckpt, its last whole epoch.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import subprocess
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hydra.core.utils import JobReturn
+from omegaconf import DictConfig
+
+from gesture.cli import run_reporting_input_errors
+from gesture.errors import InputError
+
+log = logging.getLogger(__name__)
+
+REQUEUE_COUNT = "SLURM_RESTART_COUNT"
+"""The environment variable in which SLURM tells a job how often it was requeued (unset: never)."""
+NOT_REQUEUED = ("", "0")
+
+
+def requeued_job_checkpoint(output_dir: Path) -> str | None:
+    """`output_dir/checkpoints/last.ckpt` (as a string) when this process runs in a SLURM job that
+    was requeued and its run before wrote that checkpoint, logged; else None."""
+    restarts = os.environ.get(REQUEUE_COUNT, "")
+    last = output_dir / "checkpoints" / "last.ckpt"
+    if restarts in NOT_REQUEUED or not last.is_file():
+        return None
+    log.info("SLURM requeued this job (restart %s): resuming its own %s", restarts, last)
+    return str(last)
+
+
+def launch_reporting_failures(
+    launcher: Any, config: DictConfig, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+) -> Sequence[JobReturn]:
+    """`launcher.launch(job_overrides, initial_job_idx)` (a hydra-submitit-launcher launcher, whose
+    jobs it submits and waits for); a submission that sbatch refused, or a job that ended without a
+    result (failed, cancelled, out of time), is an InputError that `run_reporting_input_errors`
+    prints in one line (exit status 2; `debug=true`: the traceback). Prints a line per finished job:
+    `job_report`."""
+    from submitit.core.utils import UncompletedJobError
+
+    def launch() -> Sequence[JobReturn]:
+        try:
+            returns = launcher.launch(job_overrides, initial_job_idx)
+        except UncompletedJobError as error:
+            cause = error.__cause__
+            refused = isinstance(cause, subprocess.CalledProcessError) and "sbatch" in str(cause.cmd)
+            message = (
+                refused_submission(str(error), config.hydra.launcher)
+                if refused
+                else failed_job(str(error), str(config.hydra.sweep.dir))
+            )
+            raise InputError(message) from error
+        for job in returns:
+            print(job_report(job))
+        return returns
+
+    return run_reporting_input_errors(launch, debug=bool(config.get("debug")))
+
+
+def job_report(job: JobReturn) -> str:
+    """`sweep job N (SLURM job ID): METRIC (best) VALUE, run folder DIR` for a finished job (METRIC
+    the job config's `optimized_metric`, VALUE what the job returned)."""
+    hydra = job.hydra_cfg.hydra
+    metric = job.cfg.get("optimized_metric", "result") if job.cfg is not None else "result"
+    value = job.return_value
+    score = f"{value:.6g}" if isinstance(value, float) else str(value)
+    return (
+        f"sweep job {hydra.job.num} (SLURM job {hydra.job.id}): {metric} (best) {score}, "
+        f"run folder {hydra.runtime.output_dir}"
+    )
+
+
+def refused_submission(stderr: str, launcher: DictConfig) -> str:
+    """The message for sbatch's refusal (its `stderr`) of the jobs that `launcher` (the
+    hydra.launcher config) asked for."""
+    asked = ", ".join(
+        f"{key}={launcher.get(key)}"
+        for key in ("partition", "account", "cpus_per_task", "mem_gb", "gpus_per_node", "timeout_min")
+    )
+    return f"SLURM refused the sweep's jobs: {reason(stderr)} (asked for hydra.launcher.{{{asked}}})"
+
+
+def failed_job(message: str, sweep_dir: str) -> str:
+    """The message for a job of the sweep in `sweep_dir` that ended without a result, from submitit's
+    `message` (the job's id, SLURM state and log, where it names them, and the job's error)."""
+    found = re.search(r"(\S+?)_(\d+)_(?:log\.err|result\.pkl)", message)
+    job = f"SLURM job {Path(found.group(1)).name}" if found else "a SLURM job"
+    state = re.search(r"\(state: ([^)]*)\)", message)
+    ended = f"ended {state.group(1)}" if state else "failed"
+    text = f"{job} of the sweep {ended} without a result: {reason(message)}"
+    if found:
+        text += f" (its log: {found.group(1)}_{found.group(2)}_log.err)"
+    if state and state.group(1).startswith("CANCELLED"):
+        text += f"; resume the sweep with ckpt_path=last hydra.sweep.dir={sweep_dir}"
+    return text
+
+
+def reason(message: str) -> str:
+    """The cause a failure `message` names: its last line that is a command's one-line error
+    (`error: ...`), else the last of a program's (`sbatch: error: ...`), else the last naming an
+    exception, else its first line."""
+    lines = [line.strip() for line in message.splitlines() if line.strip()]
+    patterns = (r"error:", r"[\w-]+: error:", r"[\w.]+(Error|Exception)\b")
+    for pattern in patterns:
+        found = [line for line in lines if re.match(pattern, line)]
+        if found:
+            return found[-1].removeprefix("error: ").removesuffix("(debug=true shows the traceback)").strip()
+    return lines[0] if lines else "(no message)"
