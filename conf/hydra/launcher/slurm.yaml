@@ -3,8 +3,8 @@
 #       model.optimizer.lr=1e-3,2e-3
 # Each sweep job becomes one SLURM job (a task of one job array) running trainer.devices tasks, one
 # process each, which Lightning's DDP takes its ranks from (trainer=ddp trainer.accelerator=cpu).
-# A job signalled before its time limit (USR2, signal_delay_s before it) is requeued by submitit, a
-# preempted one by SLURM; either resumes its own run folder's last.ckpt (docs/cluster.md).
+# A job that gets SIGTERM, signal_delay_s before its time limit or when it is preempted, is requeued
+# by submitit and resumes its own run folder's last.ckpt (docs/cluster.md).
 # The launcher is submitit's, with submission and job failures told in one line (gesture/slurm.py).
 defaults:
   - submitit_slurm
@@ -19,7 +19,13 @@ nodes: 1
 tasks_per_node: ${trainer.devices}
 cpus_per_task: 2
 gpus_per_node: null
-# USR2 this many seconds before the time limit: submitit requeues the job, which then resumes.
+# SIGTERM this many seconds before the time limit, as at a preemption (PreemptMode=REQUEUE, within
+# its GraceTime): submitit requeues the job at that signal (SUBMITIT_PREEMPT_SIGNAL; its own default,
+# USR2, no preemption sends, and a job that stops at SIGTERM on its own ends COMPLETED, not requeued).
 signal_delay_s: 90
+additional_parameters:
+  signal: TERM@${hydra.launcher.signal_delay_s}
+setup:
+  - export SUBMITIT_PREEMPT_SIGNAL=TERM
 # How many time-limit requeues a job gets (preemptions do not count).
 max_num_timeout: 20
