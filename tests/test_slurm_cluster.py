@@ -265,3 +265,26 @@ def test_a_job_of_two_slurm_tasks_trains_the_demo_with_ddp(demo_dataset, filled_
     assert "GLOBAL_RANK: 0, MEMBER: 1/2" in log and "GLOBAL_RANK: 1, MEMBER: 2/2" in log
     assert "distributed_backend=gloo" in log
     assert last_checkpoint(sweep / "0")["epoch"] == 0
+
+
+def test_a_partition_the_cluster_lacks_and_a_job_that_fails_at_start_are_one_line_and_exit_status_2(
+    demo_dataset, filled_cache, tmp_path, report
+):
+    """sbatch refuses a partition that does not exist: the sweep says so in one line, naming it; a
+    job whose training stops at start (no such data folder) fails, and the sweep names its SLURM job,
+    its error and its log in one line. Neither waits for anything."""
+    one_epoch = [*SWEEP, "trainer.max_epochs=1", "+trainer.limit_train_batches=1"]
+    status, _, stderr = finish(start(train_command(tmp_path, demo_dataset, filled_cache, *one_epoch,
+                                                   "hydra.launcher.partition=nowhere")))  # fmt: skip
+    last_line = stderr.strip().splitlines()[-1]
+    report(f"partition=nowhere: {last_line}")
+    assert status == 2 and last_line.startswith("error: SLURM refused the sweep's jobs: sbatch: error:")
+    assert "partition=nowhere" in last_line and "Invalid partition" in last_line
+
+    missing = tmp_path / "no_such_dataset"
+    status, _, stderr = finish(start(train_command(tmp_path, missing, filled_cache, *one_epoch)))
+    last_line = stderr.strip().splitlines()[-1]
+    report(f"data.root={missing}: {last_line}")
+    assert status == 2 and last_line.startswith("error: SLURM job "), stderr[-3000:]
+    assert "ended FAILED without a result" in last_line and str(missing) in last_line
+    assert "_log.err)" in last_line
