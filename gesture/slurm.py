@@ -4,6 +4,8 @@ resumes, and the one line a sweep prints when SLURM refused its jobs or one ende
 A job that SLURM requeues (preempted, or requeued by submitit at the USR2 it gets
 `hydra.launcher.signal_delay_s` before its time limit) runs again with the same settings in the same
 run folder; `requeued_job_checkpoint` has it resume that folder's last.ckpt, its last whole epoch.
+The requeue itself sends the job SIGTERM again: `handle_sigterm_once` keeps submitit's handler from
+requeueing it twice (the second fails, and the job would end with that error as its result).
 """
 
 from __future__ import annotations
@@ -11,9 +13,11 @@ from __future__ import annotations
 import logging
 import os
 import re
+import signal
 import subprocess
 from collections.abc import Sequence
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from hydra.core.utils import JobReturn
@@ -38,6 +42,23 @@ def requeued_job_checkpoint(output_dir: Path) -> str | None:
         return None
     log.info("SLURM requeued this job (restart %s): resuming its own %s", restarts, last)
     return str(last)
+
+
+def handle_sigterm_once() -> None:
+    """Make this process's SIGTERM handler, where it has one of its own (a submitit job's, which
+    requeues the job), run at the first SIGTERM only; later ones are ignored. Only from the main thread."""
+    handler = signal.getsignal(signal.SIGTERM)
+    if not callable(handler):
+        return
+    handled = False
+
+    def once(signum: int, frame: FrameType | None) -> None:
+        nonlocal handled
+        if not handled:
+            handled = True
+            handler(signum, frame)
+
+    signal.signal(signal.SIGTERM, once)
 
 
 def launch_reporting_failures(

@@ -25,7 +25,7 @@ from gesture.cli import command
 from gesture.config import check_config_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
-from gesture.slurm import requeued_job_checkpoint
+from gesture.slurm import handle_sigterm_once, requeued_job_checkpoint
 from gesture.training.figures import FreeRunFigure
 
 log = logging.getLogger(__name__)
@@ -139,6 +139,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
             warn_on_changed_settings(
                 check_checkpoint_fits(model, ckpt_path, "resume"), model.run_config, ckpt_path
             )
+        handle_sigterm_once()
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
         best = best_score(trainer, cfg.optimized_metric)
