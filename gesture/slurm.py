@@ -4,8 +4,9 @@ resumes, and the one line a sweep prints when SLURM refused its jobs or one ende
 A job that SLURM requeues (preempted, or requeued by submitit at the USR2 it gets
 `hydra.launcher.signal_delay_s` before its time limit) runs again with the same settings in the same
 run folder; `requeued_job_checkpoint` has it resume that folder's last.ckpt, its last whole epoch.
-The requeue itself sends the job SIGTERM again: `handle_sigterm_once` keeps submitit's handler from
-requeueing it twice (the second fails, and the job would end with that error as its result).
+The requeue itself sends the job SIGTERM again, and so does `scancel`: `handle_sigterm_once` keeps
+submitit's handler from requeueing a job twice (the second fails, and the job would end with that
+error as its result) or requeueing a cancelled one.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ log = logging.getLogger(__name__)
 REQUEUE_COUNT = "SLURM_RESTART_COUNT"
 """The environment variable in which SLURM tells a job how often it was requeued (unset: never)."""
 NOT_REQUEUED = ("", "0")
+JOB_ID = "SLURM_JOB_ID"
 
 
 def requeued_job_checkpoint(output_dir: Path) -> str | None:
@@ -46,7 +48,9 @@ def requeued_job_checkpoint(output_dir: Path) -> str | None:
 
 def handle_sigterm_once() -> None:
     """Make this process's SIGTERM handler, where it has one of its own (a submitit job's, which
-    requeues the job), run at the first SIGTERM only; later ones are ignored. Only from the main thread."""
+    requeues the job), run at the first SIGTERM only, and not when the SLURM job was cancelled
+    (`scancel` sends SIGTERM too, and a cancelled job can be requeued); later SIGTERMs are ignored.
+    Only from the main thread."""
     handler = signal.getsignal(signal.SIGTERM)
     if not callable(handler):
         return
@@ -56,9 +60,21 @@ def handle_sigterm_once() -> None:
         nonlocal handled
         if not handled:
             handled = True
-            handler(signum, frame)
+            if not job_cancelled():
+                handler(signum, frame)
 
     signal.signal(signal.SIGTERM, once)
+
+
+def job_cancelled() -> bool:
+    """Whether SLURM (`scontrol show job $SLURM_JOB_ID`) has this process's job as cancelled: its
+    state CANCELLED, or COMPLETING while its processes are signalled (a job that is preempted or
+    warned of its time limit stays RUNNING)."""
+    job = os.environ.get(JOB_ID)
+    if job is None:
+        return False
+    shown = subprocess.run(["scontrol", "-o", "show", "job", job], capture_output=True, text=True)
+    return re.search(r"\bJobState=(CANCELLED|COMPLETING)\b", shown.stdout) is not None
 
 
 def launch_reporting_failures(

@@ -132,7 +132,7 @@ def job_log(sweep: Path, job_id: str) -> str:
 
 def states(job_id: str) -> list[str]:
     """Every SLURM state the job went through, its requeued runs included (`sacct -D`)."""
-    lines = slurm("sacct", "-D", "-n", "-P", "-X", "-o", "State", "-j", job_id).split()
+    lines = slurm("sacct", "-D", "-n", "-P", "-X", "-o", "State", "-j", job_id).splitlines()
     return [line.strip() for line in lines]
 
 
@@ -161,7 +161,7 @@ def test_a_cancelled_two_job_sweep_resumes_each_job_and_reports_its_best_score(
     demo_dataset, filled_cache, tmp_path, report
 ):
     """A 2-job sweep through hydra/launcher=slurm is cancelled with scancel once both jobs saved an
-    epoch: the sweep ends in one line naming the resume; `ckpt_path=last hydra.sweep.dir=` resumes
+    epoch (its SIGTERM requeues neither): the sweep ends in one line naming the resume; `ckpt_path=last hydra.sweep.dir=` resumes
     each job from its own last.ckpt, and the sweep prints each job's best score and run folder."""
     common = train_command(tmp_path, demo_dataset, filled_cache, *SWEEP, "+trainer.limit_train_batches=2",
                            "model.optimizer.lr=1e-3,2e-3")  # fmt: skip
@@ -176,6 +176,8 @@ def test_a_cancelled_two_job_sweep_resumes_each_job_and_reports_its_best_score(
     last_line = stderr.strip().splitlines()[-1]
     assert status == 2 and last_line.startswith("error: SLURM job"), stderr[-3000:]
     assert "CANCELLED" in last_line and f"ckpt_path=last hydra.sweep.dir={sweep}" in last_line
+    for job_id in ids.values():
+        assert [state.split()[0] for state in states(job_id)] == ["CANCELLED"], "scancel requeued no job"
     saved = {job: last_checkpoint(sweep / job)["epoch"] for job in ("0", "1")}
     epochs = max(saved.values()) + 2
 
