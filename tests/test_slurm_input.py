@@ -5,13 +5,23 @@ The real cluster's journeys: tests/test_slurm_cluster.py."""
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
 
-from gesture.slurm import REQUEUE_COUNT, failed_job, reason, refused_submission, requeued_job_checkpoint
+from gesture.slurm import (
+    JOB_ID,
+    REQUEUE_COUNT,
+    failed_job,
+    handle_sigterm_once,
+    reason,
+    refused_submission,
+    requeued_job_checkpoint,
+)
 
 
 @pytest.mark.parametrize("launcher", ["slurm", "slurm_gpu"])
@@ -78,3 +88,17 @@ def test_only_a_requeued_job_resumes_its_own_last_checkpoint(monkeypatch, tmp_pa
     monkeypatch.setenv(REQUEUE_COUNT, "2")
     assert requeued_job_checkpoint(tmp_path) == str(tmp_path / "checkpoints" / "last.ckpt")
     assert requeued_job_checkpoint(tmp_path / "elsewhere") is None, "requeued before its first epoch ended"
+
+
+def test_a_jobs_sigterm_handler_runs_once(monkeypatch):
+    """The requeue's own SIGTERM (the second) does not requeue the job again."""
+    monkeypatch.delenv(JOB_ID, raising=False)
+    calls = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: calls.append(signum))
+    try:
+        handle_sigterm_once()
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGTERM)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert calls == [signal.SIGTERM]
