@@ -18,7 +18,7 @@ from gesture.config import CONF_DIR, find_conf_dir
 
 REPO = Path(__file__).resolve().parents[1]
 # What the wheel is built from (pyproject.toml names README.md as the long description).
-WHEEL_SOURCES = ("gesture", "conf", "pyproject.toml", "README.md")
+WHEEL_SOURCES = ("gesture", "conf", "hydra_plugins", "pyproject.toml", "README.md")
 
 
 def test_conf_is_the_installed_package_own_else_the_one_beside_it(tmp_path: Path) -> None:
@@ -76,12 +76,14 @@ def test_the_wheel_carries_every_module_and_config_and_runs_from_another_folder(
     wheel = build_wheel(tmp_path)
     with zipfile.ZipFile(wheel) as archive:
         packaged = {name for name in archive.namelist() if name.startswith("gesture/")}
+        plugins = {name for name in archive.namelist() if name.startswith("hydra_plugins/")}
     modules = {
         f"gesture/{path.relative_to(REPO / 'gesture').as_posix()}"
         for path in (REPO / "gesture").rglob("*.py")
     }
     configs = {f"gesture/conf/{path.relative_to(CONF_DIR).as_posix()}" for path in CONF_DIR.rglob("*.yaml")}
     assert packaged == modules | configs
+    assert plugins == {"hydra_plugins/gesture_slurm/__init__.py"}, "the launcher of hydra/launcher=slurm"
 
     python, site_packages = fresh_venv_with(wheel, tmp_path / "venv")
     elsewhere = tmp_path / "elsewhere"
