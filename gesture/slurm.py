@@ -11,11 +11,14 @@ error as its result) or requeueing a cancelled one.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import re
 import signal
 import subprocess
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -88,8 +91,11 @@ def launch_reporting_failures(
     from submitit.core.utils import UncompletedJobError
 
     def launch() -> Sequence[JobReturn]:
+        # submitit prints a refusing sbatch's stderr itself: held back, it is shown on success only.
+        printed = io.StringIO()
         try:
-            returns = launcher.launch(job_overrides, initial_job_idx)
+            with contextlib.redirect_stderr(printed):
+                returns = launcher.launch(job_overrides, initial_job_idx)
         except UncompletedJobError as error:
             cause = error.__cause__
             refused = isinstance(cause, subprocess.CalledProcessError) and "sbatch" in str(cause.cmd)
@@ -99,6 +105,7 @@ def launch_reporting_failures(
                 else failed_job(str(error), str(config.hydra.sweep.dir))
             )
             raise InputError(message) from error
+        sys.stderr.write(printed.getvalue())
         for job in returns:
             print(job_report(job))
         return returns

@@ -278,7 +278,7 @@ def test_a_partition_the_cluster_lacks_and_a_job_that_fails_at_start_are_one_lin
     one_epoch = [*SWEEP, "trainer.max_epochs=1", "+trainer.limit_train_batches=1"]
     status, _, stderr = finish(start(train_command(tmp_path, demo_dataset, filled_cache, *one_epoch,
                                                    "hydra.launcher.partition=nowhere")))  # fmt: skip
-    last_line = stderr.strip().splitlines()[-1]
+    (last_line,) = stderr.strip().splitlines()
     report(f"partition=nowhere: {last_line}")
     assert status == 2 and last_line.startswith("error: SLURM refused the sweep's jobs: sbatch: error:")
     assert "partition=nowhere" in last_line and "Invalid partition" in last_line
