@@ -22,7 +22,7 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 from gesture.config import CONF_DIR, check_moved_keys, compose_config
 from gesture.errors import InputError
-from gesture.hydra_extras import check_plugins, check_sbatch
+from gesture.hydra_extras import check_plugins, check_sbatch, register_launchers
 
 T = TypeVar("T")
 
@@ -78,6 +78,7 @@ def command(config: str) -> Callable[[Callable[[DictConfig], T]], Callable[[], N
             run_reporting_input_errors(
                 lambda: check_command_line(config, arguments), debug=debug_requested(arguments)
             )
+            register_launchers()
             app()
 
         return main

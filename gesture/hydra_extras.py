@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+from hydra.core.plugins import Plugins
+
 from gesture.errors import InputError
 
 
@@ -94,3 +96,11 @@ def check_sbatch(overrides: list[str]) -> None:
                 "a machine of the cluster (a login node), or use hydra/launcher=local (local processes); "
                 "tests/slurm/start_cluster.sh starts a one-node cluster on this machine"
             )
+
+
+def register_launchers() -> None:
+    """Register the package's Hydra launcher (`hydra_plugins.gesture_slurm`) with Hydra, which finds
+    plugins by listing the `hydra_plugins` folders on sys.path and so misses an editable install's."""
+    from hydra_plugins.gesture_slurm import GestureSlurmLauncher
+
+    Plugins.instance().register(GestureSlurmLauncher)
