@@ -25,6 +25,7 @@ from gesture.cli import command
 from gesture.config import check_config_moved_keys
 from gesture.data.datamodule import GestureDataModule
 from gesture.errors import InputError
+from gesture.slurm import handle_sigterm_once, requeued_job_checkpoint
 from gesture.training.figures import FreeRunFigure
 
 log = logging.getLogger(__name__)
@@ -123,7 +124,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     datamodule.check_root()
     if cfg.test:
         check_test_split(datamodule)
-    ckpt_path = resolve_ckpt_path(cfg, multirun)
+    ckpt_path = requeued_job_checkpoint(Path(cfg.paths.output_dir)) or resolve_ckpt_path(cfg, multirun)
     model = hydra.utils.instantiate(cfg.model)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)
     parameters = sum(p.numel() for p in model.net.parameters())
@@ -140,6 +141,7 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
             warn_on_changed_settings(
                 check_checkpoint_fits(model, ckpt_path, "resume"), model.run_config, ckpt_path
             )
+        handle_sigterm_once()
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
         best = best_score(trainer, cfg.optimized_metric)

@@ -37,6 +37,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.retarget",
         "gesture.export",
         "gesture.view",
+        "gesture.slurm",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.
