@@ -214,14 +214,20 @@ def truncated_bvh(root: Path) -> Path:
     return bvh_of(root)
 
 
-def bvh_at_120_fps(root: Path) -> Path:
-    """The same motion at 120 fps (each frame four times), as motion capture often comes."""
+def bvh_at_120_fps(root: Path, claimed_fps: int = 120) -> Path:
+    """The same motion at 120 fps (each frame four times), as motion capture often comes, its Frame
+    Time claiming `claimed_fps`."""
     lines = bvh_of(root).read_text().splitlines()
     frame_time = next(k for k, line in enumerate(lines) if line.startswith("Frame Time:"))
     frames = [line for line in lines[frame_time + 1 :] if line.strip()]
-    header = [*lines[: frame_time - 1], f"Frames: {4 * len(frames)}", f"Frame Time: {1 / 120:.7f}"]
+    header = [*lines[: frame_time - 1], f"Frames: {4 * len(frames)}", f"Frame Time: {1 / claimed_fps:.7f}"]
     replace_file(bvh_of(root), "\n".join([*header, *(line for line in frames for _ in range(4))]) + "\n")
     return bvh_of(root)
+
+
+def bvh_with_wrong_frame_time(root: Path) -> Path:
+    """120 fps motion whose Frame Time claims 24 fps, as some BEAT files do."""
+    return bvh_at_120_fps(root, claimed_fps=24)
 
 
 def renamed_joint_bvh(root: Path) -> Path:
@@ -284,7 +290,7 @@ class BadData:
 BAD_TRAINING_DATA = {
     "binary BVH": BadData(binary_bvh, "not UTF-8 text"),
     "truncated BVH": BadData(truncated_bvh, r"found \d+ \(truncated file\?\)"),
-    "BVH at 120 fps": BadData(bvh_at_120_fps, r"120\.00 fps.*resample the BVH to 30 fps"),
+    "BVH whose Frame Time is wrong": BadData(bvh_with_wrong_frame_time, r"Frame Time says 24\.00 fps.*implies 1[12]\d\.\d\d fps.*motion_fps_override="),
     "BVH of another skeleton": BadData(renamed_joint_bvh, r"2 of 56 joints are not in this skeleton \(b_r_wrist_twist, b_r_wrist;.*skeleton mismatch"),
     "NaN in BVH": BadData(nan_in_bvh, r"line \d+: 'nan' is not a finite number"),
     "NaN in WAV": BadData(nan_in_wav, "non-finite samples"),

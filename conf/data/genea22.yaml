@@ -36,8 +36,13 @@ pose_joints: null
 std_floor: 0.01
 # Processes that compute missing feature-cache entries at once (a cold start); null: one per core.
 cache_workers: null
-# Audio may end a little before the motion; more than this is an error.
+# Audio may end a little before (or after) the motion: both are cropped to the frames they share,
+# logged; more than this is an error naming both files.
 max_audio_shortfall_s: 1.0
+# Motion at another rate than fps is resampled when cached (gesture/motion/resample.py). A BVH whose
+# Frame Time does not fit its audio's length (BEAT has files that claim 24 fps for 120 fps data) is
+# an error naming the rate the audio implies; set this to that rate to read such files at it instead.
+motion_fps_override: null
 min_sentence_frames: 10
 # What one training sample is: `crops` (crop_frames-frame crops of whole recordings, pauses
 # included, cut anew every epoch: gesture/data/crops.py), so that training sees every position of

@@ -83,6 +83,8 @@ class GestureDataModule(L.LightningDataModule):
         training_samples: "sentences" (the paper: one transcript sentence each) or "crops" (crops
             of `crop_frames` frames of whole recordings, cut anew every epoch; `gesture.data.crops`).
         crop_frames: the length of a crop (the encoder window's, by default in conf).
+        motion_fps_override: the true frame rate of BVH files whose Frame Time does not fit their
+            audio's length (`gesture.data.motion_timing`); None: such a file is an error.
     """
 
     def __init__(
@@ -110,6 +112,7 @@ class GestureDataModule(L.LightningDataModule):
         val_recordings: int | None = None,
         training_samples: str = "sentences",
         crop_frames: int | None = None,
+        motion_fps_override: float | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
@@ -156,12 +159,20 @@ class GestureDataModule(L.LightningDataModule):
             "pose_joints": list(self.pose_joints),
             # An entry is made only if the audio fits the motion and words within this tolerance.
             "max_audio_shortfall_s": self.hparams.max_audio_shortfall_s,
+            # Absent at its default, so that the caches made before the setting existed stay valid.
+            **({"motion_fps_override": override} if (override := self.hparams.motion_fps_override) else {}),
         }
 
     def features(self) -> RecordingFeatures:
         """What computes one recording's cache entry (picklable, for the caching workers)."""
         hparams = self.hparams
-        return RecordingFeatures(hparams.fps, hparams.audio, self.pose_joints, hparams.max_audio_shortfall_s)
+        return RecordingFeatures(
+            hparams.fps,
+            hparams.audio,
+            self.pose_joints,
+            hparams.max_audio_shortfall_s,
+            hparams.motion_fps_override,
+        )
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
         """The recordings of `split`'s folder (their scan logged when `build`)."""
@@ -204,7 +215,12 @@ class GestureDataModule(L.LightningDataModule):
         if not path.exists():
             train = entries["train"]
             save_statistics(
-                path, train, self.train_samples(train), self.hparams.std_floor, recordings["train"][0].bvh
+                path,
+                train,
+                self.train_samples(train),
+                self.hparams.std_floor,
+                recordings["train"][0].bvh,
+                self.hparams.fps,
             )
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------

@@ -3,6 +3,7 @@ checked against each other and against the transcript (each problem an InputErro
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,9 +12,12 @@ import numpy as np
 from gesture.audio import extract_audio_features
 from gesture.data.cache import CachedRecording
 from gesture.data.genea import Recording
+from gesture.data.motion_timing import motion_at_fps
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import InputError
-from gesture.motion import read_bvh, to_pose_features
+from gesture.motion import to_pose_features
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -23,13 +27,15 @@ class RecordingFeatures:
 
     fps: feature and motion frame rate; audio: `extract_audio_features` settings; pose_joints: the
     joints of the pose features; max_audio_shortfall_s: how much shorter than the motion the audio
-    may be (seconds).
+    may be (seconds), and longer; motion_fps_override: the rate of a BVH whose Frame Time does not
+    fit its audio (`gesture.data.motion_timing`).
     """
 
     fps: int
     audio: dict
     pose_joints: tuple[str, ...]
     max_audio_shortfall_s: float
+    motion_fps_override: float | None = None
 
     def __call__(self, recording: Recording, key: str) -> CachedRecording:
         audio = extract_audio_features(recording.wav, fps=self.fps, **self.audio)
@@ -42,25 +48,22 @@ class RecordingFeatures:
             check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
         poses = None
         if recording.bvh is not None:
-            poses = self._pose_features(recording.bvh)
-            shortfall = (len(poses) - len(audio)) / self.fps
-            if shortfall > self.max_audio_shortfall_s:
-                raise InputError(
-                    f"{recording.wav}: audio is {shortfall:.2f} s shorter than the motion in {recording.bvh} "
-                    f"(more than data.max_audio_shortfall_s={self.max_audio_shortfall_s}); is it the right file?"
-                )
+            poses = self._pose_features(recording.bvh, recording.wav, duration_s)
             frames = min(len(poses), len(audio))
+            if len(poses) != len(audio):
+                log.info(
+                    "%s: %d audio frames, %d motion frames in %s: both cropped to the %d they share",
+                    recording.wav, len(audio), len(poses), recording.bvh, frames,
+                )  # fmt: skip
             audio, poses = audio[:frames], poses[:frames]
         return CachedRecording(name=recording.name, key=key, audio=audio, poses=poses, words=words)
 
-    def _pose_features(self, bvh: Path) -> np.ndarray:
-        """(frames, 12 * joints) float32 pose features of the BVH file."""
-        motion = read_bvh(bvh)
-        if abs(motion.frame_time * self.fps - 1.0) > 1e-3:
-            raise InputError(
-                f"{bvh}: {motion.fps:.2f} fps, but the pipeline runs at data.fps={self.fps}; "
-                f"resample the BVH to {self.fps} fps first"
-            )
+    def _pose_features(self, bvh: Path, wav: Path, audio_s: float) -> np.ndarray:
+        """(frames, 12 * joints) float32 pose features of the BVH file at `fps` (`motion_at_fps`:
+        resampled when the file has another rate); `audio_s`: the length of its audio `wav`."""
+        motion = motion_at_fps(
+            bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override
+        )
         try:
             poses = to_pose_features(motion, joints=self.pose_joints)
         except (KeyError, InputError) as error:

@@ -20,6 +20,7 @@ from gesture.data.cache import CachedRecording, release_pages, settings_digest
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import format_bvh, read_bvh
+from gesture.motion.resample import file_fps, same_rate
 
 
 class ColumnMoments:
@@ -75,12 +76,13 @@ def save_statistics(
     samples: list[SentenceSample],
     std_floor: float,
     template_bvh: Path,
+    fps: float,
 ) -> None:
-    """Write `column_statistics(train, samples, std_floor)` and `template_text(template_bvh)` to
-    `path` atomically."""
+    """Write `column_statistics(train, samples, std_floor)` and `template_text(template_bvh, fps)`
+    to `path` atomically."""
     norm = column_statistics(train, samples, std_floor)
     buffer = io.BytesIO()
-    np.savez(buffer, template_bvh=np.array(template_text(template_bvh)), **norm.__dict__)
+    np.savez(buffer, template_bvh=np.array(template_text(template_bvh, fps)), **norm.__dict__)
     atomic_write_bytes(path, buffer.getvalue())
 
 
@@ -119,8 +121,11 @@ def column_statistics(
     )
 
 
-def template_text(bvh: Path) -> str:
-    """The first frame of a BVH file, as BVH text (the skeleton generated motion is written on)."""
+def template_text(bvh: Path, fps: float) -> str:
+    """The first frame of a BVH file, as BVH text (the skeleton generated motion is written on); its
+    Frame Time is `1 / fps` when the file has another rate (motion is cached at `fps`)."""
     motion = read_bvh(bvh)
     motion.values = motion.values[:1]
+    if not same_rate(file_fps(motion.frame_time), fps):
+        motion.frame_time = 1.0 / fps
     return format_bvh(motion)

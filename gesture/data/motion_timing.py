@@ -1,0 +1,75 @@
+"""A recording's motion at the pipeline's frame rate, its length checked against its audio.
+
+`motion_at_fps` reads a BVH, takes its frame rate from the Frame Time (`gesture.motion.resample.file_fps`),
+checks that the motion lasts as long as the audio (within `max_audio_shortfall_s`) and resamples it
+to the pipeline's rate when the rates differ (`gesture.motion.resample.resample_motion`, one log
+line per file). A Frame Time that is plainly wrong for its file (BEAT has files that claim 24 fps
+for 120 fps data) shows as a motion several times longer or shorter than its audio: that is an
+InputError naming both files, the rate the Frame Time claims and the rate the audio implies, unless
+`motion_fps_override` is set and the motion at that rate fits the audio (then it is read at that
+rate, logged).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from gesture.errors import InputError
+from gesture.motion import Motion, read_bvh
+from gesture.motion.resample import file_fps, resample_motion, same_rate
+
+log = logging.getLogger(__name__)
+
+
+def motion_at_fps(
+    bvh: Path,
+    wav: Path,
+    fps: int,
+    audio_s: float,
+    max_audio_shortfall_s: float,
+    motion_fps_override: float | None = None,
+) -> Motion:
+    """The motion of `bvh` at `fps` frames per second (the file's own values, untouched, when it is
+    already at that rate). `audio_s`: the length of its audio `wav`, seconds. InputError naming both
+    files when the motion's length differs from the audio's by more than `max_audio_shortfall_s`
+    (at the Frame Time's rate, and at `motion_fps_override` when that is set)."""
+    motion = read_bvh(bvh)
+    claimed = file_fps(motion.frame_time)
+    source = claimed
+    if not _fits(motion.num_frames / claimed, audio_s, max_audio_shortfall_s):
+        if motion_fps_override is None or not _fits(
+            motion.num_frames / motion_fps_override, audio_s, max_audio_shortfall_s
+        ):
+            raise length_mismatch(bvh, wav, motion.num_frames, claimed, audio_s, max_audio_shortfall_s)
+        source = float(motion_fps_override)
+        log.info(
+            "%s: Frame Time says %.2f fps, which does not fit its audio; read at data.motion_fps_override=%g",
+            bvh,
+            claimed,
+            source,
+        )
+    if same_rate(source, fps) and source == claimed:
+        return motion
+    log.info("%s: motion resampled from %g to %d fps", bvh, source, fps)
+    return resample_motion(motion, fps, source)
+
+
+def _fits(motion_s: float, audio_s: float, max_audio_shortfall_s: float) -> bool:
+    """Whether motion and audio lengths (seconds) differ by at most `max_audio_shortfall_s`."""
+    return abs(motion_s - audio_s) <= max_audio_shortfall_s
+
+
+def length_mismatch(
+    bvh: Path, wav: Path, frames: int, claimed_fps: float, audio_s: float, max_audio_shortfall_s: float
+) -> InputError:
+    """The one-line refusal of a motion whose length does not fit its audio's."""
+    motion_s = frames / claimed_fps
+    relation = "shorter" if audio_s < motion_s else "longer"
+    implied = frames / audio_s if audio_s > 0 else float("inf")
+    return InputError(
+        f"{wav}: audio is {abs(motion_s - audio_s):.2f} s {relation} than the motion in {bvh} (more than "
+        f"data.max_audio_shortfall_s={max_audio_shortfall_s}); is it the right file? The BVH's Frame Time "
+        f"says {claimed_fps:.2f} fps ({frames} frames, {motion_s:.2f} s), its audio's length implies "
+        f"{implied:.2f} fps: if the Frame Time is wrong, set data.motion_fps_override={round(implied)}"
+    )
