@@ -70,11 +70,14 @@ def audio_width(n_mfcc: int) -> int:
     return width(n_mfcc)
 
 
-def pose_width(joints: list[str] | None) -> int:
-    """`${gesture.pose_width:JOINTS}`: the width of the pose features of a joint list (null: GENEA_56)."""
+def pose_width(joints: list[str] | str | None) -> int | None:
+    """`${gesture.pose_width:JOINTS}`: the width of the pose features of a `data.pose_joints`
+    setting (null: GENEA_56; a list; a joint-set name); None for `all`, whose width is the data's
+    (`gesture.train` sets it from the data)."""
+    from gesture.motion.joint_selection import needs_skeleton, pose_joint_names
     from gesture.motion.representation import pose_width as width
 
-    return width(joints)
+    return None if needs_skeleton(joints) else width(pose_joint_names(joints))
 
 
 # The resolvers of conf/: `${gesture.checkout:}` is the folder that holds the `gesture` package (the

@@ -122,6 +122,8 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
     if cfg.test:
         check_test_split(datamodule.root, datamodule.hparams.splits.get("test"))
     ckpt_path = resolve_ckpt_path(cfg, multirun)
+    if OmegaConf.select(cfg, "model.decoder.pose_dim") is None:  # data.pose_joints=all: the data's width
+        OmegaConf.update(cfg, "model.decoder.pose_dim", datamodule.pose_dim)
     model = hydra.utils.instantiate(cfg.model)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)
     parameters = sum(p.numel() for p in model.net.parameters())

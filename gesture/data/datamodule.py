@@ -44,7 +44,8 @@ from gesture.data.samples import (
 )
 from gesture.data.statistics import load_statistics, save_statistics, statistics_file
 from gesture.errors import DataNotFoundError, InputError
-from gesture.motion import GENEA_56
+from gesture.motion import Skeleton, read_bvh
+from gesture.motion.joint_selection import pose_joint_names
 from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
@@ -66,7 +67,8 @@ class GestureDataModule(L.LightningDataModule):
         fps: motion and feature frame rate.
         audio: `gesture.audio.extract_audio_features` settings (sample_rate, n_mfcc, n_fft, ...).
         segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
-        pose_joints: the joints of the pose features, None for GENEA_56.
+        pose_joints: the joints of the pose features: None for GENEA_56, a list, a joint-set name
+            or `all` (`gesture.motion.joint_selection`; `all` reads the first training BVH).
         std_floor: lower bound of the per-column std used to standardise.
         max_audio_shortfall_s: how much shorter than the motion the audio may be, seconds.
         min_sentence_frames: shorter sentences are left out.
@@ -95,7 +97,7 @@ class GestureDataModule(L.LightningDataModule):
         fps: int,
         audio: dict,
         segmentation: dict,
-        pose_joints: list[str] | None,
+        pose_joints: list[str] | str | None,
         std_floor: float,
         max_audio_shortfall_s: float,
         min_sentence_frames: int,
@@ -124,6 +126,7 @@ class GestureDataModule(L.LightningDataModule):
         self.datasets: dict[str, SentenceDataset | CropDataset] = {}
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
+        self._pose_joints: tuple[str, ...] | None = None
 
     @property
     def root(self) -> Path:
@@ -131,7 +134,14 @@ class GestureDataModule(L.LightningDataModule):
 
     @property
     def pose_joints(self) -> tuple[str, ...]:
-        return tuple(self.hparams.pose_joints or GENEA_56)
+        """The joint list of the pose features (`pose_joint_names` of the setting, worked out once)."""
+        if self._pose_joints is None:
+
+            def first_skeleton() -> Skeleton:  # what `all` selects from
+                return read_bvh(self.split_recordings("train", build=False)[0].bvh).skeleton
+
+            self._pose_joints = pose_joint_names(self.hparams.pose_joints, first_skeleton)
+        return self._pose_joints
 
     @property
     def audio_dim(self) -> int:
@@ -214,14 +224,8 @@ class GestureDataModule(L.LightningDataModule):
         path = self.statistics_file(entries["train"])
         if not path.exists():
             train = entries["train"]
-            save_statistics(
-                path,
-                train,
-                self.train_samples(train),
-                self.hparams.std_floor,
-                recordings["train"][0].bvh,
-                self.hparams.fps,
-            )
+            first, fps = recordings["train"][0].bvh, self.hparams.fps
+            save_statistics(path, train, self.train_samples(train), self.hparams.std_floor, first, fps)
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 

@@ -40,8 +40,29 @@ GENEA22_FULL_BODY: tuple[str, ...] = (
 # Upper-body tier: the full-body list without the legs (54 joints, 162 columns).
 GENEA22_UPPER_BODY: tuple[str, ...] = tuple(j for j in GENEA22_FULL_BODY if j not in _GENEA22_LEGS)
 
+# The ZEGGS skeleton (BEAT v0.2 uses the same 75 joint names): every joint but the 11 leaf "...End"
+# joints, which only carry a bone's end (64 joints, BVH order). Its root Hips has 6 channels (ZYX
+# rotation), every other joint 3.
+_ZEGGS_HAND: tuple[str, ...] = tuple(
+    f"Hand{finger}{k}" for finger in ("Thumb", "Index", "Middle", "Ring", "Pinky") for k in (1, 2, 3, 4)
+)
+_ZEGGS_LEGS: tuple[str, ...] = tuple(
+    f"{side}{part}" for side in ("Right", "Left") for part in ("UpLeg", "Leg", "Foot", "ToeBase")
+)
+ZEGGS_FULL_BODY: tuple[str, ...] = (
+    "Hips", "Spine", "Spine1", "Spine2", "Spine3", "Neck", "Neck1", "Head",
+    *(f"{side}{part}" for side in ("Right", "Left") for part in (
+        "Shoulder", "Arm", "ForeArm", "Hand", *_ZEGGS_HAND)),
+    *_ZEGGS_LEGS,
+)  # fmt: skip
+
+# Upper-body tier: the full-body list without the legs (56 joints).
+ZEGGS_UPPER_BODY: tuple[str, ...] = tuple(j for j in ZEGGS_FULL_BODY if j not in _ZEGGS_LEGS)
+
 JOINT_SETS: dict[str, tuple[str, ...]] = {
     "genea_56": GENEA_56,
     "genea22_full_body": GENEA22_FULL_BODY,
     "genea22_upper_body": GENEA22_UPPER_BODY,
+    "zeggs_full_body": ZEGGS_FULL_BODY,
+    "zeggs_upper_body": ZEGGS_UPPER_BODY,
 }

@@ -178,14 +178,24 @@ def write_demo_recording(
 ) -> None:
     """Write `wav/NAME.wav`, `tsv/NAME.tsv` and `bvh/NAME.bvh` of one recording of `seconds` into
     `split_dir` (whose part folders exist). `skeleton` is the demo skeleton."""
-    plan = plan_speech(seconds, rng)
-    audio = synthesize_speech(plan, SAMPLE_RATE, rng)
+    plan, audio = write_demo_speech(split_dir, name, seconds, rng)
     frames = feature_frame_count(audio.shape[0], SAMPLE_RATE, FPS)
     drivers = speech_drivers(audio, SAMPLE_RATE, _frame_pitch(plan, frames), FPS)
     motion = gesture_motion(skeleton, drivers, FRAME_TIME, rng)
+    write_bvh(motion, split_dir / "bvh" / f"{name}.bvh")
+
+
+def write_demo_speech(
+    split_dir: Path, name: str, seconds: float, rng: np.random.Generator
+) -> tuple[SpeechPlan, np.ndarray]:
+    """Write the synthetic speech of one recording of `seconds`, `wav/NAME.wav` and its transcript
+    `tsv/NAME.tsv`, into `split_dir` (whose part folders exist); returns its plan and its
+    `(samples,)` float audio at `SAMPLE_RATE` (e.g. to pair with motion of one's own)."""
+    plan = plan_speech(seconds, rng)
+    audio = synthesize_speech(plan, SAMPLE_RATE, rng)
     _write_wav(split_dir / "wav" / f"{name}.wav", audio)
     _write_transcript(split_dir / "tsv" / f"{name}.tsv", plan)
-    write_bvh(motion, split_dir / "bvh" / f"{name}.bvh")
+    return plan, audio
 
 
 def _frame_pitch(plan: SpeechPlan, frames: int) -> np.ndarray:
