@@ -13,5 +13,10 @@ task_name: synthetic
 output: ???
 # Minutes of training audio.
 minutes: 6.0
+# The skeleton the motion is written on: genea (the demo's, GENEA 2022 joint names) or zeggs (75
+# joints with the ZEGGS/BEAT names, ZYX rotations: gesture/synthetic/zeggs.py), and its frame rate
+# (the demo's 30 fps motion resampled, e.g. 60 as ZEGGS or 120 as BEAT records).
+motion_skeleton: genea
+motion_fps: 30
 # Print full tracebacks for input errors instead of a one-line message.
 debug: false

@@ -1,4 +1,5 @@
-"""`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]`:
+"""`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]
+[motion_skeleton=zeggs] [motion_fps=120]`:
 build the demo dataset (synthetic speech, transcripts and motion in the GENEA layout) in DIR, unless
 it is there already for these settings (defaults: conf/synthetic.yaml); `debug=true` shows tracebacks.
 """
@@ -21,6 +22,8 @@ def build(cfg: DictConfig) -> Path:
         seed=cfg.seed,
         recording_minutes=cfg.recording_minutes,
         eval_recordings=cfg.eval_recordings,
+        motion_skeleton=cfg.motion_skeleton,
+        motion_fps=cfg.motion_fps,
     )
     print(root)
     return root

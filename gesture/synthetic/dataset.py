@@ -28,10 +28,12 @@ import soundfile
 from gesture.audio.features import feature_frame_count
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir
-from gesture.motion import Skeleton, write_bvh
+from gesture.motion import Motion, Skeleton, write_bvh
+from gesture.motion.resample import resample_motion
 from gesture.synthetic.motion import gesture_motion, speech_drivers
 from gesture.synthetic.skeleton import demo_skeleton
 from gesture.synthetic.speech import SpeechPlan, pitch_contour, plan_speech, synthesize_speech, voiced_mask
+from gesture.synthetic.zeggs import on_zeggs_skeleton
 
 log = logging.getLogger(__name__)
 
@@ -94,6 +96,37 @@ class DemoSettings:
         }
 
 
+MOTION_SKELETONS = ("genea", "zeggs")
+"""The skeletons the demo motion can be written on: the demo's GENEA-named one, or the 75-joint
+ZEGGS-named one (`gesture.synthetic.zeggs`)."""
+
+
+@dataclass(frozen=True)
+class DemoMotion:
+    """How the demo motion is written: on which skeleton (`MOTION_SKELETONS`) and at what frame
+    rate (resampled from the demo's 30 fps, `gesture.motion.resample`). The defaults are the demo's,
+    whose datasets' manifests do not name them."""
+
+    skeleton: str = "genea"
+    fps: float = FPS
+
+    def __post_init__(self) -> None:
+        if self.skeleton not in MOTION_SKELETONS:
+            raise InputError(
+                f"demo dataset: motion_skeleton={self.skeleton!r} is not one of {', '.join(MOTION_SKELETONS)}"
+            )
+        if isinstance(self.fps, bool) or not isinstance(self.fps, numbers.Real) or not self.fps > 0:
+            raise InputError(f"demo dataset: motion_fps must be a positive number, got {self.fps!r}")
+
+    def write(self, motion: Motion, path: Path) -> None:
+        """Write the demo `motion` (demo skeleton, 30 fps) as a BVH on this skeleton at this rate."""
+        if self.skeleton == "zeggs":
+            motion = on_zeggs_skeleton(motion)
+        if self.fps != FPS:
+            motion = resample_motion(motion, self.fps)
+        write_bvh(motion, path)
+
+
 def _is_whole(value: object) -> bool:
     """True for an int that is not a bool."""
     return isinstance(value, int) and not isinstance(value, bool)
@@ -118,6 +151,8 @@ def ensure_demo_dataset(
     seed: int,
     recording_minutes: float,
     eval_recordings: int,
+    motion_skeleton: str = "genea",
+    motion_fps: float = FPS,
 ) -> Path:
     """Make sure `root` holds the complete demo dataset for these settings (`DemoSettings`; their
     values: conf/common/demo_dataset.yaml); returns `root`.
@@ -125,14 +160,15 @@ def ensure_demo_dataset(
     Does nothing when `root/demo.json` names these settings and the current `DEMO_VERSION` and every
     listed file exists. Otherwise generates the dataset into a temporary folder beside `root` and
     renames it into place at the end (a killed run leaves `root` as it was), replacing an outdated or
-    incomplete demo dataset. Raises InputError for bad settings, or when `root` is a non-empty folder
+    incomplete demo dataset. `motion_skeleton` and `motion_fps`: `DemoMotion`. Raises InputError for bad settings, or when `root` is a non-empty folder
     that is not a demo dataset (it is never overwritten).
     """
     root = Path(root)
     settings = DemoSettings(
         _minutes("minutes", minutes), seed, _minutes("recording_minutes", recording_minutes), eval_recordings
     )
-    if _is_complete(root, settings):
+    motion = DemoMotion(motion_skeleton, motion_fps)
+    if _is_complete(root, settings, motion):
         log.info("demo dataset at %s is complete (%s); nothing to do", root, _describe(settings))
         return root
     if root.is_dir() and any(root.iterdir()) and not (root / MANIFEST).is_file():
@@ -148,15 +184,15 @@ def ensure_demo_dataset(
     log.info("generating the demo dataset at %s (%s)", root, _describe(settings))
     partial = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".partial", dir=root.parent))
     try:
-        generate_demo_dataset(partial, settings)
-        _move_into_place(partial, root, settings)
+        generate_demo_dataset(partial, settings, motion)
+        _move_into_place(partial, root, settings, motion)
     finally:
         shutil.rmtree(partial, ignore_errors=True)
     log.info("demo dataset ready at %s", root)
     return root
 
 
-def generate_demo_dataset(out_dir: Path, settings: DemoSettings) -> None:
+def generate_demo_dataset(out_dir: Path, settings: DemoSettings, motion: DemoMotion = DemoMotion()) -> None:
     """Write the whole dataset into the existing, empty folder `out_dir`, the manifest last."""
     skeleton = demo_skeleton()
     recordings: dict[str, list[str]] = {}
@@ -167,22 +203,29 @@ def generate_demo_dataset(out_dir: Path, settings: DemoSettings) -> None:
         for index, seconds in enumerate(lengths):
             name = recording_name(split, index)
             rng = np.random.default_rng(np.random.SeedSequence([settings.seed, split_index, index]))
-            write_demo_recording(out_dir / split, name, seconds, rng, skeleton)
+            write_demo_recording(out_dir / split, name, seconds, rng, skeleton, motion)
             recordings[split].append(name)
     manifest = {"version": DEMO_VERSION, "settings": asdict(settings), "recordings": recordings}
+    if motion != DemoMotion():
+        manifest["motion"] = asdict(motion)
     atomic_write_bytes(out_dir / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode("utf-8"))
 
 
 def write_demo_recording(
-    split_dir: Path, name: str, seconds: float, rng: np.random.Generator, skeleton: Skeleton
+    split_dir: Path,
+    name: str,
+    seconds: float,
+    rng: np.random.Generator,
+    skeleton: Skeleton,
+    motion: DemoMotion = DemoMotion(),
 ) -> None:
     """Write `wav/NAME.wav`, `tsv/NAME.tsv` and `bvh/NAME.bvh` of one recording of `seconds` into
-    `split_dir` (whose part folders exist). `skeleton` is the demo skeleton."""
+    `split_dir` (whose part folders exist). `skeleton` is the demo skeleton; `motion` says how the
+    BVH is written."""
     plan, audio = write_demo_speech(split_dir, name, seconds, rng)
     frames = feature_frame_count(audio.shape[0], SAMPLE_RATE, FPS)
     drivers = speech_drivers(audio, SAMPLE_RATE, _frame_pitch(plan, frames), FPS)
-    motion = gesture_motion(skeleton, drivers, FRAME_TIME, rng)
-    write_bvh(motion, split_dir / "bvh" / f"{name}.bvh")
+    motion.write(gesture_motion(skeleton, drivers, FRAME_TIME, rng), split_dir / "bvh" / f"{name}.bvh")
 
 
 def write_demo_speech(
@@ -217,8 +260,9 @@ def _write_transcript(path: Path, plan: SpeechPlan) -> None:
     atomic_write_bytes(path, rows.encode("utf-8"))
 
 
-def _is_complete(root: Path, settings: DemoSettings) -> bool:
-    """True when `root/demo.json` matches `settings` and DEMO_VERSION and every listed file exists."""
+def _is_complete(root: Path, settings: DemoSettings, motion: DemoMotion) -> bool:
+    """True when `root/demo.json` matches `settings`, `motion` and DEMO_VERSION and every listed file
+    exists."""
     try:
         manifest = json.loads((root / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -226,6 +270,8 @@ def _is_complete(root: Path, settings: DemoSettings) -> bool:
     if not isinstance(manifest, dict) or manifest.get("version") != DEMO_VERSION:
         return False
     if manifest.get("settings") != asdict(settings):
+        return False
+    if manifest.get("motion", asdict(DemoMotion())) != asdict(motion):
         return False
     expected = {
         split: [recording_name(split, i) for i in range(len(lengths))]
@@ -241,7 +287,7 @@ def _is_complete(root: Path, settings: DemoSettings) -> bool:
     )
 
 
-def _move_into_place(partial: Path, root: Path, settings: DemoSettings) -> None:
+def _move_into_place(partial: Path, root: Path, settings: DemoSettings, motion: DemoMotion) -> None:
     """Rename the finished `partial` folder to `root`, setting an outdated demo dataset aside first.
 
     When another process installed the same dataset meanwhile, its copy is kept and ours dropped.
@@ -258,7 +304,7 @@ def _move_into_place(partial: Path, root: Path, settings: DemoSettings) -> None:
     try:
         os.rename(partial, root)
     except OSError:
-        if not _is_complete(root, settings):
+        if not _is_complete(root, settings, motion):
             raise
 
 
