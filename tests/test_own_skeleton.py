@@ -19,6 +19,8 @@ from gesture.motion.joint_sets import ZEGGS_FULL_BODY, ZEGGS_UPPER_BODY
 from gesture.synthetic.dataset import write_demo_speech
 from gesture.train import train
 from tests.demo_training import TINY_NET
+from tests.test_bad_input_matrix import assert_error
+from tests.test_bad_input_matrix import run as run_in_process
 
 ZEGGS = "zeggs_unifiedgesture/067_Speech_2_x_1_0.bvh"
 TEST_SPEECH_S = 10.0
@@ -108,3 +110,19 @@ def test_the_real_zeggs_skeleton_trains_generates_on_itself_and_evaluates(shared
     )
     metrics = json.loads((report / "metrics.json").read_text())
     assert metrics, "the evaluation wrote no metrics"
+
+
+def test_an_unknown_joint_set_stops_training_with_one_line(demo_dataset, tmp_path):
+    done = run_in_process("gesture.train", *_demo_run(demo_dataset, tmp_path), "data.pose_joints=zeggs_arms")
+    assert_error(
+        done,
+        "data.pose_joints=zeggs_arms",
+        r"no such joint set \(known: genea_56, .*zeggs_upper_body; or all",
+    )
+
+
+def _demo_run(demo_dataset, tmp_path) -> list[str]:
+    return [
+        "+experiment=demo", f"data.root={demo_dataset}", "data.builder=null", f"data.cache_dir={tmp_path / 'c'}",
+        f"paths.log_dir={tmp_path / 'runs'}", "logger=none", "trainer.max_epochs=1",
+    ]  # fmt: skip

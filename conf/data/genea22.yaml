@@ -31,6 +31,19 @@ segmentation:
   max_gap_s: 0.5        # a longer pause starts a new sentence
   max_duration_s: 30.0  # sentences under 30 s (900 frames at 30 fps)
   long_sentences: drop   # or split (at the largest gap)
+# A recording without a transcript has its sentences cut at the pauses of its audio, with the rules
+# above (gesture/audio/pauses.py): frame levels (RMS dB over window_s every hop_s) above `threshold`
+# of the way from the noise floor (floor_percentile of the levels) to loud speech (speech_percentile)
+# are speech; speech closer than bridge_s joins, shorter than min_speech_s is dropped.
+pauses:
+  sample_rate: 16000
+  window_s: 0.03
+  hop_s: 0.01
+  threshold: 0.2
+  floor_percentile: 10
+  speech_percentile: 95
+  bridge_s: 0.1
+  min_speech_s: 0.08
 # Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56 (joint_sets.py).
 pose_joints: null
 std_floor: 0.01

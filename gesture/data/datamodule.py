@@ -44,8 +44,8 @@ from gesture.data.samples import (
 )
 from gesture.data.statistics import load_statistics, save_statistics, statistics_file
 from gesture.errors import DataNotFoundError, InputError
-from gesture.motion import Skeleton, read_bvh
-from gesture.motion.joint_selection import pose_joint_names
+from gesture.motion import read_bvh
+from gesture.motion.joint_selection import check_pose_joints, pose_joint_names
 from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
@@ -87,6 +87,7 @@ class GestureDataModule(L.LightningDataModule):
         crop_frames: the length of a crop (the encoder window's, by default in conf).
         motion_fps_override: the true frame rate of BVH files whose Frame Time does not fit their
             audio's length (`gesture.data.motion_timing`); None: such a file is an error.
+        pauses: what cuts the sentences of recordings without a transcript (`gesture.audio.pauses`).
     """
 
     def __init__(
@@ -115,6 +116,7 @@ class GestureDataModule(L.LightningDataModule):
         training_samples: str = "sentences",
         crop_frames: int | None = None,
         motion_fps_override: float | None = None,
+        pauses: dict | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
@@ -122,6 +124,7 @@ class GestureDataModule(L.LightningDataModule):
         self.builder = builder
         check_training_samples(training_samples, crop_frames)
         check_val_recordings(val_recordings)
+        check_pose_joints(pose_joints)
         self.recordings: dict[str, list[SentenceSample]] = {}
         self.datasets: dict[str, SentenceDataset | CropDataset] = {}
         self.normalisation: Normalisation | None = None
@@ -135,12 +138,9 @@ class GestureDataModule(L.LightningDataModule):
     @property
     def pose_joints(self) -> tuple[str, ...]:
         """The joint list of the pose features (`pose_joint_names` of the setting, worked out once)."""
-        if self._pose_joints is None:
-
-            def first_skeleton() -> Skeleton:  # what `all` selects from
-                return read_bvh(self.split_recordings("train", build=False)[0].bvh).skeleton
-
-            self._pose_joints = pose_joint_names(self.hparams.pose_joints, first_skeleton)
+        if self._pose_joints is None:  # `all` reads the skeleton of the first training BVH
+            first = lambda: read_bvh(self.split_recordings("train", build=False)[0].bvh).skeleton  # noqa: E731
+            self._pose_joints = pose_joint_names(self.hparams.pose_joints, first)
         return self._pose_joints
 
     @property
@@ -175,14 +175,9 @@ class GestureDataModule(L.LightningDataModule):
 
     def features(self) -> RecordingFeatures:
         """What computes one recording's cache entry (picklable, for the caching workers)."""
-        hparams = self.hparams
-        return RecordingFeatures(
-            hparams.fps,
-            hparams.audio,
-            self.pose_joints,
-            hparams.max_audio_shortfall_s,
-            hparams.motion_fps_override,
-        )
+        h = self.hparams
+        checks = (h.max_audio_shortfall_s, h.motion_fps_override, h.pauses)
+        return RecordingFeatures(h.fps, h.audio, self.pose_joints, *checks)
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
         """The recordings of `split`'s folder (their scan logged when `build`)."""
@@ -196,10 +191,14 @@ class GestureDataModule(L.LightningDataModule):
     ) -> dict[str, list[CachedRecording]]:
         """Every split's cache entries (cached together, so that workers share the whole cold start);
         `build`: compute the missing ones, else a missing one is an error."""
+        listed = [r for split in recordings for r in recordings[split]]
+        settings = self.cache_settings()
+        if any(r.tsv is None for r in listed):  # only the words of those depend on the pause detector
+            settings["pauses"] = self.hparams.pauses
         entries = cached_recordings(
-            [r for split in recordings for r in recordings[split]],
+            listed,
             Path(self.hparams.cache_dir),
-            self.cache_settings(),
+            settings,
             self.features() if build else None,
             workers=available_cores() if self.hparams.cache_workers is None else self.hparams.cache_workers,
         )
@@ -224,8 +223,8 @@ class GestureDataModule(L.LightningDataModule):
         path = self.statistics_file(entries["train"])
         if not path.exists():
             train = entries["train"]
-            first, fps = recordings["train"][0].bvh, self.hparams.fps
-            save_statistics(path, train, self.train_samples(train), self.hparams.std_floor, first, fps)
+            first, floor = recordings["train"][0].bvh, self.hparams.std_floor
+            save_statistics(path, train, self.train_samples(train), floor, first, self.hparams.fps)
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gesture.audio import extract_audio_features
+from gesture.data.audio_sentences import words_from_pauses
 from gesture.data.cache import CachedRecording
 from gesture.data.genea import Recording
 from gesture.data.motion_timing import motion_at_fps
@@ -28,7 +29,9 @@ class RecordingFeatures:
     fps: feature and motion frame rate; audio: `extract_audio_features` settings; pose_joints: the
     joints of the pose features; max_audio_shortfall_s: how much shorter than the motion the audio
     may be (seconds), and longer; motion_fps_override: the rate of a BVH whose Frame Time does not
-    fit its audio (`gesture.data.motion_timing`).
+    fit its audio (`gesture.data.motion_timing`); pauses: the pause detector's settings, whose speech
+    spans stand in for the words of a recording without a transcript (`gesture.data.audio_sentences`;
+    None: it has no words).
     """
 
     fps: int
@@ -36,6 +39,7 @@ class RecordingFeatures:
     pose_joints: tuple[str, ...]
     max_audio_shortfall_s: float
     motion_fps_override: float | None = None
+    pauses: dict | None = None
 
     def __call__(self, recording: Recording, key: str) -> CachedRecording:
         audio = extract_audio_features(recording.wav, fps=self.fps, **self.audio)
@@ -46,6 +50,8 @@ class RecordingFeatures:
         if recording.tsv is not None:
             words = tuple(read_transcript(recording.tsv, allow_empty=True))
             check_transcript_fits(words, duration_s, recording.tsv, tolerance_s=self.max_audio_shortfall_s)
+        elif self.pauses is not None:
+            words = words_from_pauses(recording.wav, self.pauses)
         poses = None
         if recording.bvh is not None:
             poses = self._pose_features(recording.bvh, recording.wav, duration_s)

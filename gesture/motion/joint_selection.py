@@ -40,6 +40,13 @@ def needs_skeleton(setting: str | Sequence[str] | None) -> bool:
     return setting == ALL_JOINTS
 
 
+def check_pose_joints(setting: str | Sequence[str] | None) -> None:
+    """InputError for a `data.pose_joints` setting that names no joint set (the check that needs
+    no skeleton, so that a bad name stops a run before anything is read)."""
+    if not needs_skeleton(setting):
+        pose_joint_names(setting)
+
+
 def pose_joint_names(
     setting: str | Sequence[str] | None, skeleton: Callable[[], Skeleton] | None = None
 ) -> tuple[str, ...]:

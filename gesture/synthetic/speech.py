@@ -12,7 +12,8 @@ band-passed noise bursts for the consonants and a faint room-noise floor.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import signal
@@ -143,6 +144,43 @@ def plan_speech(
     if not phrases:
         raise ValueError(f"a demo recording of {duration_s} s is too short to hold one phrase")
     return SpeechPlan(duration_s=duration_s, base_f0=base_f0, phrases=tuple(phrases), style=style)
+
+
+def plan_on_words(
+    words: Sequence[Word],
+    duration_s: float,
+    rng: np.random.Generator,
+    style: SpeechStyle = SpeechStyle(),
+    syllable_s: float = 0.2,
+) -> SpeechPlan:
+    """A plan that speaks `words` (seconds, in time order, within `duration_s`) at their own times,
+    e.g. the word timings of a real transcript: each word is one phrase of syllables about
+    `syllable_s` long (at least one) that fill its span exactly, drawn as `plan_speech` draws them."""
+    base_f0 = float(rng.uniform(*style.base_f0_hz))
+    phrases = []
+    for word in words:
+        count = max(1, int((word.end - word.start) / syllable_s))
+        bounds = np.linspace(word.start, word.end, count + 1)
+        level = float(rng.uniform(*style.phrase_level))
+        syllables = tuple(
+            _fitted(_plan_syllable(a, index == 0, level, rng, style), a, b)
+            for index, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True))
+        )
+        phrases.append(
+            Phrase(
+                syllables=syllables,
+                words=(word,),
+                f0_start=base_f0 * float(rng.uniform(*style.phrase_start_ratio)),
+                f0_end=base_f0 * float(rng.uniform(*style.phrase_end_ratio)),
+            )
+        )
+    return SpeechPlan(duration_s=duration_s, base_f0=base_f0, phrases=tuple(phrases), style=style)
+
+
+def _fitted(syllable: Syllable, start: float, end: float) -> Syllable:
+    """`syllable` stretched to span `[start, end)` seconds, its consonant keeping its share."""
+    share = (syllable.vowel_start - syllable.start) / (syllable.end - syllable.start)
+    return replace(syllable, start=start, vowel_start=start + share * (end - start), end=end)
 
 
 def pitch_contour(plan: SpeechPlan, times: np.ndarray) -> np.ndarray:
