@@ -12,6 +12,7 @@ the exit status) run it in a subprocess (`run_process`). docs/bad_input.md is th
 from __future__ import annotations
 
 import io
+import json
 import logging
 import os
 import re
@@ -529,10 +530,20 @@ def test_evaluate_truncated_generated_bvh(demo_dataset, tmp_path):
     assert_error(done, bad, "truncated file")
 
 
-def test_evaluate_natural_motion_at_120_fps(dataset, tmp_path):
+def test_evaluate_natural_motion_at_120_fps_resamples_it(dataset, tmp_path):
+    """Natural motion at 120 fps (each frame four times) is resampled to the metrics' 30 fps: it then
+    scores as its 30 fps self."""
+    generated = tmp_path / "generated"
+    shutil.copytree(dataset / "trn" / "bvh", generated)
+    original = bvh_of(dataset).read_bytes()
     bad = bvh_at_120_fps(dataset)
-    done = run(*evaluate_command(bad.parent, dataset / "val" / "bvh", tmp_path / "report"))
-    assert_error(done, bad, r"120\.\d+ fps, the metrics expect 30 \(resample it first\)")
+    done = run(*evaluate_command(bad.parent, generated, tmp_path / "report"))
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"{bad}: motion resampled from 120 to the metrics' 30 fps" in done.stderr
+    replace_file(bad, original)
+    assert run(*evaluate_command(bad.parent, generated, tmp_path / "report_30")).returncode == 0
+    metrics = [json.loads((tmp_path / name / "metrics.json").read_text()) for name in ("report", "report_30")]
+    assert metrics[0] == metrics[1]
 
 
 # ----- the demo data builder --------------------------------------------------------------------------

@@ -19,6 +19,7 @@ import numpy as np
 
 from gesture.errors import InputError
 from gesture.motion import CONVENTIONS, joint_positions, read_bvh
+from gesture.motion.resample import file_fps, resample_motion, same_rate
 
 log = logging.getLogger(__name__)
 
@@ -64,11 +65,13 @@ def bvh_positions(
     """Positions `(frames, len(joints), 3)` float64 (file units, cm for GENEA) of a BVH file;
     `(frames - 1, ...)` in the `genea_official` convention with `drop_last_frame`.
 
-    ValueError naming the file when its frame rate is not `fps` or a joint is missing.
+    A file at another frame rate is resampled to `fps` first (`gesture.motion.resample`, logged).
+    ValueError naming the file when a joint is missing.
     """
     motion = read_bvh(path)
-    if not np.isclose(motion.fps, fps, rtol=1e-3):
-        raise InputError(f"{path}: {motion.fps:.4f} fps, the metrics expect {fps} (resample it first)")
+    if not same_rate(file_fps(motion.frame_time), fps):
+        log.info("%s: motion resampled from %.4g to the metrics' %g fps", path, motion.fps, fps)
+        motion = resample_motion(motion, fps)
     missing = [name for name in joints if name not in motion.joint_names]
     if missing:
         raise InputError(
