@@ -69,7 +69,7 @@ def test_second_setup_reads_only_the_cache(ready, monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("a warm setup() must not compute features or read BVH/TSV files")
 
-    for name in ("extract_audio_features", "motion_at_fps", "to_pose_features", "read_transcript"):
+    for name in ("extract_audio_features", "read_bvh", "to_pose_features", "read_transcript"):
         monkeypatch.setattr(features_module, name, forbidden)
     monkeypatch.setattr(statistics_module, "read_bvh", forbidden)
     again = make_datamodule(dm.root, cache, SENTENCES)

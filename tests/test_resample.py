@@ -128,7 +128,7 @@ def test_motion_at_another_rate_is_resampled_with_a_log_line(tmp_path, caplog):
     bvh, wav = tmp_path / "a.bvh", tmp_path / "a.wav"
     write_bvh(gesturing(120, 4.0), bvh)
     with caplog.at_level(logging.INFO, logger="gesture.data.motion_timing"):
-        motion = motion_at_fps(bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0)
+        motion = motion_at_fps(read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0)
     assert motion.num_frames == 121
     assert [r.getMessage() for r in caplog.records] == [f"{bvh}: motion resampled from 120 to 30 fps"]
 
@@ -144,8 +144,12 @@ def test_a_frame_time_that_does_not_fit_the_audio_is_an_error_or_the_override(tm
         rf"{wav}: audio is 16\.\d+ s shorter than the motion in {bvh}.*says 24\.00 fps.*implies 120\.\d+ fps"
     )
     with pytest.raises(InputError, match=pattern):
-        motion_at_fps(bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0)
-    read = motion_at_fps(bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0, motion_fps_override=120)
+        motion_at_fps(read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0)
+    read = motion_at_fps(
+        read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0, motion_fps_override=120
+    )
     np.testing.assert_allclose(read.values, motion.values[::4], atol=1e-6)
     with pytest.raises(InputError, match="longer than the motion"):
-        motion_at_fps(bvh, wav, 30, audio_s=30.0, max_audio_shortfall_s=1.0, motion_fps_override=120)
+        motion_at_fps(
+            read_bvh(bvh), bvh, wav, 30, audio_s=30.0, max_audio_shortfall_s=1.0, motion_fps_override=120
+        )

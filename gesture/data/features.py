@@ -16,7 +16,7 @@ from gesture.data.genea import Recording
 from gesture.data.motion_timing import motion_at_fps
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import InputError
-from gesture.motion import to_pose_features
+from gesture.motion import read_bvh, to_pose_features
 
 log = logging.getLogger(__name__)
 
@@ -67,13 +67,23 @@ class RecordingFeatures:
     def _pose_features(self, bvh: Path, wav: Path, audio_s: float) -> np.ndarray:
         """(frames, 12 * joints) float32 pose features of the BVH file at `fps` (`motion_at_fps`:
         resampled when the file has another rate); `audio_s`: the length of its audio `wav`."""
+        motion = read_bvh(bvh)
+        try:
+            motion.skeleton.indices(self.pose_joints)  # a skeleton mismatch says more than the lengths
+        except InputError as error:
+            raise _skeleton_mismatch(bvh, error) from None
         motion = motion_at_fps(
-            bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override
+            motion, bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override
         )
         try:
             poses = to_pose_features(motion, joints=self.pose_joints)
         except (KeyError, InputError) as error:
-            raise InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)") from None
+            raise _skeleton_mismatch(bvh, error) from None
         if not np.isfinite(poses).all():
             raise InputError(f"{bvh}: motion contains NaN or infinite values")
         return poses
+
+
+def _skeleton_mismatch(bvh: Path, error: Exception) -> InputError:
+    """The refusal of a BVH whose skeleton lacks the pose joints (or their rotation channels)."""
+    return InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)")

@@ -1,6 +1,6 @@
 """A recording's motion at the pipeline's frame rate, its length checked against its audio.
 
-`motion_at_fps` reads a BVH, takes its frame rate from the Frame Time (`gesture.motion.resample.file_fps`),
+`motion_at_fps` takes a BVH's motion, its frame rate from the Frame Time (`gesture.motion.resample.file_fps`),
 checks that the motion lasts as long as the audio (within `max_audio_shortfall_s`) and resamples it
 to the pipeline's rate when the rates differ (`gesture.motion.resample.resample_motion`, one log
 line per file). A Frame Time that is plainly wrong for its file (BEAT has files that claim 24 fps
@@ -16,13 +16,14 @@ import logging
 from pathlib import Path
 
 from gesture.errors import InputError
-from gesture.motion import Motion, read_bvh
+from gesture.motion import Motion
 from gesture.motion.resample import file_fps, resample_motion, same_rate
 
 log = logging.getLogger(__name__)
 
 
 def motion_at_fps(
+    motion: Motion,
     bvh: Path,
     wav: Path,
     fps: int,
@@ -30,11 +31,10 @@ def motion_at_fps(
     max_audio_shortfall_s: float,
     motion_fps_override: float | None = None,
 ) -> Motion:
-    """The motion of `bvh` at `fps` frames per second (the file's own values, untouched, when it is
-    already at that rate). `audio_s`: the length of its audio `wav`, seconds. InputError naming both
-    files when the motion's length differs from the audio's by more than `max_audio_shortfall_s`
-    (at the Frame Time's rate, and at `motion_fps_override` when that is set)."""
-    motion = read_bvh(bvh)
+    """`motion`, read from `bvh`, at `fps` frames per second (itself, untouched, when it is already
+    at that rate). `audio_s`: the length of its audio `wav`, seconds. InputError naming both files
+    when the motion's length differs from the audio's by more than `max_audio_shortfall_s` (at the
+    Frame Time's rate, and at `motion_fps_override` when that is set)."""
     claimed = file_fps(motion.frame_time)
     source = claimed
     if not _fits(motion.num_frames / claimed, audio_s, max_audio_shortfall_s):
