@@ -9,13 +9,17 @@ import json
 import numpy as np
 import pytest
 
+from gesture.config import compose_config
 from gesture.data.features import RecordingFeatures
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
+from gesture.generate import generate
 from gesture.motion import joint_positions, read_bvh
 from gesture.motion.joint_sets import ZEGGS_UPPER_BODY
 from gesture.synthetic.dataset import ensure_demo_dataset
 from gesture.synthetic.zeggs import ZEGGS_HIERARCHY
+from gesture.train import train
+from tests.demo_training import TINY_NET
 
 SMALL = {"minutes": 0.25, "seed": 3, "recording_minutes": 0.25, "eval_recordings": 1}
 AUDIO = {"sample_rate": 24000, "n_mfcc": 20, "n_fft": 2048, "fmax_hz": 8000, "top_db": 80.0}
@@ -64,3 +68,51 @@ def test_zeggs_motion_at_120_fps_is_cached_at_30_fps(datasets):
 def test_an_unknown_motion_skeleton_is_refused(tmp_path):
     with pytest.raises(InputError, match="motion_skeleton='beat' is not one of genea, zeggs"):
         ensure_demo_dataset(tmp_path / "x", **SMALL, motion_skeleton="beat")
+
+
+@pytest.mark.real
+def test_zeggs_motion_at_120_fps_trains_and_generates_at_30_fps_on_its_skeleton(datasets, tmp_path):
+    """The whole path on data like BEAT's: 120 fps motion on the 75-joint skeleton, `pose_joints=all`;
+    the generated BVH is on that skeleton at data.fps (30)."""
+    _, zeggs = datasets
+    runs = tmp_path / "runs"
+    train(
+        compose_config(
+            "train",
+            [
+                "+experiment=demo",
+                f"data.root={zeggs}",
+                "data.builder=null",
+                f"data.cache_dir={tmp_path / 'c'}",
+                f"paths.log_dir={runs}",
+                f"paths.output_dir={runs}",
+                "logger=none",
+                "trainer.max_epochs=1",
+                "data.pose_joints=all",
+                "data.val_recordings=1",
+                "data.val_free_run_sentences=2",
+                *TINY_NET,
+            ],
+        )  # fmt: skip
+    )
+    (checkpoint,) = runs.glob("checkpoints/epoch_*.ckpt")
+    out = tmp_path / "generated"
+    generate(
+        compose_config(
+            "generate",
+            [
+                f"checkpoint={checkpoint}",
+                f"input={zeggs / 'tst' / 'wav'}",
+                f"output={out}",
+                f"paths.output_dir={tmp_path / 'g'}",
+                "threads=1",
+            ],
+        )  # fmt: skip
+    )
+    motion = read_bvh(out / "tst_demo_000.bvh")
+    natural = read_bvh(zeggs / "trn" / "bvh" / "trn_demo_000.bvh")
+    assert (
+        motion.skeleton.names == natural.skeleton.names
+        and motion.skeleton.parents == natural.skeleton.parents
+    )
+    assert motion.frame_time == pytest.approx(1 / 30)
