@@ -18,6 +18,8 @@ import numpy as np
 
 _SILENCE_DB = -120.0
 """The level of digital silence (an all-zero window), dB: below any real noise floor."""
+_MIN_RANGE_DB = 1.0
+"""A recording whose loud frames are less than this above its noise floor holds no speech."""
 
 
 def frame_levels_db(samples: np.ndarray, sample_rate: int, window_s: float, hop_s: float) -> np.ndarray:
@@ -50,10 +52,10 @@ def speech_spans(
     min_speech_s: float,
 ) -> list[tuple[float, float]]:
     """The speech spans `(start_s, end_s)` of `(samples,)` mono audio at `sample_rate` Hz, in time
-    order (module docstring); empty for audio without speech (a level range under 1 dB)."""
+    order (module docstring); empty for audio without speech (a level range under `_MIN_RANGE_DB`)."""
     levels = frame_levels_db(samples, sample_rate, window_s, hop_s)
     floor, loud = np.percentile(levels, [floor_percentile, speech_percentile])
-    if loud - floor < 1.0:
+    if loud - floor < _MIN_RANGE_DB:
         return []
     voiced = levels > floor + threshold * (loud - floor)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], voiced.astype(np.int8), [0]])))

@@ -32,6 +32,10 @@ FRAME_TIME_TOLERANCE = 1e-3
 """Relative difference of a Frame Time from 1 / (a whole fps) that counts as that fps (rounding of
 the written value: 0.033333 and 0.0333 both mean 30 fps); 29.97 fps (1.001e-3 from 30) stays 29.97."""
 
+_FRAME_TOLERANCE = 1e-9
+"""Float rounding of a position in source frames (3 * 4.0 may give 11.999999999999998): within this
+many frames of a source frame, an output frame is that source frame."""
+
 
 def file_fps(frame_time: float) -> float:
     """The frame rate a BVH Frame Time (seconds) means: the nearest whole number of frames per
@@ -57,13 +61,12 @@ def resample_motion(motion: Motion, fps: float, source_fps: float | None = None)
     if motion.num_frames == 0:
         raise ValueError("cannot resample a motion without frames")
     values = np.asarray(motion.values, dtype=np.float64)
-    frames = int(np.floor((motion.num_frames - 1) * fps / source_fps + 1e-9)) + 1
-    # Source positions as exact ratios where the rates are whole (120 -> 30: 0, 4, 8, ...).
-    where = np.arange(frames) * (source_fps / fps)
-    lower = np.minimum(np.floor(where + 1e-9).astype(np.int64), motion.num_frames - 1)
+    frames = int(np.floor((motion.num_frames - 1) * fps / source_fps + _FRAME_TOLERANCE)) + 1
+    where = np.arange(frames) * (source_fps / fps)  # in source frames: 0, 4, 8, ... for 120 -> 30
+    lower = np.minimum(np.floor(where + _FRAME_TOLERANCE).astype(np.int64), motion.num_frames - 1)
     upper = np.minimum(lower + 1, motion.num_frames - 1)
     weight = np.clip(where - lower, 0.0, 1.0)
-    weight[np.abs(weight) < 1e-9] = 0.0
+    weight[weight < _FRAME_TOLERANCE] = 0.0
     result = values[lower] + weight[:, None] * (values[upper] - values[lower])
     skeleton = motion.skeleton
     for joint in range(skeleton.num_joints):
