@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -289,14 +290,17 @@ def test_official_positions_double_every_bone_on_the_genea_hierarchy(
     assert official_row["global_cca"] == pytest.approx(1.0, abs=1e-6)
 
 
-def test_bvh_at_another_frame_rate_or_without_the_joints_names_the_file(tmp_path, joints, metric_settings):
+def test_bvh_at_another_frame_rate_is_resampled_and_one_without_the_joints_names_the_file(
+    tmp_path, joints, metric_settings, caplog
+):
     skeleton = demo_skeleton()
     motion = gesture_motion(skeleton, 40, np.random.default_rng(5), amplitude=3.0)
     fast = tmp_path / "fast"
     fast.mkdir()
     write_bvh(Motion(skeleton=skeleton, frame_time=1 / 120, values=motion.values), fast / "a.bvh")
-    with pytest.raises(ValueError, match=r"a\.bvh: 120\.0000 fps"):
+    with caplog.at_level(logging.INFO, logger="gesture.evaluation.positions"):
         evaluate_folders(fast, {}, joints=joints, positions="fk", metrics=metric_settings)
+    assert f"{fast / 'a.bvh'}: motion resampled from 120 to the metrics' 30 fps" in caplog.text
     usual = tmp_path / "usual"
     usual.mkdir()
     write_bvh(motion, usual / "b.bvh")
