@@ -3,17 +3,22 @@ checked against each other and against the transcript (each problem an InputErro
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gesture.audio import extract_audio_features
+from gesture.data.audio_sentences import words_from_pauses
 from gesture.data.cache import CachedRecording
 from gesture.data.layouts.recordings import Recording
+from gesture.data.motion_timing import motion_at_fps
 from gesture.data.transcripts import check_transcript_fits, read_transcript
 from gesture.errors import InputError
 from gesture.motion import read_bvh, to_pose_features
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -23,7 +28,11 @@ class RecordingFeatures:
 
     fps: feature and motion frame rate; audio: `extract_audio_features` settings; pose_joints: the
     joints of the pose features; max_audio_shortfall_s: how much shorter than the motion the audio
-    may be (seconds); word_tier: a TextGrid transcript's word tier (`read_transcript`).
+    may be (seconds), and longer; word_tier: a TextGrid transcript's word tier (`read_transcript`);
+    motion_fps_override: the rate of a BVH whose Frame Time does not fit its audio
+    (`gesture.data.motion_timing`); pauses: the pause detector's settings, whose speech spans stand
+    in for the words of a recording without a transcript (`gesture.data.audio_sentences`; None: it
+    has no words).
     """
 
     fps: int
@@ -31,6 +40,8 @@ class RecordingFeatures:
     pose_joints: tuple[str, ...]
     max_audio_shortfall_s: float
     word_tier: str | None = None
+    motion_fps_override: float | None = None
+    pauses: dict | None = None
 
     def __call__(self, recording: Recording, key: str) -> CachedRecording:
         audio = extract_audio_features(recording.audio, fps=self.fps, **self.audio)
@@ -43,32 +54,40 @@ class RecordingFeatures:
             check_transcript_fits(
                 words, duration_s, recording.transcript, tolerance_s=self.max_audio_shortfall_s
             )
+        elif self.pauses is not None:
+            words = words_from_pauses(recording.audio, self.pauses)
         poses = None
         if recording.motion is not None:
-            poses = self._pose_features(recording.motion)
-            shortfall = (len(poses) - len(audio)) / self.fps
-            if shortfall > self.max_audio_shortfall_s:
-                raise InputError(
-                    f"{recording.audio}: audio is {shortfall:.2f} s shorter than the motion in "
-                    f"{recording.motion} "
-                    f"(more than data.max_audio_shortfall_s={self.max_audio_shortfall_s}); is it the right file?"
-                )
+            poses = self._pose_features(recording.motion, recording.audio, duration_s)
             frames = min(len(poses), len(audio))
+            if len(poses) != len(audio):
+                log.info(
+                    "%s: %d audio frames, %d motion frames in %s: both cropped to the %d they share",
+                    recording.audio, len(audio), len(poses), recording.motion, frames,
+                )  # fmt: skip
             audio, poses = audio[:frames], poses[:frames]
         return CachedRecording(name=recording.name, key=key, audio=audio, poses=poses, words=words)
 
-    def _pose_features(self, bvh: Path) -> np.ndarray:
-        """(frames, 12 * joints) float32 pose features of the BVH file."""
+    def _pose_features(self, bvh: Path, wav: Path, audio_s: float) -> np.ndarray:
+        """(frames, 12 * joints) float32 pose features of the BVH file at `fps` (`motion_at_fps`:
+        resampled when the file has another rate); `audio_s`: the length of its audio `wav`."""
         motion = read_bvh(bvh)
-        if abs(motion.frame_time * self.fps - 1.0) > 1e-3:
-            raise InputError(
-                f"{bvh}: {motion.fps:.2f} fps, but the pipeline runs at data.fps={self.fps}; "
-                f"resample the BVH to {self.fps} fps first"
-            )
+        try:
+            motion.skeleton.indices(self.pose_joints)  # a skeleton mismatch says more than the lengths
+        except InputError as error:
+            raise _skeleton_mismatch(bvh, error) from None
+        motion = motion_at_fps(
+            motion, bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override
+        )
         try:
             poses = to_pose_features(motion, joints=self.pose_joints)
         except (KeyError, InputError) as error:
-            raise InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)") from None
+            raise _skeleton_mismatch(bvh, error) from None
         if not np.isfinite(poses).all():
             raise InputError(f"{bvh}: motion contains NaN or infinite values")
         return poses
+
+
+def _skeleton_mismatch(bvh: Path, error: Exception) -> InputError:
+    """The refusal of a BVH whose skeleton lacks the pose joints (or their rotation channels)."""
+    return InputError(f"{bvh}: {error} (skeleton mismatch: set data.pose_joints=...)")
