@@ -1,8 +1,10 @@
 """Each dataset layout end to end: the demo builder writes a small dataset in it (3 recordings of
 15 s), `train` runs an epoch of a tiny net on it, then `generate` writes BVH for its speech and
 `evaluate` scores that against the natural motion (feature-space FGD off), all in this process.
-ZEGGS has no transcripts: its run stops, until sentences are cut from the audio, at the clear
-error that says so."""
+Each layout's motion is written as its real data's is (`NATIVE`): BEAT at 120 fps and ZEGGS at 60
+fps on the 75-joint ZEGGS-named skeleton (trained on `zeggs_full_body`, evaluated on
+`zeggs_upper_body`), the GENEA layouts and the folder at 30 fps on the GENEA skeleton. ZEGGS has no
+transcripts: its sentences are cut at the audio's pauses."""
 
 from __future__ import annotations
 
@@ -14,7 +16,6 @@ import pytest
 import torch
 
 from gesture.config import compose_config
-from gesture.errors import InputError
 from gesture.evaluate import run as evaluate
 from gesture.generate import generate
 from gesture.synthetic.dataset import ensure_demo_dataset
@@ -27,8 +28,20 @@ SMALL = {"minutes": 0.25, "seed": 0, "recording_minutes": 0.25, "eval_recordings
 """Three recordings of 15 s (one per GENEA split; one pool in the flat layouts)."""
 # Per layout: the folder of the speech to generate for, relative to the root, and whether the
 # natural motion beside it is its own folder (GENEA) or the same folder (flat layouts).
-SPEECH = {"genea2022": "val/wav", "genea2023": "val/main-agent/wav", "beat": "2", "folder": "."}
-NATURAL = {"genea2022": "val/bvh", "genea2023": "val/main-agent/bvh", "beat": "2", "folder": "."}
+SPEECH = {"genea2022": "val/wav", "genea2023": "val/main-agent/wav", "beat": "2", "zeggs": ".", "folder": "."}
+NATURAL = {
+    "genea2022": "val/bvh",
+    "genea2023": "val/main-agent/bvh",
+    "beat": "2",
+    "zeggs": ".",
+    "folder": ".",
+}
+ZEGGS_SKELETON = {"motion_skeleton": "zeggs"}
+NATIVE = {"beat": {**ZEGGS_SKELETON, "motion_fps": 120}, "zeggs": {**ZEGGS_SKELETON, "motion_fps": 60}}
+"""The builder's motion options that give each layout its real data's skeleton and frame rate
+(the others: the demo's, 30 fps on the GENEA skeleton)."""
+ZEGGS_TRAIN = ["data.pose_joints=zeggs_full_body"]
+ZEGGS_EVALUATION = ["evaluation=zeggs_upper_body"]
 
 
 @pytest.fixture
@@ -41,18 +54,20 @@ def one_thread():
 
 
 def train_config(layout: str, root: Path, out: Path) -> list[str]:
-    """One epoch of the tiny demo net on `root` in `layout`, its files under `out`."""
+    """One epoch of the tiny demo net on `root` in `layout`, its files under `out` (on the ZEGGS
+    joints where the layout's motion is on that skeleton)."""
     return [
         "+experiment=demo", f"data/layout={layout}", f"data.root={root}", "data.builder=null",
         f"data.cache_dir={out / 'cache'}", f"paths.output_dir={out / 'run'}", f"paths.log_dir={out / 'logs'}",
         "data.num_workers=0", "data.batch_size=2", "data.val_free_run_sentences=2", "data.val_recordings=1",
         "logger=none", "trainer.max_epochs=1", "trainer.accelerator=cpu", *TINY_NET,
+        *(ZEGGS_TRAIN if layout in NATIVE else []),
     ]  # fmt: skip
 
 
 @pytest.mark.parametrize("layout", sorted(SPEECH))
 def test_a_small_dataset_in_each_layout_trains_generates_and_evaluates(layout, tmp_path, one_thread):
-    root = ensure_demo_dataset(tmp_path / layout, layout=layout, **SMALL)
+    root = ensure_demo_dataset(tmp_path / layout, layout=layout, **SMALL, **NATIVE.get(layout, {}))
     metrics = train(compose_config("train", train_config(layout, root, tmp_path)))
     assert math.isfinite(metrics["train/loss_epoch"]) and math.isfinite(metrics["val/recording_l1"])
     (checkpoint,) = sorted((tmp_path / "run").rglob("last.ckpt"))
@@ -78,15 +93,10 @@ def test_a_small_dataset_in_each_layout_trains_generates_and_evaluates(layout, t
     evaluate(
         compose_config(
             "evaluate",
-            [f"natural={natural}", f"generated={tmp_path / 'bvh'}", f"output={report}", "fgd=null"],
+            [f"natural={natural}", f"generated={tmp_path / 'bvh'}", f"output={report}", "fgd=null"]
+            + (ZEGGS_EVALUATION if layout in NATIVE else []),
         )
     )
     conditions = json.loads((report / "metrics.json").read_text())["conditions"]
     assert set(conditions) == {"natural", "bvh"}
     assert math.isfinite(conditions["bvh"]["jerk_mean"]) and conditions["bvh"]["jerk_mean"] > 0
-
-
-def test_zeggs_stops_at_the_missing_transcripts(tmp_path, one_thread):
-    root = ensure_demo_dataset(tmp_path / "zeggs", layout="zeggs", **SMALL)
-    with pytest.raises(InputError, match=r"_x_1_0\.wav: no transcript \(1 of 1 val recording"):
-        train(compose_config("train", train_config("zeggs", root, tmp_path)))

@@ -32,7 +32,7 @@ def test_a_resume_after_the_data_changed_standardises_with_the_checkpoints_stati
     changed.setup("fit")
     assert not np.allclose(changed.normalisation.pose_mean, saved["gesture"]["pose_mean"].numpy())
 
-    with caplog.at_level(logging.WARNING, logger="gesture.data.datamodule"):
+    with caplog.at_level(logging.WARNING, logger="gesture.data.statistics"):
         fit(root, tmp_path / "resumed", cache, SENTENCES, "trainer.max_epochs=2",
             f"ckpt_path={tmp_path / 'first' / 'checkpoints' / 'last.ckpt'}")  # fmt: skip
     (mismatches,) = read_records(tmp_path / "resumed" / "batches", "statistics", "mismatch").values()

@@ -16,6 +16,7 @@ data:
     BEAT is not downloadable from here: get BEAT v0.2.1 (https://pantomatrix.github.io/BEAT/), unpack
     its English speakers' folders and pass data.root=/path/to/beat (the folder holding 1/ 2/ ...)
   word_tier: words
-  # MERGE(issue 29b): the BEAT/ZEGGS joint set of gesture/motion/joint_sets.py; `all` poses every
-  # joint with rotation channels, with the pose width taken from the data.
-  pose_joints: all
+  # The ZEGGS/BEAT skeleton's 64 joints without the 11 "...End" leaves (gesture/motion/joint_sets.py),
+  # as GENEA_56 is the GENEA skeleton's; evaluate with `python -m gesture.evaluate
+  # evaluation=zeggs_upper_body` (or zeggs_full_body).
+  pose_joints: zeggs_full_body

@@ -15,6 +15,7 @@ data:
   missing_hint: >-
     ZEGGS is not downloadable from here: get it from https://github.com/ubisoft/ubisoft-laforge-ZeroEGGS
     (its data/ release), unpack the BVH and WAV files into one folder and pass data.root=/path/to/zeggs
-  # MERGE(issue 29b): the BEAT/ZEGGS joint set of gesture/motion/joint_sets.py; `all` poses every
-  # joint with rotation channels, with the pose width taken from the data.
-  pose_joints: all
+  # The ZEGGS/BEAT skeleton's 64 joints without the 11 "...End" leaves (gesture/motion/joint_sets.py),
+  # as GENEA_56 is the GENEA skeleton's; evaluate with `python -m gesture.evaluate
+  # evaluation=zeggs_upper_body` (or zeggs_full_body).
+  pose_joints: zeggs_full_body

@@ -32,7 +32,7 @@ from gesture.data.cache import CachedRecording, available_cores, cached_recordin
 from gesture.data.crops import CropDataset
 from gesture.data.features import RecordingFeatures
 from gesture.data.layouts import resolve_layout
-from gesture.data.layouts.recordings import Layout, Recording, check_transcripts
+from gesture.data.layouts.recordings import Layout, Recording
 from gesture.data.loaders import batch_sampler, loader_generator
 from gesture.data.ranks import build_then_wait, several_processes
 from gesture.data.samples import (
@@ -42,7 +42,12 @@ from gesture.data.samples import (
     shuffled_audio,
     whole_recordings,
 )
-from gesture.data.statistics import load_statistics, save_statistics, statistics_file
+from gesture.data.statistics import (
+    load_statistics,
+    save_statistics,
+    statistics_file,
+    warn_of_changed_statistics,
+)
 from gesture.errors import DataNotFoundError, InputError
 from gesture.motion import Skeleton, read_bvh
 from gesture.motion.joint_selection import check_pose_joints, pose_joint_names
@@ -193,14 +198,19 @@ class GestureDataModule(L.LightningDataModule):
         return RecordingFeatures(h.fps, h.audio, self.pose_joints, h.max_audio_shortfall_s, **checks)
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
-        """The recordings of `split` as the layout finds them (their scan logged when `build`);
-        InputError for recordings without a transcript where sentences are needed."""
+        """The recordings of `split` as the layout finds them (their scan logged when `build`, with
+        the count of those without a transcript, whose sentences are cut at their audio's pauses:
+        `gesture.data.audio_sentences`, one log line per recording when cached)."""
         scan = self.layout.scan(self.root, self.hparams.splits, split, require_motion=split != "test")
         self.sources[split] = scan.source
         if build:
             log.info("%s split: %s", split, scan.summary())
-        if split != "train" or self.hparams.training_samples == "sentences":
-            check_transcripts(scan, split)
+            if without := sum(recording.transcript is None for recording in scan.recordings):
+                log.info(
+                    "%s split: %d of %d recording(s) without a transcript: sentences cut at the audio's "
+                    "pauses (data.pauses)",
+                    split, without, len(scan.recordings),
+                )  # fmt: skip
         return scan.recordings
 
     def split_source(self, split: str) -> Path:
@@ -314,20 +324,7 @@ class GestureDataModule(L.LightningDataModule):
         tested run: the net was trained on them), also when the training data or `std_floor` changed
         since (logged as a warning naming the largest change)."""
         if self.normalisation is not None:
-            changes = {
-                name: float(np.abs(getattr(normalisation, name) - getattr(self.normalisation, name)).max())
-                for name in normalisation.__dict__
-                if getattr(normalisation, name).shape == getattr(self.normalisation, name).shape
-            }
-            if any(changes.values()):
-                largest = max(changes, key=changes.get)
-                log.warning(
-                    "resuming with the checkpoint's normalisation statistics: the current training data "
-                    "gives other ones (the data or data.std_floor changed since it was saved; largest "
-                    "change: %s by %.3g)",
-                    largest,
-                    changes[largest],
-                )
+            warn_of_changed_statistics(normalisation, self.normalisation)
         self.normalisation, self.template_bvh = normalisation, template_bvh
         for dataset in self.datasets.values():
             dataset.norm = normalisation

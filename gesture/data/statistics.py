@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import itertools
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,8 @@ from gesture.errors import InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import format_bvh, read_bvh
 from gesture.motion.resample import file_fps, same_rate
+
+log = logging.getLogger(__name__)
 
 
 class ColumnMoments:
@@ -129,3 +132,22 @@ def template_text(bvh: Path, fps: float) -> str:
     if not same_rate(file_fps(motion.frame_time), fps):
         motion.frame_time = 1.0 / fps
     return format_bvh(motion)
+
+
+def warn_of_changed_statistics(saved: Normalisation, current: Normalisation) -> None:
+    """Log a warning naming the largest change when a checkpoint's statistics `saved` differ from
+    those of the current training data `current` (the data or `std_floor` changed since)."""
+    changes = {
+        name: float(np.abs(getattr(saved, name) - getattr(current, name)).max())
+        for name in saved.__dict__
+        if getattr(saved, name).shape == getattr(current, name).shape
+    }
+    if any(changes.values()):
+        largest = max(changes, key=changes.get)
+        log.warning(
+            "resuming with the checkpoint's normalisation statistics: the current training data "
+            "gives other ones (the data or data.std_floor changed since it was saved; largest "
+            "change: %s by %.3g)",
+            largest,
+            changes[largest],
+        )

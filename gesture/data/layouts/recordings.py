@@ -155,15 +155,3 @@ def pair_parts(
         )
         raise InputError(f"{scan.summary()}\n{source}: no usable recording: expected {expected}{hint}")
     return scan
-
-
-def check_transcripts(scan: SplitScan, split: str) -> None:
-    """InputError naming the first recording of `scan` without a transcript: sentences (`split`'s
-    samples) are cut from word transcripts."""
-    without = [recording for recording in scan.recordings if recording.transcript is None]
-    if without:
-        raise InputError(
-            f"{without[0].audio}: no transcript ({len(without)} of {len(scan.recordings)} {split} "
-            "recording(s) have none); the sentences are cut from word transcripts: put NAME.tsv, "
-            "NAME.TextGrid or NAME.json beside the audio"
-        )
