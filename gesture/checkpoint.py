@@ -21,7 +21,7 @@ from omegaconf import DictConfig
 
 from gesture.config import MOVED_KEYS
 from gesture.data.batching import Normalisation
-from gesture.data.layouts import OLD_LAYOUT
+from gesture.data.old_settings import OLD_DATA_SETTINGS
 from gesture.errors import InputError
 from gesture.model.seq2seq import HybridSeq2Seq
 from gesture.motion import Motion, parse_bvh, to_pose_features
@@ -42,8 +42,8 @@ OLD_TOP_DB = 80.0
 log-mel floor, its features were floored at librosa's default, 80 dB below the loudest frame."""
 MOVED_TARGETS = {"gesture.data.demo.ensure_demo_dataset": "gesture.synthetic.dataset.ensure_demo_dataset"}
 """`_target_`s that moved: old name -> the name now (the old one still imports)."""
-IMPLIED_SETTINGS = {"model": {"preroll_frames": 0}, "data": {"training_samples": "sentences", **OLD_LAYOUT}}
-"""What a run config written before these settings did: no pre-roll, sentences, `OLD_LAYOUT`."""
+IMPLIED_SETTINGS = {"model": {"preroll_frames": 0}, "data": OLD_DATA_SETTINGS}
+"""What a run config written before these settings did: no pre-roll, `OLD_DATA_SETTINGS`."""
 NET_TARGET = {"_target_": "gesture.model.seq2seq.HybridSeq2Seq", "_partial_": True}
 """`model.net` of a run config written before conf/model named the net's class."""
 COMPARED_SECTIONS = ("model", "data")

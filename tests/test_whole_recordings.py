@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 from hydra.errors import InstantiationException
+from omegaconf import OmegaConf
 
 from gesture.audio import read_audio
 from gesture.audio.features import feature_frame_count
@@ -270,6 +271,7 @@ def test_the_relative_curriculum_reaches_its_cap_at_that_fraction_of_the_epochs(
 
 def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
     from gesture.checkpoint import NET_TARGET, updated_run_config
+    from gesture.data.old_settings import OLD_DATA_SETTINGS
 
     old = {"model": {"encoder_window": 900}, "data": {"fps": 30}, "seed": 1}
     assert updated_run_config(old) == {
@@ -278,11 +280,25 @@ def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
             "training_samples": "sentences",
             "layout": {"_target_": "gesture.data.layouts.genea2022.Genea2022Layout"},
             "word_tier": None,
+            "motion_fps_override": None,
+            "pauses": OLD_DATA_SETTINGS["pauses"],
             "fps": 30,
         },
         "seed": 1,
     }
     layout = {"_target_": "gesture.data.layouts.folder.FolderLayout"}
-    data = {"training_samples": "crops", "layout": layout, "word_tier": "words"}
+    data = {"training_samples": "crops", "layout": layout, "word_tier": "words", "motion_fps_override": 120}
+    data["pauses"] = {**OLD_DATA_SETTINGS["pauses"], "threshold": 0.5}
     new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": data}
     assert updated_run_config(new) == new
+
+
+def test_a_data_config_from_before_layouts_rates_and_pauses_reads_as_the_current_one():
+    """The data section of today's demo config without the settings that layouts, any frame rate
+    and sentences from pauses added reads back (`updated_run_config`) with no changed setting: a
+    resume of a checkpoint from before them warns of nothing."""
+    from gesture.checkpoint import changed_settings, updated_run_config
+
+    data = OmegaConf.to_container(compose_config("train", ["+experiment=demo"]).data, resolve=True)
+    old = {k: v for k, v in data.items() if k not in ("layout", "word_tier", "motion_fps_override", "pauses")}
+    assert changed_settings(updated_run_config({"data": old})["data"], data, "data") == []

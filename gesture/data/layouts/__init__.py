@@ -7,10 +7,6 @@ from gesture.data.layouts.genea2022 import Genea2022Layout
 from gesture.data.layouts.recordings import Layout
 from gesture.errors import InputError
 
-OLD_LAYOUT = {"layout": {"_target_": "gesture.data.layouts.genea2022.Genea2022Layout"}, "word_tier": None}
-"""What the data section of a run config written before layouts implied (`gesture.checkpoint`): the
-GENEA 2022 layout and no TextGrid word tier."""
-
 
 def resolve_layout(layout: Layout | str | None) -> Layout:
     """The layout to use (None: GENEA 2022); InputError for a name, which `data.layout=NAME` gives
