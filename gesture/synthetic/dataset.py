@@ -1,5 +1,6 @@
 """Building the demo dataset (`ensure_demo_dataset`): synthetic speech, word transcripts and gesture
-motion in the GENEA layout (or another: `gesture.synthetic.layouts`), deterministic for a seed:
+motion in the GENEA layout (or another: `gesture.synthetic.layouts`; the motion on another skeleton
+or at another rate: `gesture.synthetic.demo_motion`), deterministic for a seed:
 
     ROOT/demo.json                       manifest: format version and settings
     ROOT/{trn,val,tst}/wav/NAME.wav      44.1 kHz mono 16-bit speech-like audio
