@@ -34,13 +34,31 @@ segmentation:
   long_sentences: drop   # or split (at the largest gap)
 # The word tier of TextGrid transcripts; null: the tier named `words`, else the first interval tier.
 word_tier: null
+# A recording without a transcript has its sentences cut at the pauses of its audio, with the rules
+# above (gesture/audio/pauses.py): frame levels (RMS dB over window_s every hop_s) above `threshold`
+# of the way from the noise floor (floor_percentile of the levels) to loud speech (speech_percentile)
+# are speech; speech closer than bridge_s joins, shorter than min_speech_s is dropped.
+pauses:
+  sample_rate: 16000
+  window_s: 0.03
+  hop_s: 0.01
+  threshold: 0.2
+  floor_percentile: 10
+  speech_percentile: 95
+  bridge_s: 0.1
+  min_speech_s: 0.08
 # Poses: 56 joints x 12 (DESIGN.md section 2); null = gesture.motion.GENEA_56 (joint_sets.py).
 pose_joints: null
 std_floor: 0.01
 # Processes that compute missing feature-cache entries at once (a cold start); null: one per core.
 cache_workers: null
-# Audio may end a little before the motion; more than this is an error.
+# Audio may end a little before (or after) the motion: both are cropped to the frames they share,
+# logged; more than this is an error naming both files.
 max_audio_shortfall_s: 1.0
+# Motion at another rate than fps is resampled when cached (gesture/motion/resample.py). A BVH whose
+# Frame Time does not fit its audio's length (BEAT has files that claim 24 fps for 120 fps data) is
+# an error naming the rate the audio implies; set this to that rate to read such files at it instead.
+motion_fps_override: null
 min_sentence_frames: 10
 # What one training sample is: `crops` (crop_frames-frame crops of whole recordings, pauses
 # included, cut anew every epoch: gesture/data/crops.py), so that training sees every position of

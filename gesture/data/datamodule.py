@@ -13,29 +13,27 @@ whole-recording metrics (`evaluation_recordings`).
 from __future__ import annotations
 
 import logging
-import zlib
 from collections.abc import Callable
 from pathlib import Path
 
 import lightning as L
 import numpy as np
-import torch
 from torch.utils.data import DataLoader
 
 from gesture.audio.features import audio_width
 from gesture.config import plain
 from gesture.data.batching import (
-    BucketBatchSampler,
     Normalisation,
     SentenceDataset,
     SentenceSample,
     collate_sentences,
 )
 from gesture.data.cache import CachedRecording, available_cores, cached_recordings
-from gesture.data.crops import CropBatchSampler, CropDataset
+from gesture.data.crops import CropDataset
 from gesture.data.features import RecordingFeatures
 from gesture.data.layouts import resolve_layout
-from gesture.data.layouts.recordings import Layout, Recording, check_transcripts
+from gesture.data.layouts.recordings import Layout, Recording
+from gesture.data.loaders import batch_sampler, loader_generator
 from gesture.data.ranks import build_then_wait, several_processes
 from gesture.data.samples import (
     check_training_samples,
@@ -44,9 +42,15 @@ from gesture.data.samples import (
     shuffled_audio,
     whole_recordings,
 )
-from gesture.data.statistics import load_statistics, save_statistics, statistics_file
+from gesture.data.statistics import (
+    load_statistics,
+    save_statistics,
+    statistics_file,
+    warn_of_changed_statistics,
+)
 from gesture.errors import DataNotFoundError, InputError
-from gesture.motion import GENEA_56
+from gesture.motion import Skeleton, read_bvh
+from gesture.motion.joint_selection import check_pose_joints, pose_joint_names
 from gesture.motion.representation import pose_width
 
 log = logging.getLogger(__name__)
@@ -69,7 +73,8 @@ class GestureDataModule(L.LightningDataModule):
         fps: motion and feature frame rate.
         audio: `gesture.audio.extract_audio_features` settings (sample_rate, n_mfcc, n_fft, ...).
         segmentation: `segment_sentences` settings (max_gap_s, max_duration_s, long_sentences).
-        pose_joints: the joints of the pose features, None for GENEA_56.
+        pose_joints: the joints of the pose features: None for GENEA_56, a list, a joint-set name
+            or `all` (`gesture.motion.joint_selection`; `all` reads the first training BVH).
         std_floor: lower bound of the per-column std used to standardise.
         max_audio_shortfall_s: how much shorter than the motion the audio may be, seconds.
         min_sentence_frames: shorter sentences are left out.
@@ -88,6 +93,9 @@ class GestureDataModule(L.LightningDataModule):
         crop_frames: the length of a crop (the encoder window's, by default in conf).
         layout: turns `root` into each split's recordings (conf/data/layout/; None: GENEA 2022).
         word_tier: the word tier of TextGrid transcripts (None: `words`, else the first interval tier).
+        motion_fps_override: the true frame rate of BVH files whose Frame Time does not fit their
+            audio's length (`gesture.data.motion_timing`); None: such a file is an error.
+        pauses: what cuts the sentences of recordings without a transcript (`gesture.audio.pauses`).
     """
 
     def __init__(
@@ -98,7 +106,7 @@ class GestureDataModule(L.LightningDataModule):
         fps: int,
         audio: dict,
         segmentation: dict,
-        pose_joints: list[str] | None,
+        pose_joints: list[str] | str | None,
         std_floor: float,
         max_audio_shortfall_s: float,
         min_sentence_frames: int,
@@ -117,6 +125,8 @@ class GestureDataModule(L.LightningDataModule):
         crop_frames: int | None = None,
         layout: Layout | None = None,
         word_tier: str | None = None,
+        motion_fps_override: float | None = None,
+        pauses: dict | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
@@ -126,10 +136,12 @@ class GestureDataModule(L.LightningDataModule):
         self.sources: dict[str, Path] = {}
         check_training_samples(training_samples, crop_frames)
         check_val_recordings(val_recordings)
+        check_pose_joints(pose_joints)
         self.recordings: dict[str, list[SentenceSample]] = {}
         self.datasets: dict[str, SentenceDataset | CropDataset] = {}
         self.normalisation: Normalisation | None = None
         self.template_bvh: str | None = None
+        self._pose_joints: tuple[str, ...] | None = None
 
     @property
     def root(self) -> Path:
@@ -137,7 +149,14 @@ class GestureDataModule(L.LightningDataModule):
 
     @property
     def pose_joints(self) -> tuple[str, ...]:
-        return tuple(self.hparams.pose_joints or GENEA_56)
+        """The joint list of the pose features (`pose_joint_names` of the setting, worked out once)."""
+        if self._pose_joints is None:  # `all` reads the skeleton of the first training BVH
+            self._pose_joints = pose_joint_names(self.hparams.pose_joints, self._first_train_skeleton)
+        return self._pose_joints
+
+    def _first_train_skeleton(self) -> Skeleton:
+        """The skeleton of the first training recording's BVH."""
+        return read_bvh(self.split_recordings("train", build=False)[0].motion).skeleton
 
     @property
     def audio_dim(self) -> int:
@@ -168,24 +187,30 @@ class GestureDataModule(L.LightningDataModule):
             "max_audio_shortfall_s": self.hparams.max_audio_shortfall_s,
             # The default tier adds no entry, so that caches made before the setting keep their keys.
             **({"word_tier": tier} if tier is not None else {}),
+            # Absent at its default, so that the caches made before the setting existed stay valid.
+            **({"motion_fps_override": override} if (override := self.hparams.motion_fps_override) else {}),
         }
 
     def features(self) -> RecordingFeatures:
         """What computes one recording's cache entry (picklable, for the caching workers)."""
-        hparams = self.hparams
-        return RecordingFeatures(
-            hparams.fps, hparams.audio, self.pose_joints, hparams.max_audio_shortfall_s, hparams.word_tier
-        )
+        h = self.hparams
+        checks = {"word_tier": h.word_tier, "motion_fps_override": h.motion_fps_override, "pauses": h.pauses}
+        return RecordingFeatures(h.fps, h.audio, self.pose_joints, h.max_audio_shortfall_s, **checks)
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
-        """The recordings of `split` as the layout finds them (their scan logged when `build`);
-        InputError for recordings without a transcript where sentences are needed."""
+        """The recordings of `split` as the layout finds them (their scan logged when `build`, with
+        the count of those without a transcript, whose sentences are cut at their audio's pauses:
+        `gesture.data.audio_sentences`, one log line per recording when cached)."""
         scan = self.layout.scan(self.root, self.hparams.splits, split, require_motion=split != "test")
         self.sources[split] = scan.source
         if build:
             log.info("%s split: %s", split, scan.summary())
-        if split != "train" or self.hparams.training_samples == "sentences":
-            check_transcripts(scan, split)
+            if without := sum(recording.transcript is None for recording in scan.recordings):
+                log.info(
+                    "%s split: %d of %d recording(s) without a transcript: sentences cut at the audio's "
+                    "pauses (data.pauses)",
+                    split, without, len(scan.recordings),
+                )  # fmt: skip
         return scan.recordings
 
     def split_source(self, split: str) -> Path:
@@ -196,10 +221,14 @@ class GestureDataModule(L.LightningDataModule):
     ) -> dict[str, list[CachedRecording]]:
         """Every split's cache entries (cached together, so that workers share the whole cold start);
         `build`: compute the missing ones, else a missing one is an error."""
+        listed = [r for split in recordings for r in recordings[split]]
+        settings = self.cache_settings()
+        if any(r.transcript is None for r in listed):  # only the words of those depend on the pause detector
+            settings["pauses"] = self.hparams.pauses
         entries = cached_recordings(
-            [r for split in recordings for r in recordings[split]],
+            listed,
             Path(self.hparams.cache_dir),
-            self.cache_settings(),
+            settings,
             self.features() if build else None,
             workers=available_cores() if self.hparams.cache_workers is None else self.hparams.cache_workers,
         )
@@ -224,9 +253,8 @@ class GestureDataModule(L.LightningDataModule):
         path = self.statistics_file(entries["train"])
         if not path.exists():
             train = entries["train"]
-            save_statistics(
-                path, train, self.train_samples(train), self.hparams.std_floor, recordings["train"][0].motion
-            )
+            first, floor = recordings["train"][0].motion, self.hparams.std_floor
+            save_statistics(path, train, self.train_samples(train), floor, first, self.hparams.fps)
 
     # ----- cache -> sentences -> datasets --------------------------------------------------------
 
@@ -296,20 +324,7 @@ class GestureDataModule(L.LightningDataModule):
         tested run: the net was trained on them), also when the training data or `std_floor` changed
         since (logged as a warning naming the largest change)."""
         if self.normalisation is not None:
-            changes = {
-                name: float(np.abs(getattr(normalisation, name) - getattr(self.normalisation, name)).max())
-                for name in normalisation.__dict__
-                if getattr(normalisation, name).shape == getattr(self.normalisation, name).shape
-            }
-            if any(changes.values()):
-                largest = max(changes, key=changes.get)
-                log.warning(
-                    "resuming with the checkpoint's normalisation statistics: the current training data "
-                    "gives other ones (the data or data.std_floor changed since it was saved; largest "
-                    "change: %s by %.3g)",
-                    largest,
-                    changes[largest],
-                )
+            warn_of_changed_statistics(normalisation, self.normalisation)
         self.normalisation, self.template_bvh = normalisation, template_bvh
         for dataset in self.datasets.values():
             dataset.norm = normalisation
@@ -322,21 +337,7 @@ class GestureDataModule(L.LightningDataModule):
         world, rank = 1, 0
         if self.trainer is not None:
             world, rank = self.trainer.world_size, self.trainer.global_rank
-        shards = {"seed": hparams.seed, "num_replicas": world, "rank": rank}
-        try:
-            if isinstance(dataset, CropDataset):
-                lengths = [r.length for r in dataset.recordings]
-                sampler = CropBatchSampler(
-                    lengths, dataset.crop_frames, hparams.batch_size, hparams.bucket_factor, **shards
-                )
-            else:
-                sampler = BucketBatchSampler(
-                    dataset.lengths, hparams.batch_size, hparams.bucket_factor, shuffle=shuffle, **shards
-                )
-        except InputError as error:
-            raise InputError(
-                f"{self.split_source(split)}: {error} (data.batch_size, trainer.devices)"
-            ) from None
+        sampler = batch_sampler(dataset, hparams, shuffle, world, rank, self.split_source(split))
         if self.trainer is not None:
             # Lightning sets the epoch when each epoch starts, but a loader with workers fetches its
             # first batches when it is first iterated, before that: on a resume, that is after the
@@ -349,17 +350,8 @@ class GestureDataModule(L.LightningDataModule):
             num_workers=hparams.num_workers,
             pin_memory=hparams.pin_memory,
             persistent_workers=hparams.num_workers > 0,
-            generator=self._loader_generator(split),
+            generator=loader_generator(hparams.seed, split),
         )
-
-    def _loader_generator(self, split: str) -> torch.Generator:
-        """The generator a DataLoader of `split` draws its workers' base seed from, seeded from
-        (`seed`, split), so that dropout's draws from torch's global generator do not depend on
-        when loader workers start (a resumed run starts them again)."""
-        state = np.random.SeedSequence([self.hparams.seed, zlib.crc32(split.encode())]).generate_state(
-            1, np.uint64
-        )
-        return torch.Generator().manual_seed(int(state[0]))
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import itertools
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,9 @@ from gesture.data.cache import CachedRecording, release_pages, settings_digest
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes
 from gesture.motion import format_bvh, read_bvh
+from gesture.motion.resample import file_fps, same_rate
+
+log = logging.getLogger(__name__)
 
 
 class ColumnMoments:
@@ -75,12 +79,13 @@ def save_statistics(
     samples: list[SentenceSample],
     std_floor: float,
     template_bvh: Path,
+    fps: float,
 ) -> None:
-    """Write `column_statistics(train, samples, std_floor)` and `template_text(template_bvh)` to
-    `path` atomically."""
+    """Write `column_statistics(train, samples, std_floor)` and `template_text(template_bvh, fps)`
+    to `path` atomically."""
     norm = column_statistics(train, samples, std_floor)
     buffer = io.BytesIO()
-    np.savez(buffer, template_bvh=np.array(template_text(template_bvh)), **norm.__dict__)
+    np.savez(buffer, template_bvh=np.array(template_text(template_bvh, fps)), **norm.__dict__)
     atomic_write_bytes(path, buffer.getvalue())
 
 
@@ -119,8 +124,30 @@ def column_statistics(
     )
 
 
-def template_text(bvh: Path) -> str:
-    """The first frame of a BVH file, as BVH text (the skeleton generated motion is written on)."""
+def template_text(bvh: Path, fps: float) -> str:
+    """The first frame of a BVH file, as BVH text (the skeleton generated motion is written on); its
+    Frame Time is `1 / fps` when the file has another rate (motion is cached at `fps`)."""
     motion = read_bvh(bvh)
     motion.values = motion.values[:1]
+    if not same_rate(file_fps(motion.frame_time), fps):
+        motion.frame_time = 1.0 / fps
     return format_bvh(motion)
+
+
+def warn_of_changed_statistics(saved: Normalisation, current: Normalisation) -> None:
+    """Log a warning naming the largest change when a checkpoint's statistics `saved` differ from
+    those of the current training data `current` (the data or `std_floor` changed since)."""
+    changes = {
+        name: float(np.abs(getattr(saved, name) - getattr(current, name)).max())
+        for name in saved.__dict__
+        if getattr(saved, name).shape == getattr(current, name).shape
+    }
+    if any(changes.values()):
+        largest = max(changes, key=changes.get)
+        log.warning(
+            "resuming with the checkpoint's normalisation statistics: the current training data "
+            "gives other ones (the data or data.std_floor changed since it was saved; largest "
+            "change: %s by %.3g)",
+            largest,
+            changes[largest],
+        )

@@ -1,7 +1,9 @@
 """`python -m gesture.synthetic output=DIR [minutes=M] [seed=S] [recording_minutes=R] [eval_recordings=N]
-[layout=L]`: build the demo dataset (synthetic speech, transcripts and motion in the GENEA layout, or
-in layout L: `gesture.synthetic.layouts`) in DIR, unless it is there already for these settings
-(defaults: conf/synthetic.yaml); `debug=true` shows tracebacks.
+[layout=L] [motion_skeleton=zeggs] [motion_fps=F]`: build the demo dataset (synthetic speech,
+transcripts and motion in the GENEA layout, or in layout L: `gesture.synthetic.layouts`; the motion
+on the demo skeleton at 30 fps, or on the ZEGGS/BEAT-named one and/or at F fps:
+`gesture.synthetic.demo_motion`) in DIR, unless it is there already for these settings (defaults:
+conf/synthetic.yaml); `debug=true` shows tracebacks.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ def build(cfg: DictConfig) -> Path:
         recording_minutes=cfg.recording_minutes,
         eval_recordings=cfg.eval_recordings,
         layout=cfg.layout,
+        motion_skeleton=cfg.motion_skeleton,
+        motion_fps=cfg.motion_fps,
     )
     print(root)
     return root

@@ -1,5 +1,6 @@
 """Building the demo dataset (`ensure_demo_dataset`): synthetic speech, word transcripts and gesture
-motion in the GENEA layout (or another: `gesture.synthetic.layouts`), deterministic for a seed:
+motion in the GENEA layout (or another: `gesture.synthetic.layouts`; the motion on another skeleton
+or at another rate: `gesture.synthetic.demo_motion`), deterministic for a seed:
 
     ROOT/demo.json                       manifest: format version and settings
     ROOT/{trn,val,tst}/wav/NAME.wav      44.1 kHz mono 16-bit speech-like audio
@@ -19,6 +20,7 @@ import numbers
 import os
 import shutil
 import tempfile
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -28,7 +30,8 @@ import soundfile
 from gesture.audio.features import feature_frame_count
 from gesture.errors import InputError
 from gesture.files import atomic_write_bytes, ensure_dir
-from gesture.motion import Motion, Skeleton, write_bvh
+from gesture.motion import Skeleton
+from gesture.synthetic.demo_motion import DEMO_MOTION, FPS, FRAME_TIME, DemoMotion
 from gesture.synthetic.layouts import DEFAULT_LAYOUT, LayoutWriter, layout_writer
 from gesture.synthetic.motion import gesture_motion, speech_drivers
 from gesture.synthetic.skeleton import demo_skeleton
@@ -42,9 +45,6 @@ DEMO_VERSION = 1
 MANIFEST = "demo.json"
 SPLITS = ("trn", "val", "tst")
 SAMPLE_RATE = 44100
-FPS = 30
-FRAME_TIME = 0.0333333
-"""Seconds per frame as the GENEA BVH files write it."""
 ANOTHER_FOLDER = "choose another folder (data.root, or output= of python -m gesture.synthetic)"
 """What the builder's folder errors advise: the folder is a training setting or the command's."""
 MIN_RECORDING_S = 15.0
@@ -115,6 +115,8 @@ def ensure_demo_dataset(
     recording_minutes: float,
     eval_recordings: int,
     layout: str = DEFAULT_LAYOUT,
+    motion_skeleton: str = "genea",
+    motion_fps: float = FPS,
 ) -> Path:
     """Make sure `root` holds the complete demo dataset for these settings (`DemoSettings`; their
     values: conf/common/demo_dataset.yaml), written in `layout` (`gesture.synthetic.layouts`);
@@ -123,14 +125,15 @@ def ensure_demo_dataset(
     Does nothing when `root/demo.json` names these settings and the current `DEMO_VERSION` and every
     listed file exists. Otherwise generates the dataset into a temporary folder beside `root` and
     renames it into place at the end (a killed run leaves `root` as it was), replacing an outdated or
-    incomplete demo dataset. Raises InputError for bad settings, or when `root` is a non-empty folder
+    incomplete demo dataset. `motion_skeleton` and `motion_fps`: `DemoMotion`. Raises InputError for bad settings, or when `root` is a non-empty folder
     that is not a demo dataset (it is never overwritten).
     """
     root = Path(root)
     settings = DemoSettings(
         _minutes("minutes", minutes), seed, _minutes("recording_minutes", recording_minutes), eval_recordings
     )
-    if _is_complete(root, settings, layout):
+    motion = DemoMotion(motion_skeleton, motion_fps)
+    if _is_complete(root, settings, layout, motion):
         log.info("demo dataset at %s is complete (%s); nothing to do", root, _describe(settings))
         return root
     if root.is_dir() and any(root.iterdir()) and not (root / MANIFEST).is_file():
@@ -146,16 +149,19 @@ def ensure_demo_dataset(
     log.info("generating the demo dataset at %s (%s)", root, _describe(settings))
     partial = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".partial", dir=root.parent))
     try:
-        generate_demo_dataset(partial, settings, layout)
-        _move_into_place(partial, root, settings, layout)
+        generate_demo_dataset(partial, settings, layout, motion)
+        _move_into_place(partial, root, settings, layout, motion)
     finally:
         shutil.rmtree(partial, ignore_errors=True)
     log.info("demo dataset ready at %s", root)
     return root
 
 
-def generate_demo_dataset(out_dir: Path, settings: DemoSettings, layout: str = DEFAULT_LAYOUT) -> None:
-    """Write the whole dataset in `layout` into the existing, empty folder `out_dir`, the manifest last."""
+def generate_demo_dataset(
+    out_dir: Path, settings: DemoSettings, layout: str = DEFAULT_LAYOUT, motion: DemoMotion = DEMO_MOTION
+) -> None:
+    """Write the whole dataset in `layout`, its motion as `motion` says, into the existing, empty
+    folder `out_dir`, the manifest last."""
     skeleton = demo_skeleton()
     writer = layout_writer(layout)
     recordings = _recording_names(settings, writer)
@@ -163,12 +169,11 @@ def generate_demo_dataset(out_dir: Path, settings: DemoSettings, layout: str = D
         for index, name in enumerate(recordings[split]):
             rng = np.random.default_rng(np.random.SeedSequence([settings.seed, split_index, index]))
             seconds = settings.recording_seconds()[split][index]
-            write_demo_recording(out_dir, writer.paths(split, name), seconds, rng, skeleton, writer)
+            write_demo_recording(out_dir, writer.paths(split, name), seconds, rng, skeleton, writer, motion)
     if writer.finish is not None:
         writer.finish(out_dir, recordings)
-    atomic_write_bytes(
-        out_dir / MANIFEST, (json.dumps(_manifest(settings, layout), indent=2) + "\n").encode()
-    )
+    manifest = _manifest(settings, layout, motion)
+    atomic_write_bytes(out_dir / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
 
 
 def _recording_names(settings: DemoSettings, writer: LayoutWriter) -> dict[str, list[str]]:
@@ -180,43 +185,55 @@ def _recording_names(settings: DemoSettings, writer: LayoutWriter) -> dict[str, 
     return names
 
 
-def _manifest(settings: DemoSettings, layout: str) -> dict:
-    """What demo.json says: the format version, the settings, the layout (when not the default, so
-    that the default's manifest stays as it was) and each split's recordings."""
+def _manifest(settings: DemoSettings, layout: str, motion: DemoMotion) -> dict:
+    """What demo.json says: the format version, the settings, the layout and the motion (each when
+    not the default, so that the default's manifest stays as it was) and each split's recordings."""
     recordings = _recording_names(settings, layout_writer(layout))
     chosen = {} if layout == DEFAULT_LAYOUT else {"layout": layout}
+    if motion != DEMO_MOTION:
+        chosen["motion"] = asdict(motion)
     return {"version": DEMO_VERSION, "settings": asdict(settings), **chosen, "recordings": recordings}
 
 
 def write_demo_recording(
     root: Path,
-    paths: dict[str, Path],
+    paths: Mapping[str, Path],
     seconds: float,
     rng: np.random.Generator,
     skeleton: Skeleton,
     writer: LayoutWriter,
+    motion: DemoMotion = DEMO_MOTION,
 ) -> None:
     """Write one recording of `seconds` under `root` at its layout's `paths` (relative; a part left
-    out is not written): its audio, transcript (in `writer`'s format) and motion (`write_motion`).
-    `skeleton` is the demo skeleton."""
+    out is not written): its audio and transcript (`write_demo_speech`) and its motion (as `motion`
+    says). `skeleton` is the demo skeleton."""
+    plan, audio = write_demo_speech(root, paths, seconds, rng, writer)
+    if "motion" in paths:
+        frames = feature_frame_count(audio.shape[0], SAMPLE_RATE, FPS)
+        drivers = speech_drivers(audio, SAMPLE_RATE, _frame_pitch(plan, frames), FPS)
+        (root / paths["motion"]).parent.mkdir(parents=True, exist_ok=True)
+        motion.write(gesture_motion(skeleton, drivers, FRAME_TIME, rng), root / paths["motion"])
+
+
+def write_demo_speech(
+    root: Path,
+    paths: Mapping[str, Path],
+    seconds: float,
+    rng: np.random.Generator,
+    writer: LayoutWriter,
+) -> tuple[SpeechPlan, np.ndarray]:
+    """Write the synthetic speech of one recording of `seconds` under `root`: its audio at
+    `paths["audio"]` and, when `paths` has one and `writer` writes transcripts, its transcript at
+    `paths["transcript"]` (in `writer`'s format); returns its plan and its `(samples,)` float audio
+    at `SAMPLE_RATE` (e.g. to pair with motion of one's own)."""
     plan = plan_speech(seconds, rng)
     audio = synthesize_speech(plan, SAMPLE_RATE, rng)
-    frames = feature_frame_count(audio.shape[0], SAMPLE_RATE, FPS)
-    drivers = speech_drivers(audio, SAMPLE_RATE, _frame_pitch(plan, frames), FPS)
-    motion = gesture_motion(skeleton, drivers, FRAME_TIME, rng)
-    for path in paths.values():
-        (root / path).parent.mkdir(parents=True, exist_ok=True)
+    (root / paths["audio"]).parent.mkdir(parents=True, exist_ok=True)
     _write_wav(root / paths["audio"], audio)
     if "transcript" in paths and writer.transcript is not None:
+        (root / paths["transcript"]).parent.mkdir(parents=True, exist_ok=True)
         writer.transcript(root / paths["transcript"], plan.words, audio.shape[0] / SAMPLE_RATE)
-    if "motion" in paths:
-        write_motion(motion, root / paths["motion"])
-
-
-def write_motion(motion: Motion, path: Path) -> None:
-    """The one place the demo's motion is written: today as it is made, 30 fps on the demo
-    skeleton (GENEA hierarchy, cm)."""
-    write_bvh(motion, path)
+    return plan, audio
 
 
 def _frame_pitch(plan: SpeechPlan, frames: int) -> np.ndarray:
@@ -232,14 +249,14 @@ def _write_wav(path: Path, audio: np.ndarray) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def _is_complete(root: Path, settings: DemoSettings, layout: str) -> bool:
-    """True when `root/demo.json` is the manifest of `settings`, `layout` and DEMO_VERSION and every
-    file it implies exists."""
+def _is_complete(root: Path, settings: DemoSettings, layout: str, motion: DemoMotion) -> bool:
+    """True when `root/demo.json` is the manifest of `settings`, `layout`, `motion` and DEMO_VERSION
+    and every file it implies exists."""
     try:
         manifest = json.loads((root / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    if manifest != _manifest(settings, layout):
+    if manifest != _manifest(settings, layout, motion):
         return False
     writer = layout_writer(layout)
     return all(
@@ -250,7 +267,9 @@ def _is_complete(root: Path, settings: DemoSettings, layout: str) -> bool:
     )
 
 
-def _move_into_place(partial: Path, root: Path, settings: DemoSettings, layout: str) -> None:
+def _move_into_place(
+    partial: Path, root: Path, settings: DemoSettings, layout: str, motion: DemoMotion
+) -> None:
     """Rename the finished `partial` folder to `root`, setting an outdated demo dataset aside first.
 
     When another process installed the same dataset meanwhile, its copy is kept and ours dropped.
@@ -267,7 +286,7 @@ def _move_into_place(partial: Path, root: Path, settings: DemoSettings, layout: 
     try:
         os.rename(partial, root)
     except OSError:
-        if not _is_complete(root, settings, layout):
+        if not _is_complete(root, settings, layout, motion):
             raise
 
 
