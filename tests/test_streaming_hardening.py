@@ -258,3 +258,26 @@ def test_the_stream_command_refuses_a_hostile_server_in_one_line_within_its_time
 
     took, message = asyncio.run(main())
     assert took < 2.0 + 1.5 and "\n" not in message
+
+
+def test_two_upgrade_headers_on_the_page_route_are_answered_without_a_traceback(model, caplog):  # noqa: F811
+    """`Upgrade: h2c` and `Upgrade: websocket` on `/` (the live page's route): an answer each, and
+    no library traceback per request (a bug would be logged within the rate, `_log_bug`)."""
+
+    async def scenario(server, url):
+        host, port = url.removeprefix("ws://").split(":")
+        statuses = []
+        for _ in range(30):
+            reader, writer = await asyncio.open_connection(host, int(port))
+            writer.write(
+                b"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: h2c\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\r\n"
+            )
+            await writer.drain()
+            statuses.append((await reader.readline()).decode())
+            writer.close()
+        return statuses
+
+    with caplog.at_level("DEBUG"):
+        statuses = run_with_server(model, scenario)
+    assert all(status.startswith("HTTP/1.1 ") and " 500 " not in status for status in statuses), statuses
+    assert not [r for r in caplog.records if r.exc_info and "websockets" in r.name]

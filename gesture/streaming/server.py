@@ -91,11 +91,11 @@ class StreamingServer:
         handshake's Origin check: HTTP 403 (and a log line, within the rate) for an Origin that
         `allowed_origins` does not hold, or more than one Origin header; a bug: HTTP 500 and its
         traceback, within the rate (`_log_bug`), not the library's per request."""
-        page = live_page_response(connection, request)  # the live page's files (gesture.web), plain GETs
-        if page is not None:
-            return page
         host, port = connection.remote_address[:2]
         try:
+            page = live_page_response(connection, request)  # the live page's files (gesture.web), plain GETs
+            if page is not None:
+                return page
             origins = request.headers.get_all("Origin")
             if len(origins) > 1:
                 why = f"{len(origins)} Origin headers (one at most)"

@@ -15,8 +15,10 @@ from gesture.web.pages import live_page_path, page_file
 
 def live_page_response(connection: ServerConnection, request: Request) -> Response | None:
     """The response to `request` when it asks for one of the live page's files (404 for a missing
-    one); None for a WebSocket upgrade or another path, which the server handles as before."""
-    if request.headers.get("Upgrade", "").lower() == "websocket":
+    one); None for a WebSocket upgrade (any `Upgrade` header naming websocket, however many there
+    are: the handshake then refuses what it cannot take) or another path, which the server handles
+    as before."""
+    if any(value.strip().lower() == "websocket" for value in request.headers.get_all("Upgrade")):
         return None
     name = live_page_path(request.path)
     if name is None:
