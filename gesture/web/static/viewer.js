@@ -23,6 +23,37 @@ class SilentClock {
   setRate(rate) { this.offset = this.currentTime; if (this.started !== null) this.started = performance.now(); this.playbackRate = rate; }
 }
 
+class SpeechClock {
+  // The speech's audio element as the clock, and past the speech's end a silent clock that carries
+  // on to `duration` (the longest motion), so motion longer than its speech stays reachable.
+  constructor(audio, duration) {
+    Object.assign(this, { audio, duration, silent: new SilentClock(duration), beyond: false });
+    audio.addEventListener("ended", () => {
+      if (this.duration <= audio.duration) return;
+      this.beyond = true;
+      this.silent.currentTime = audio.duration;
+      this.silent.play();
+    });
+  }
+  get currentTime() { return this.beyond ? this.silent.currentTime : this.audio.currentTime; }
+  set currentTime(t) {
+    const playing = !this.paused;
+    this.silent.pause();
+    this.beyond = t >= this.audio.duration;
+    if (this.beyond) { this.audio.pause(); this.silent.currentTime = t; if (playing) this.silent.play(); }
+    else { this.audio.currentTime = t; if (playing) this.audio.play(); }
+  }
+  get paused() { return this.beyond ? this.silent.paused : this.audio.paused; }
+  play() {
+    if (this.beyond && this.silent.currentTime < this.duration) return this.silent.play();
+    if (this.beyond) this.audio.currentTime = 0;
+    this.beyond = false;
+    return this.audio.play();
+  }
+  pause() { this.audio.pause(); this.silent.pause(); }
+  setRate(rate) { this.audio.playbackRate = rate; this.silent.setRate(rate); }
+}
+
 const $ = (id) => document.getElementById(id);
 
 function note(text, kind = "note") {
@@ -77,8 +108,10 @@ async function main() {
       audio.addEventListener("error", () => done(false), { once: true });
     });
     if (playable) {
-      clock = audio;
-      clock.setRate = (rate) => { clock.playbackRate = rate; };
+      clock = new SpeechClock(audio, duration);
+      if (audio.duration < duration - FRAME_EPSILON) {
+        note(`the speech ends at ${audio.duration.toFixed(2)} s; a silent clock carries on to the longest motion's end, ${duration.toFixed(2)} s`);
+      }
     } else {
       note(`${figures[voiced].folder}/${figures[voiced].label}: the browser cannot play its speech file; it plays silent`);
     }
