@@ -22,6 +22,8 @@ host: 127.0.0.1
 port: 0
 # Open the page in the default browser too.
 open: false
-# The page draws at most this many figures.
+# The page draws at most this many figures. More BVH files than that (folders of evaluation takes),
+# or take= given: each folder gives the take of that stem (null: the first stem all folders share).
 max_figures: 4
+take: null
 debug: false

@@ -22,7 +22,7 @@ from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.serve import serve_until_interrupted
 from gesture.streaming.access import beyond_loopback
-from gesture.web.library import load_figures
+from gesture.web.library import load_paths, select_files
 from gesture.web.viewer_server import ViewerServer
 
 log = logging.getLogger(__name__)
@@ -37,8 +37,11 @@ def view(cfg: DictConfig) -> None:
     if cfg.input is None:
         raise InputError("pass input=FILE_OR_FOLDER (or input=[a,b]), or live=true checkpoint=PATH")
     inputs = list(cfg.input) if isinstance(cfg.input, ListConfig) else [str(cfg.input)]
-    figures = load_figures([str(given) for given in inputs], cfg.max_figures)
-    server = ViewerServer(figures, cfg.host, cfg.port)
+    selection = select_files([str(given) for given in inputs], cfg.max_figures, cfg.take)
+    for line in selection.notes:
+        log.info("%s", line)
+    figures = load_paths(selection.paths)
+    server = ViewerServer(figures, cfg.host, cfg.port, selection.notes)
     if beyond_loopback(cfg.host):
         log.warning(
             "host=%s: the page and its motion and speech files are served to anyone who reaches it", cfg.host

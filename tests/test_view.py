@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ import pytest
 from gesture.errors import InputError
 from gesture.motion import joint_positions, read_bvh, write_bvh
 from gesture.view import main
-from gesture.web.library import bvh_files, load_figures, speech_beside
+from gesture.web.library import bvh_files, labels_of, load_figures, select_files, speech_beside
 from gesture.web.live_route import live_page_response
 from gesture.web.pages import page_file
 from gesture.web.viewer_server import ViewerServer
@@ -64,6 +65,36 @@ def test_more_figures_than_the_page_shows_is_refused(takes):
         bvh_files([str(takes / "b.bvh"), str(takes / "bvh")], 1)
 
 
+def test_folders_of_many_takes_are_paired_by_stem_and_one_picked(tmp_path):
+    """README's `input=[nat_bvh/,gen_bvh/]` on evaluation folders of more takes than the page shows."""
+    for folder in ("nat", "gen"):
+        (tmp_path / folder).mkdir()
+        for k in range(6):
+            write_bvh(rest_pose(3), tmp_path / folder / f"take{k}.bvh")
+    (tmp_path / "gen" / "extra.bvh").write_text("")
+    inputs = [str(tmp_path / "nat"), str(tmp_path / "gen")]
+    chosen = select_files(inputs, 4)
+    assert chosen.paths == [tmp_path / "nat" / "take0.bvh", tmp_path / "gen" / "take0.bvh"]
+    assert chosen.notes == ["take take0 of each folder: 5 other takes in common (take=NAME picks one)"]
+    assert select_files(inputs, 4, "take3").paths == [
+        tmp_path / "nat" / "take3.bvh",
+        tmp_path / "gen" / "take3.bvh",
+    ]
+    with pytest.raises(InputError, match="take=extra: not a BVH stem of every folder"):
+        select_files(inputs, 4, "extra")
+
+
+def test_labels_are_the_shortest_path_tails_that_tell_figures_apart(tmp_path):
+    nat, gen = tmp_path / "nat" / "bvh" / "take.bvh", tmp_path / "gen" / "bvh" / "take.bvh"
+    assert labels_of([nat, gen]) == ["nat/bvh/take.bvh", "gen/bvh/take.bvh"]
+    assert labels_of([tmp_path / "a.bvh", tmp_path / "b.bvh"]) == [
+        f"{tmp_path.name}/a.bvh",
+        f"{tmp_path.name}/b.bvh",
+    ]
+    assert labels_of([Path("here.bvh")]) == [f"{Path.cwd().name}/here.bvh"]
+    assert labels_of([Path("/here.bvh")]) == ["here.bvh"]
+
+
 def test_the_server_sends_our_kinematics_positions_and_the_speech(takes):
     (takes / "b.wav").unlink()
     figures = load_figures([str(takes / "bvh"), str(takes / "b.bvh")], 4)
@@ -72,7 +103,7 @@ def test_the_server_sends_our_kinematics_positions_and_the_speech(takes):
     try:
         described = json.load(urllib.request.urlopen(server.url + "figures.json"))["figures"]
         assert [(f["label"], f["folder"], f["audio"], f["frames"]) for f in described] == [
-            ("a.bvh", "bvh", True, 12), ("b.bvh", takes.name, False, 9)
+            ("bvh/a.bvh", "bvh", True, 12), (f"{takes.name}/b.bvh", takes.name, False, 9)
         ]  # fmt: skip
         sent = np.frombuffer(urllib.request.urlopen(server.url + "positions/0").read(), "<f4")
         expected = joint_positions(read_bvh(takes / "bvh" / "a.bvh")).astype(np.float32)

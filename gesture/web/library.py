@@ -19,7 +19,8 @@ AUDIO_SUFFIXES = (".wav",)
 
 @dataclass(frozen=True)
 class Figure:
-    """One motion on the page: its label (file name) and folder, its BVH and speech file (None:
+    """One motion on the page: its label (the shortest tail of its path that tells it from the
+    page's other figures, `labels_of`) and folder, its BVH and speech file (None:
     silent), frames per second, each joint's parent index (-1 for a root) and name, and
     `positions`, `(frames, joints, 3)` float32 world positions in file units."""
 
@@ -40,32 +41,85 @@ class Figure:
         }  # fmt: skip
 
 
-def bvh_files(inputs: Sequence[str], max_figures: int) -> list[Path]:
-    """The BVH files of `inputs` (each a `.bvh` file or a folder whose `.bvh` files count, sorted by
-    name), in order. InputError for a missing path, a file that is not `.bvh`, a folder without
-    BVH files, none at all, or more than `max_figures` (the page shows at most that many)."""
-    found: list[Path] = []
+@dataclass(frozen=True)
+class Selection:
+    """The BVH files a page shows, in order, and `notes`: lines for the log and the page (which
+    take of several was picked, and how many others there are)."""
+
+    paths: list[Path]
+    notes: list[str]
+
+
+def _given_files(inputs: Sequence[str]) -> list[tuple[Path, list[Path]]]:
+    """Each input with its BVH files (a folder's, sorted by name); InputError for a missing path,
+    a file that is not `.bvh` or a folder without BVH files."""
+    given_files = []
     for given in inputs:
         path = Path(given)
         if path.is_dir():
             inside = sorted(p for p in path.iterdir() if p.suffix.lower() == ".bvh" and p.is_file())
             if not inside:
                 raise InputError(f"{path}: no .bvh files in this folder")
-            found.extend(inside)
+            given_files.append((path, inside))
         elif path.is_file():
             if path.suffix.lower() != ".bvh":
                 raise InputError(f"{path}: not a .bvh file")
-            found.append(path)
+            given_files.append((path, [path]))
         else:
             raise InputError(f"{path}: no such file or folder")
+    return given_files
+
+
+def select_files(inputs: Sequence[str], max_figures: int, take: str | None = None) -> Selection:
+    """The BVH files of `inputs` (each a `.bvh` file or a folder whose `.bvh` files count, sorted by
+    name), in order. When they number more than `max_figures`, or `take` is given, each folder
+    gives one take instead: the file whose stem is `take` (default: the first stem every folder
+    holds), a note saying how many other stems they share. InputError for a bad input
+    (`_given_files`), none at all, a `take` that some folder lacks, folders with no stem in common,
+    or still more than `max_figures` (the page shows at most that many)."""
+    given_files = _given_files(inputs)
+    found = [path for _, paths in given_files for path in paths]
     if not found:
         raise InputError("input: no BVH files given (input=FILE_OR_FOLDER or input=[a,b])")
+    notes: list[str] = []
+    folders = [paths for given, paths in given_files if given.is_dir()]
+    if folders and (take is not None or len(found) > max_figures):
+        common = sorted(set.intersection(*({p.stem for p in paths} for paths in folders)))
+        if take is not None and take not in common:
+            raise InputError(f"take={take}: not a BVH stem of every folder of input ({len(common)} are)")
+        if not common:
+            raise InputError(f"input: {len(found)} BVH files, and the folders share no file name to pair by")
+        chosen = take if take is not None else common[0]
+        found = [next(p for p in paths if p.stem == chosen) if given.is_dir() else paths[0]
+                 for given, paths in given_files]  # fmt: skip
+        notes.append(
+            f"take {chosen} of each folder: {len(common) - 1} other takes in common (take=NAME picks one)"
+        )
     if len(found) > max_figures:
         raise InputError(
             f"input: {len(found)} BVH files, the page shows at most {max_figures} (max_figures); "
             f"first {found[0]}"
         )
-    return found
+    return Selection(found, notes)
+
+
+def bvh_files(inputs: Sequence[str], max_figures: int, take: str | None = None) -> list[Path]:
+    """The paths of `select_files`."""
+    return select_files(inputs, max_figures, take).paths
+
+
+def labels_of(paths: Sequence[Path]) -> list[str]:
+    """Each path's label: the shortest tail of its absolute path, folder and file at least, that no
+    other path of `paths` ends in (the whole path for the same file given twice)."""
+    parts = [Path(path).absolute().parts[1:] for path in paths]
+    labels = []
+    for mine in parts:
+        others = [theirs for theirs in parts if theirs is not mine]
+        length = min(2, len(mine))
+        while length < len(mine) and any(theirs[-length:] == mine[-length:] for theirs in others):
+            length += 1
+        labels.append("/".join(mine[-length:]))
+    return labels
 
 
 def speech_beside(bvh: Path) -> Path | None:
@@ -79,14 +133,15 @@ def speech_beside(bvh: Path) -> Path | None:
     return None
 
 
-def load_figure(bvh: Path) -> Figure:
+def load_figure(bvh: Path, label: str | None = None) -> Figure:
     """`bvh` read and put through forward kinematics (`gesture.motion.joint_positions`, convention
-    "fk"); InputError (BVHError) naming the file when it cannot be read or holds no frames."""
+    "fk"), labelled `label` (default: its folder and name); InputError (BVHError) naming the file
+    when it cannot be read or holds no frames."""
     motion = read_bvh(bvh)
     if motion.num_frames == 0:
         raise InputError(f"{bvh}: the BVH holds no frames")
     return Figure(
-        label=bvh.name,
+        label=label if label is not None else labels_of([bvh])[0],
         folder=bvh.parent.name,
         bvh=bvh,
         audio=speech_beside(bvh),
@@ -97,6 +152,11 @@ def load_figure(bvh: Path) -> Figure:
     )
 
 
-def load_figures(inputs: Sequence[str], max_figures: int) -> list[Figure]:
-    """Every BVH of `inputs` (`bvh_files`) as a `Figure`."""
-    return [load_figure(path) for path in bvh_files(inputs, max_figures)]
+def load_paths(paths: Sequence[Path]) -> list[Figure]:
+    """Every BVH of `paths` as a `Figure`, labelled apart (`labels_of`)."""
+    return [load_figure(path, label) for path, label in zip(paths, labels_of(paths), strict=True)]
+
+
+def load_figures(inputs: Sequence[str], max_figures: int, take: str | None = None) -> list[Figure]:
+    """Every BVH of `inputs` (`select_files`) as a `Figure`, labelled apart (`labels_of`)."""
+    return load_paths(bvh_files(inputs, max_figures, take))

@@ -7,6 +7,7 @@ import errno
 import json
 import logging
 import threading
+from collections.abc import Sequence
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
@@ -19,14 +20,16 @@ log = logging.getLogger(__name__)
 
 class ViewerServer(ThreadingHTTPServer):
     """Serves `figures` on `host:port` (port 0: any free port; `url` says which): `/` the page,
-    `/static/NAME` its files, `/figures.json` the figures' descriptions, `/positions/K` figure K's
+    `/static/NAME` its files, `/figures.json` the figures' descriptions and `notes` (lines the page
+    shows), `/positions/K` figure K's
     positions as little-endian float32 `(frames, joints, 3)`, `/audio/K` its speech file.
     InputError (one line) when the port is in use or cannot be bound."""
 
     daemon_threads = True
 
-    def __init__(self, figures: list[Figure], host: str, port: int) -> None:
+    def __init__(self, figures: list[Figure], host: str, port: int, notes: Sequence[str] = ()) -> None:
         self.figures = figures
+        self.notes = list(notes)
         try:
             super().__init__((host, port), ViewerHandler)
         except OSError as error:
@@ -57,7 +60,9 @@ class ViewerHandler(BaseHTTPRequestHandler):
         route = self.path.split("?", 1)[0]
         figures = self.server.figures
         if route == "/figures.json":
-            body = json.dumps({"figures": [figure.summary() for figure in figures]}).encode()
+            body = json.dumps(
+                {"figures": [figure.summary() for figure in figures], "notes": self.server.notes}
+            ).encode()
             self._send(body, "application/json")
         elif (index := _index(route, "/positions/", len(figures))) is not None:
             self._send(figures[index].positions.astype("<f4").tobytes(), "application/octet-stream")

@@ -7,7 +7,9 @@
 const SPACING = 1.5; // side by side: figures this many of the widest figure's widths apart
 const FRAME_EPSILON = 1e-6; // frame = floor(t * fps + FRAME_EPSILON): t = 10 s at 30 fps is frame 300
 const BOUNDS_STRIDE = 10; // the camera frames every this-many-th frame of each motion
-const LABEL_GAP = 8; // CSS pixels between a figure's floor point and its label
+const LABEL_GAP = 8; // CSS pixels between a figure's floor point and its label, and between labels
+const LABEL_LINE = 16; // CSS pixels between overlaid figures' labels, stacked
+const LABEL_MIN_PIXELS = 40; // a label is never cut narrower than this
 
 class SilentClock {
   // A clock of the page's own where there is no speech: the same calls as an audio element's.
@@ -93,7 +95,8 @@ async function main() {
   const viewer = (window.viewer = { ready: false, drawn: 0, drawMs: 0, firstFrameMs: null, error: null,
     sceneMs: performance.now() });
   $("renderer").textContent = scene.painter.name;
-  const { figures } = await (await fetchOrSay("/figures.json", "the figures")).json();
+  const { figures, notes } = await (await fetchOrSay("/figures.json", "the figures")).json();
+  for (const line of notes || []) note(line);
   for (const [i, figure] of figures.entries()) {
     figure.positions = new Float32Array(await (await fetchOrSay(`/positions/${i}`, figure.label)).arrayBuffer());
     figure.color = Gesture.COLORS[i % Gesture.COLORS.length];
@@ -113,15 +116,15 @@ async function main() {
         note(`the speech ends at ${audio.duration.toFixed(2)} s; a silent clock carries on to the longest motion's end, ${duration.toFixed(2)} s`);
       }
     } else {
-      note(`${figures[voiced].folder}/${figures[voiced].label}: the browser cannot play its speech file; it plays silent`);
+      note(`${figures[voiced].label}: the browser cannot play its speech file; it plays silent`);
     }
   }
   viewer.fetchedMs = performance.now();
   for (const figure of figures) {
-    if (!figure.audio) note(`${figure.folder}/${figure.label}: no speech beside it or in a sibling wav/ folder; it plays silent`);
+    if (!figure.audio) note(`${figure.label}: no speech beside it or in a sibling wav/ folder; it plays silent`);
   }
   if (figures.filter((f) => f.audio).length > 1) {
-    note(`the clock and the sound are ${figures[voiced].folder}/${figures[voiced].label}'s speech`);
+    note(`the clock and the sound are ${figures[voiced].label}'s speech`);
   }
   const hidden = new URLSearchParams(location.search).get("figures") === "none";
   let offsets = layout(figures, false);
@@ -149,7 +152,8 @@ async function main() {
   const labels = figures.map((f) => {
     const label = document.createElement("div");
     label.className = "label";
-    label.textContent = `${f.folder}/${f.label}`;
+    label.textContent = f.label;
+    label.title = f.label;
     label.style.color = `rgb(${f.color.map((c) => Math.round(c * 255)).join(",")})`;
     $("labels").appendChild(label);
     return label;
@@ -163,9 +167,15 @@ async function main() {
     const t = clock.currentTime;
     const shown = figures.map((f) => Math.max(0, Math.min(f.frames - 1, Math.floor(t * f.fps + FRAME_EPSILON))));
     scene.draw(hidden ? [] : figures.map((f, i) => ({ points: framePoints(f, shown[i], offsets[i]), parents: f.parents, color: f.color })));
-    figures.forEach((f, i) => {
-      const pixel = scene.project([offsets[i][0] + f.positions[shown[i] * f.parents.length * 3], 0, offsets[i][2] + f.positions[shown[i] * f.parents.length * 3 + 2]]);
-      if (pixel) Object.assign(labels[i].style, { left: `${pixel[0]}px`, top: `${pixel[1] + LABEL_GAP}px` });
+    const pixels = figures.map((f, i) => scene.project([offsets[i][0] + f.positions[shown[i] * f.parents.length * 3], 0, offsets[i][2] + f.positions[shown[i] * f.parents.length * 3 + 2]]));
+    const overlaid = $("overlay").checked;
+    pixels.forEach((pixel, i) => {
+      if (!pixel) return;
+      // Each label fits its slot: the gap to its nearest neighbour's (overlaid: stacked, the canvas's width).
+      const gaps = overlaid ? [] : pixels.filter((p, k) => p && k !== i).map((p) => Math.abs(p[0] - pixel[0]));
+      const width = Math.max(LABEL_MIN_PIXELS, Math.min($("scene").clientWidth, ...gaps) - LABEL_GAP);
+      Object.assign(labels[i].style, { left: `${pixel[0]}px`, top: `${pixel[1] + LABEL_GAP + (overlaid ? i * LABEL_LINE : 0)}px`,
+        maxWidth: `${width}px` });
     });
     Object.assign(viewer, { time: t, frames: shown, frame: shown[0], offsets, playing: !clock.paused });
     viewer.drawn += 1;
