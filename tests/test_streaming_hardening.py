@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -281,3 +282,22 @@ def test_two_upgrade_headers_on_the_page_route_are_answered_without_a_traceback(
         statuses = run_with_server(model, scenario)
     assert all(status.startswith("HTTP/1.1 ") and " 500 " not in status for status in statuses), statuses
     assert not [r for r in caplog.records if r.exc_info and "websockets" in r.name]
+
+
+def test_the_live_page_s_own_origin_is_allowed_whatever_allowed_origins_says(model):  # noqa: F811
+    """allowed_origins without the server's origin: the page it serves still connects; others do not."""
+    from websockets.exceptions import InvalidStatus
+
+    settings = dataclasses.replace(SETTINGS, allowed_origins=[None])
+
+    async def scenario(server, url):
+        port = url.rsplit(":", 1)[1]
+        for origin in (f"http://127.0.0.1:{port}", f"http://localhost:{port}"):
+            async with connect(url, origin=origin) as connection:
+                assert connection.state.name == "OPEN"
+        with pytest.raises(InvalidStatus, match="403"):
+            async with connect(url, origin="http://127.0.0.1:1"):
+                pass
+        return True
+
+    assert run_with_server(model, scenario, settings)

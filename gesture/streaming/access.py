@@ -24,6 +24,10 @@ class AccessPolicy:
         )
         self.token = token
 
+    def allow(self, origin: str) -> None:
+        """Let pages of `origin` (exact) connect too: the server's own, for the live page it serves."""
+        self.exact.add(origin)
+
     def origin_allowed(self, origin: str | None) -> bool:
         """Whether a handshake with this Origin header (None: none) may open a connection."""
         if origin in self.exact:
@@ -61,6 +65,17 @@ def read_token(token: str | None, token_file: str | None) -> str | None:
     if token is not None and not token:
         raise InputError(f"{token_file or 'token'}: the token is empty")
     return token
+
+
+def any_address(host: str) -> bool:
+    """Whether binding `host` listens on every address (0.0.0.0, ::, or empty), so that a page's
+    origin may name any of them."""
+    return host in ("", "0.0.0.0", "::")
+
+
+def origin_of(scheme: str, host: str, port: int) -> str:
+    """The Origin a browser sends for a page at `scheme://host:port/` (an IPv6 host in brackets)."""
+    return f"{scheme}://[{host}]:{port}" if ":" in host else f"{scheme}://{host}:{port}"
 
 
 def beyond_loopback(host: str) -> bool:

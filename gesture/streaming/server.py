@@ -12,7 +12,14 @@ from http import HTTPStatus
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.http11 import Request, Response
 
-from gesture.streaming.access import AccessPolicy, beyond_loopback, read_token, tls_context
+from gesture.streaming.access import (
+    AccessPolicy,
+    any_address,
+    beyond_loopback,
+    origin_of,
+    read_token,
+    tls_context,
+)
 from gesture.streaming.connection import Connection
 from gesture.streaming.logs import LineLimiter
 from gesture.streaming.model import StreamingModel
@@ -23,6 +30,14 @@ from gesture.streaming.ticks import Ticks
 from gesture.web.live_route import live_page_response
 
 log = logging.getLogger(__name__)
+
+
+def _loopback_origin(origin: str) -> bool:
+    """Whether an `allowed_origins` entry names a loopback host (localhost, 127.0.0.1, [::1])."""
+    host = origin.split("://", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    return not beyond_loopback(host)
+
+
 LIBRARY_LOG = log.getChild("websockets")
 """The WebSocket library's logger: warnings and errors only (its INFO lines repeat our connection lines)."""
 LIBRARY_LOG.setLevel(logging.WARNING)
@@ -66,14 +81,17 @@ class StreamingServer:
 
     async def start(self, host: str, port: int) -> Server:
         """Listen on `host:port` (port 0: any free port; `Server.sockets` says which); a warning when
-        `host` serves beyond loopback without a token."""
+        `host` serves beyond loopback without a token. The live page's own origin
+        (`page_scheme://host:PORT`, and localhost's for a loopback host) is allowed whatever
+        `allowed_origins` says; for a host of every address (0.0.0.0) it cannot be known: a warning
+        when `allowed_origins` names no origin beyond loopback."""
         if beyond_loopback(host) and self.policy.token is None:
             log.warning(
                 "host=%s serves beyond loopback without a token: anyone who reaches the port can stream "
                 "(set token= or token_file=; docs/streaming.md, Access)",
                 host,
             )
-        return await serve(
+        listening = await serve(
             self.handle,
             host,
             port,
@@ -85,6 +103,23 @@ class StreamingServer:
             process_request=self.check_origin,
             ssl=self.tls,
         )
+        if listening is not None:
+            self._allow_own_origin(host, listening.sockets[0].getsockname()[1])
+        return listening
+
+    def _allow_own_origin(self, host: str, port: int) -> None:
+        """Allow the origin of the live page this server serves at `host:port` (`start`)."""
+        if any_address(host):
+            if not any(origin and not _loopback_origin(origin) for origin in self.settings.allowed_origins):
+                log.warning(
+                    "host=%s: the live page's origin is the address a browser uses to reach it; add it to "
+                    "allowed_origins (allowed_origins=[null,\"%s://NAME:%d\"]) or the page is refused (HTTP 403)",
+                    host, self.page_scheme, port,
+                )  # fmt: skip
+            return
+        names = [host] + (["localhost", "127.0.0.1"] if not beyond_loopback(host) and ":" not in host else [])
+        for name in names:
+            self.policy.allow(origin_of(self.page_scheme, name, port))
 
     def check_origin(self, connection: ServerConnection, request: Request) -> Response | None:
         """A plain GET of the live page's files gets them (`live_page_response`). Else the opening

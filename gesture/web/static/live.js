@@ -126,7 +126,11 @@ async function start() {
     say(`connected to ${url}; waiting for the skeleton`);
   };
   socket.onmessage = onMessage;
-  socket.onerror = () => { if (live.state !== "ended") fail(`cannot reach the streaming server at ${url} (is gesture.serve running?)`); };
+  socket.onerror = () => {
+    if (live.state === "ended") return;
+    fail(`cannot reach the streaming server at ${url}: is gesture.serve running, and does its allowed_origins ` +
+      `hold this page's origin ${location.origin}? (a refused Origin looks the same to the page)`);
+  };
   socket.onclose = (event) => {
     if (live.state === "ended" || live.state === "failed") return;
     fail(`the connection closed before the stream's end: ${event.code}${event.reason ? ` (${event.reason})` : ""}`);
