@@ -77,6 +77,8 @@ function onMessage(event) {
     fail(`the server refused the stream: ${message.message}`);
   } else if (message.type === "end") {
     live.state = "ended";
+    finishCapture();
+    $("start").disabled = false;
     say(`stream ended: ${message.frames} frames. Replay it, or save it as BVH (python -m gesture.view input=live.bvh plays it).`);
     const text = Gesture.bvhText(live.hierarchy.bvh, live.frames);
     $("save").href = URL.createObjectURL(new Blob([text], { type: "text/plain" }));
