@@ -9,10 +9,18 @@ const MESSAGE_S = 0.02; // seconds of audio per message sent
 const PERCENTILE = 0.5; // the latency shown: this quantile of the frames drawn so far
 const MARGIN = 0.3; // the camera frames the first pose's box grown by this share of its size
 const MS = 1000;
+const WAV_HEADER_BYTES = 44; // RIFF, fmt and data chunk headers of a plain WAV
+const WAV_FLOAT = 3; // WAVE_FORMAT_IEEE_FLOAT
 
 const $ = (id) => document.getElementById(id);
 const say = (text, kind = "note") => { $("status").className = kind; $("status").textContent = text; };
 const params = new URLSearchParams(location.search);
+const urlToken = params.get("token"); // read once, then taken out of the address bar and history
+if (urlToken !== null) {
+  const kept = new URLSearchParams(location.search);
+  kept.delete("token");
+  history.replaceState(null, "", location.pathname + (kept.toString() ? `?${kept}` : "") + location.hash);
+}
 
 const live = (window.live = {
   state: "idle", error: null, sampleRate: null, sent: [], captured: [], frames: [], arrivals: [],
@@ -37,10 +45,18 @@ function fail(text) {
   live.state = "failed";
   say(`${text}. Press "Start speaking" to try again.`, "error");
   finishCapture();
+  closeSocket();
   $("start").disabled = false;
 }
 
-let capture = null, socket = null, pending = [], pendingLength = 0, sentLength = 0;
+let capture = null, socket = null, pending = [], pendingLength = 0, sentLength = 0, untimed = [];
+
+function closeSocket() {
+  // No more of this socket's messages are stored or drawn.
+  if (!socket) return;
+  socket.onmessage = socket.onerror = socket.onclose = null;
+  if (socket.readyState <= WebSocket.OPEN) socket.close();
+}
 
 function send(force) {
   if (!pendingLength || (!force && pendingLength < MESSAGE_S * live.sampleRate)) return;
@@ -72,17 +88,24 @@ function onMessage(event) {
     live.state = "streaming";
     say(`streaming ${live.sampleRate} Hz to ${socket.url}: speak`);
   } else if (message.type === "frames") {
-    for (const frame of message.frames) { live.frames[frame.index] = frame.values; live.arrivals[frame.index] = performance.now(); }
+    for (const frame of message.frames) {
+      live.frames[frame.index] = frame.values;
+      live.arrivals[frame.index] = performance.now();
+      untimed.push(frame.index);
+    }
   } else if (message.type === "error") {
     fail(`the server refused the stream: ${message.message}`);
   } else if (message.type === "end") {
     live.state = "ended";
     finishCapture();
     $("start").disabled = false;
-    say(`stream ended: ${message.frames} frames. Replay it, or save it as BVH (python -m gesture.view input=live.bvh plays it).`);
+    say(`stream ended: ${message.frames} frames. Replay it, or save it as BVH and its speech as WAV ` +
+      "(both in one folder, python -m gesture.view input=live.bvh plays them).");
     const text = Gesture.bvhText(live.hierarchy.bvh, live.frames);
     $("save").href = URL.createObjectURL(new Blob([text], { type: "text/plain" }));
     $("save").hidden = false;
+    $("save-wav").href = URL.createObjectURL(new Blob([wavBytes(sentSamples(), live.sampleRate)], { type: "audio/wav" }));
+    $("save-wav").hidden = false;
     $("replay").disabled = false;
   }
 }
@@ -95,6 +118,8 @@ async function start() {
   $("start").disabled = true;
   $("replay").disabled = true;
   $("save").hidden = true;
+  $("save-wav").hidden = true;
+  untimed = [];
   say("asking for the microphone...");
   let media;
   try {
@@ -122,7 +147,7 @@ async function start() {
   socket = new WebSocket(url);
   socket.onopen = () => {
     const header = { sample_rate: live.sampleRate, channels: 1, format: "f32le" };
-    const token = $("token").value || params.get("token");
+    const token = $("token").value || urlToken;
     socket.send(JSON.stringify(token ? { ...header, token } : header));
     live.state = "connected";
     say(`connected to ${url}; waiting for the skeleton`);
@@ -149,6 +174,15 @@ function finishCapture() {
 }
 
 function stop() {
+  if (live.state === "starting" || live.state === "connected") {
+    // Before the skeleton: nothing was streamed; the session ends here.
+    live.state = "stopped";
+    finishCapture();
+    closeSocket();
+    $("start").disabled = false;
+    say("stopped before the stream began; press \"Start speaking\" to begin again");
+    return;
+  }
   if (live.state !== "streaming") return;
   send(true);
   live.state = "stopping";
@@ -159,10 +193,37 @@ function stop() {
 
 let replay = null;
 
-function startReplay() {
+function sentSamples() {
+  // Every sample sent, in order, as one Float32Array.
   const samples = new Float32Array(live.sent.reduce((n, m) => n + m.length, 0));
   let at = 0;
   for (const message of live.sent) { samples.set(message, at); at += message.length; }
+  return samples;
+}
+
+function wavBytes(samples, rate) {
+  // A mono 32-bit float WAV (format 3) of `samples`, bit for bit what was sent.
+  const header = new DataView(new ArrayBuffer(WAV_HEADER_BYTES));
+  const text = (at, word) => { for (let i = 0; i < word.length; i++) header.setUint8(at + i, word.charCodeAt(i)); };
+  const bytes = samples.length * 4;
+  text(0, "RIFF"); header.setUint32(4, WAV_HEADER_BYTES - 8 + bytes, true); text(8, "WAVE");
+  text(12, "fmt "); header.setUint32(16, 16, true); header.setUint16(20, WAV_FLOAT, true); header.setUint16(22, 1, true);
+  header.setUint32(24, rate, true); header.setUint32(28, rate * 4, true); header.setUint16(32, 4, true);
+  header.setUint16(34, 32, true); text(36, "data"); header.setUint32(40, bytes, true);
+  return new Blob([header.buffer, samples.buffer]);
+}
+
+function stopReplay() {
+  if (!replay) return;
+  replay.source.onended = null;
+  replay.source.stop();
+  replay.context.close();
+  replay = null;
+}
+
+function startReplay() {
+  stopReplay(); // one playback at a time
+  const samples = sentSamples();
   const context = new AudioContext({ sampleRate: live.sampleRate });
   const buffer = context.createBuffer(1, samples.length, live.sampleRate);
   buffer.copyToChannel(samples, 0);
@@ -170,7 +231,7 @@ function startReplay() {
   source.buffer = buffer;
   source.connect(context.destination);
   source.start();
-  replay = { context, began: context.currentTime };
+  replay = { context, source, began: context.currentTime };
   source.onended = () => { replay = null; context.close(); };
 }
 
@@ -184,6 +245,15 @@ function main() {
   let shown = -1, framed = false;
   const draw = () => {
     const fps = live.hierarchy ? live.hierarchy.fps : 0;
+    // Every frame received is timed at the first refresh after its arrival, the refresh that draws
+    // it or a newer one (only the newest is drawn): from its speech's capture to now.
+    if (live.state === "streaming") {
+      for (const k of untimed) {
+        const spoken = captureTime(Math.ceil((k / fps) * live.sampleRate));
+        if (spoken !== null) live.latencies.push((performance.now() - spoken) / MS);
+      }
+    }
+    untimed = [];
     const index = replay ? Math.min(live.frames.length - 1, Math.floor((replay.context.currentTime - replay.began) * fps)) : live.frames.length - 1;
     if (index >= 0 && live.frames[index] && (index !== shown || replay)) {
       const points = Gesture.jointPositions(live.skeleton, live.frames[index]);
@@ -193,10 +263,8 @@ function main() {
         framed = true;
       }
       scene.draw([{ points, parents: live.skeleton.parents, color: Gesture.COLORS[0] }]);
-      if (!replay && index !== shown && live.state === "streaming") {
-        const spoken = captureTime(Math.ceil((index / fps) * live.sampleRate));
-        if (spoken !== null) live.latencies.push((performance.now() - spoken) / MS);
-        if (live.firstDrawMs === null) live.firstDrawMs = performance.now();
+      if (!replay && index !== shown && live.state === "streaming" && live.firstDrawMs === null) {
+        live.firstDrawMs = performance.now();
       }
       shown = index;
     } else if (!framed) {
