@@ -7,6 +7,7 @@ the session (docs/viewer.md)."""
 from __future__ import annotations
 
 import base64
+import io
 import math
 import re
 import time
@@ -143,6 +144,12 @@ def test_the_frame_follows_the_speech_clock_and_silence_is_noted(demo_takes, vie
         assert abs(shown - math.floor(30 * t)) <= 1, (t, shown)
 
 
+SAVED_WAV_BASE64 = """fetch(document.getElementById('save-wav').href).then(r => r.arrayBuffer()).then((b) => {
+  let text = ""; const bytes = new Uint8Array(b); for (const byte of bytes) text += String.fromCharCode(byte);
+  return btoa(text); })"""
+"""The live page's saved WAV, as base64."""
+
+
 def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tmp_path):
     checkpoint = checkpoint_for(tmp_path, speech_like(SECONDS), *STREAMING)
     microphone = tmp_path / "speech.wav"
@@ -165,6 +172,9 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
         drawn = np.array(browser.evaluate("live.frames.map((_, k) => live.positionsOf(k))"))
         latency = browser.evaluate("document.getElementById('latency').textContent")
         saved = parse_bvh(browser.evaluate("fetch(document.getElementById('save').href).then(r => r.text())"))
+        wav = base64.b64decode(browser.evaluate(SAVED_WAV_BASE64))
+        assert browser.evaluate("document.getElementById('start').disabled") is False  # a new session may start
+        assert "token" not in browser.evaluate("location.href")  # taken out of the address bar
         browser.evaluate("document.getElementById('replay').click()")
         browser.wait_for("live.shown < 10", LOAD_S)  # the replay starts from the first frame
         browser.wait_for("live.shown >= 30", LOAD_S)  # and plays on with its speech's clock
@@ -179,6 +189,9 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
     np.testing.assert_allclose(drawn, positions, atol=math.radians(STREAM_TOLERANCE) * reach, rtol=0)
     assert re.search(r"latency speech to drawn frame: \d+ ms median", latency), latency
     np.testing.assert_array_equal(saved.values, received)  # the session saved as BVH, every digit
+    speech, wav_rate = soundfile.read(io.BytesIO(wav), dtype="float32")
+    assert wav_rate == rate
+    np.testing.assert_array_equal(speech, sent)  # and its speech as WAV, every sample sent
 
 
 def test_live_page_says_when_the_server_stops_and_when_it_is_gone(tmp_path):
