@@ -16,6 +16,12 @@ input: null
 # conf/serve.yaml's settings and host and port from here, the live microphone page at its root.
 live: false
 checkpoint: null
+# live=true: gesture.serve's access settings (conf/serve.yaml, docs/streaming.md); null: serve.yaml's.
+token: null
+token_file: null
+allowed_origins: null
+certfile: null
+keyfile: null
 # Loopback only: the page serves the files named in input to whoever reaches the port.
 host: 127.0.0.1
 # 0: any free port (the printed URL says which).

@@ -26,6 +26,8 @@ from gesture.web.library import load_paths, select_files
 from gesture.web.viewer_server import ViewerServer
 
 log = logging.getLogger(__name__)
+SERVE_SETTINGS = ("token", "token_file", "allowed_origins", "certfile", "keyfile")
+"""conf/view.yaml's settings that `live=true` hands to gesture.serve (null: conf/serve.yaml's)."""
 
 
 def view(cfg: DictConfig) -> None:
@@ -63,12 +65,17 @@ def view(cfg: DictConfig) -> None:
 
 
 def serve_live(cfg: DictConfig) -> None:
-    """`gesture.serve` on `cfg.checkpoint` at `cfg.host:cfg.port` (conf/serve.yaml's other settings),
-    which serves the live page at its root, until a stop signal; InputError without a checkpoint."""
+    """`gesture.serve` on `cfg.checkpoint` at `cfg.host:cfg.port` (conf/serve.yaml's other settings,
+    but SERVE_SETTINGS from `cfg` where not null), which serves the live page at its root, until a
+    stop signal; InputError without a checkpoint."""
     if cfg.checkpoint is None:
         raise InputError("live=true needs checkpoint=PATH (a streaming checkpoint, docs/streaming.md)")
     overrides = [f"checkpoint={cfg.checkpoint}", f"host={cfg.host}", f"port={cfg.port}", f"debug={cfg.debug}"]
-    serve_until_interrupted(compose_config("serve", overrides))
+    serve_cfg = compose_config("serve", overrides)
+    for key in SERVE_SETTINGS:
+        if cfg[key] is not None:
+            serve_cfg[key] = cfg[key]
+    serve_until_interrupted(serve_cfg)
 
 
 main = command("view")(view)

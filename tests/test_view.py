@@ -249,3 +249,16 @@ def test_live_true_serves_the_live_page_of_a_streaming_checkpoint(tmp_path):
     finally:
         process.kill()
         process.wait()
+
+
+def test_live_true_forwards_gesture_serve_s_access_settings(run_main, monkeypatch):
+    import gesture.view as view_module
+
+    served = []
+    monkeypatch.setattr(view_module, "serve_until_interrupted", served.append)
+    run_main(
+        main, "live=true", "checkpoint=net.ckpt", "token=s3", "allowed_origins=[null,'https://a.example']"
+    )
+    (cfg,) = served
+    assert cfg.token == "s3" and list(cfg.allowed_origins) == [None, "https://a.example"]
+    assert cfg.checkpoint == "net.ckpt" and cfg.token_file is None and cfg.certfile is None
