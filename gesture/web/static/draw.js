@@ -13,7 +13,9 @@ const FIELD_OF_VIEW = Math.PI / 4; // vertical, radians
 const JOINT_PIXELS = 6; // a joint's point size in CSS pixels
 const GRID_LINES = 20; // lines each way on the floor
 const START_PITCH = 0.15; // radians above the horizon
-const FRAMING = 0.8; // the camera's distance: this many times the bounds' half diagonal / tan(fov / 2)
+const FRAMING = 1.05; // the camera's distance: this many times the distance at which the bounds' sphere
+// (radius: half the box's diagonal) just fits the narrower of the vertical and horizontal fields of view
+const DEFAULT_BOUNDS = { min: [-50, 0, -50], max: [50, 180, 50] }; // before any motion: a person's box, cm
 const ORBIT_PER_PIXEL = 0.01; // radians of orbit per dragged pixel
 const ZOOM_PER_WHEEL = 0.001; // log-distance per wheel delta unit
 const PITCH_LIMIT = 1.5; // radians
@@ -142,7 +144,7 @@ Gesture.Scene = class Scene {
     const force2d = new URLSearchParams(location.search).get("renderer") === "2d";
     const gl = force2d ? null : canvas.getContext("webgl", { preserveDrawingBuffer: true, antialias: false });
     this.painter = gl ? new WebGLPainter(gl) : new CanvasPainter(canvas.getContext("2d"));
-    this.bounds = { min: [-50, 0, -50], max: [50, 180, 50] };
+    this.bounds = { min: DEFAULT_BOUNDS.min, max: DEFAULT_BOUNDS.max };
     this.reset();
     let dragging = null;
     canvas.addEventListener("pointerdown", (e) => { dragging = [e.clientX, e.clientY]; });
@@ -160,7 +162,9 @@ Gesture.Scene = class Scene {
     const { min, max } = this.bounds;
     this.target = [(min[0] + max[0]) / 2, (min[1] + max[1]) / 2, (min[2] + max[2]) / 2];
     this.radius = Math.hypot(...sub(max, min)) / 2;
-    this.distance = (FRAMING * this.radius) / Math.tan(FIELD_OF_VIEW / 2);
+    const aspect = this.canvas.clientWidth / this.canvas.clientHeight || 1;
+    const horizontal = 2 * Math.atan(Math.tan(FIELD_OF_VIEW / 2) * aspect);
+    this.distance = (FRAMING * this.radius) / Math.sin(Math.min(FIELD_OF_VIEW, horizontal) / 2);
     this.yaw = 0;
     this.pitch = START_PITCH;
   }
