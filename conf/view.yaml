@@ -26,6 +26,8 @@ keyfile: null
 host: 127.0.0.1
 # 0: any free port (the printed URL says which).
 port: 0
+# Seconds a connection may send nothing before the viewer's server closes it (half-sent requests).
+request_timeout_s: 10
 # Open the page in the default browser too.
 open: false
 # The page draws at most this many figures. More BVH files than that (folders of evaluation takes),

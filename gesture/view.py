@@ -43,7 +43,7 @@ def view(cfg: DictConfig) -> None:
     for line in selection.notes:
         log.info("%s", line)
     figures = load_paths(selection.paths)
-    server = ViewerServer(figures, cfg.host, cfg.port, selection.notes)
+    server = ViewerServer(figures, cfg.host, cfg.port, selection.notes, cfg.request_timeout_s)
     if beyond_loopback(cfg.host):
         log.warning(
             "host=%s: the page and its motion and speech files are served to anyone who reaches it", cfg.host

@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 import urllib.request
 from pathlib import Path
 
@@ -262,3 +263,54 @@ def test_live_true_forwards_gesture_serve_s_access_settings(run_main, monkeypatc
     (cfg,) = served
     assert cfg.token == "s3" and list(cfg.allowed_origins) == [None, "https://a.example"]
     assert cfg.checkpoint == "net.ckpt" and cfg.token_file is None and cfg.certfile is None
+
+
+def _raw_get(url: str, request: bytes) -> bytes:
+    """The status line the server at `url` answers the raw `request` with (b"" when it closes)."""
+    host, port = url.removeprefix("http://").rstrip("/").rsplit(":", 1)
+    with socket.create_connection((host.strip("[]"), int(port)), timeout=10) as connection:
+        connection.sendall(request)
+        return connection.makefile("rb").readline()
+
+
+def test_the_viewer_refuses_other_hosts_odd_digits_and_closes_silent_connections(takes):
+    server = ViewerServer(load_figures([str(takes / "b.bvh")], 4), "127.0.0.1", 0, timeout_s=0.5)
+    server.start()
+    port = server.server_address[1]
+    try:
+        for host, status in ((f"127.0.0.1:{port}", b" 200 "), (f"localhost:{port}", b" 200 "),
+                             ("evil.example", b" 421 "), (f"evil.example:{port}", b" 421 ")):  # fmt: skip
+            answer = _raw_get(server.url, f"GET /positions/0 HTTP/1.1\r\nHost: {host}\r\n\r\n".encode())
+            assert status in answer, (host, answer)
+        odd = "GET /positions/\xb2 HTTP/1.1\r\nHost: 127.0.0.1:%d\r\n\r\n" % port
+        assert b" 404 " in _raw_get(server.url, odd.encode("latin-1"))
+        began = time.monotonic()
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as half:
+            half.sendall(b"GET / HTTP/1.1\r\nHost: 127")  # and nothing more
+            assert half.recv(100) == b"" and time.monotonic() - began < 5  # closed by the server
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@pytest.mark.parametrize(("port", "named"), [("99999", "99999"), ("abc", "'abc'"), ("-1", "-1")])
+def test_a_bad_port_is_one_line_and_exit_2(takes, run_main, capsys, port, named):
+    with pytest.raises(SystemExit) as exited:
+        run_main(main, f"input={takes / 'b.bvh'}", f"port={port}")
+    assert exited.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"error: port={named}: must be a whole number within 0..65535")
+
+
+def test_an_ipv6_host_is_served(takes):
+    try:
+        server = ViewerServer(load_figures([str(takes / "b.bvh")], 4), "::1", 0)
+    except InputError as error:
+        pytest.skip(f"no IPv6 loopback here: {error}")
+    server.start()
+    try:
+        assert server.url.startswith("http://[::1]:")
+        assert urllib.request.urlopen(server.url + "figures.json").status == 200
+    finally:
+        server.shutdown()
+        server.server_close()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import json
 import logging
+import socket
 import threading
 from collections.abc import Sequence
 from http import HTTPStatus
@@ -16,20 +17,33 @@ from gesture.web.library import Figure
 from gesture.web.pages import VIEWER_PAGE, page_file
 
 log = logging.getLogger(__name__)
+MAX_PORT = 65535
 
 
 class ViewerServer(ThreadingHTTPServer):
-    """Serves `figures` on `host:port` (port 0: any free port; `url` says which): `/` the page,
+    """Serves `figures` on `host:port` (port 0: any free port; `url` says which; an IPv6 `host`
+    such as ::1 listens on IPv6): `/` the page,
     `/static/NAME` its files, `/figures.json` the figures' descriptions and `notes` (lines the page
     shows), `/positions/K` figure K's
     positions as little-endian float32 `(frames, joints, 3)`, `/audio/K` its speech file.
-    InputError (one line) when the port is in use or cannot be bound."""
+    A request whose Host header is not this server's (`127.0.0.1:PORT`, `localhost:PORT` or
+    `host:PORT`: a page of another site that rebound its name to this address) gets 421; a
+    connection that sends nothing for `timeout_s` is closed. InputError (one line) for a port that
+    is not a whole number within 0..65535, or in use, or that cannot be bound."""
 
     daemon_threads = True
 
-    def __init__(self, figures: list[Figure], host: str, port: int, notes: Sequence[str] = ()) -> None:
+    def __init__(
+        self, figures: list[Figure], host: str, port: int, notes: Sequence[str] = (), timeout_s: float = 10.0
+    ) -> None:
         self.figures = figures
         self.notes = list(notes)
+        self.timeout_s = timeout_s
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= MAX_PORT:
+            raise InputError(f"port={port!r}: must be a whole number within 0..{MAX_PORT} (0: any free port)")
+        if not isinstance(host, str) or not host:
+            raise InputError(f"host={host!r}: must be an address or a name, such as 127.0.0.1 or ::1")
+        self.address_family = socket.AF_INET6 if ":" in host else socket.AF_INET
         try:
             super().__init__((host, port), ViewerHandler)
         except OSError as error:
@@ -37,12 +51,15 @@ class ViewerServer(ThreadingHTTPServer):
                 raise InputError(
                     f"{host}:{port}: the port is in use (give another, port=0 picks a free one)"
                 ) from None
-            raise InputError(f"{host}:{port}: cannot listen: {error.strerror}") from None
+            raise InputError(f"{host}:{port}: cannot listen: {error.strerror or error}") from None
+        bound = self.server_address[1]
+        names = {"127.0.0.1", "localhost", f"[{host}]" if ":" in host else host.lower()}
+        self.hosts = {f"{name}:{bound}" for name in names}
 
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
-        return f"http://{host}:{port}/"
+        return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
 
     def start(self) -> threading.Thread:
         """Serve on a daemon thread until `shutdown()`; the thread."""
@@ -56,7 +73,14 @@ class ViewerHandler(BaseHTTPRequestHandler):
 
     server: ViewerServer
 
+    def setup(self) -> None:
+        self.timeout = self.server.timeout_s  # read by StreamRequestHandler.setup: the socket's timeout
+        super().setup()
+
     def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
+        if self.headers.get("Host", "").lower() not in self.server.hosts:
+            self.send_error(HTTPStatus.MISDIRECTED_REQUEST, "not this server's Host")
+            return
         route = self.path.split("?", 1)[0]
         figures = self.server.figures
         if route == "/figures.json":
@@ -90,6 +114,6 @@ class ViewerHandler(BaseHTTPRequestHandler):
 def _index(route: str, prefix: str, count: int) -> int | None:
     """K of `PREFIXK` when it is a figure's index below `count`; else None."""
     tail = route.removeprefix(prefix)
-    if route == tail or not tail.isdigit() or int(tail) >= count:
+    if route == tail or not (tail.isascii() and tail.isdigit()) or int(tail) >= count:
         return None
     return int(tail)
