@@ -282,7 +282,7 @@ def test_the_viewer_refuses_other_hosts_odd_digits_and_closes_silent_connections
                              ("evil.example", b" 421 "), (f"evil.example:{port}", b" 421 ")):  # fmt: skip
             answer = _raw_get(server.url, f"GET /positions/0 HTTP/1.1\r\nHost: {host}\r\n\r\n".encode())
             assert status in answer, (host, answer)
-        odd = "GET /positions/\xb2 HTTP/1.1\r\nHost: 127.0.0.1:%d\r\n\r\n" % port
+        odd = f"GET /positions/\xb2 HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n"
         assert b" 404 " in _raw_get(server.url, odd.encode("latin-1"))
         began = time.monotonic()
         with socket.create_connection(("127.0.0.1", port), timeout=10) as half:
