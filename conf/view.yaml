@@ -34,4 +34,7 @@ open: false
 # or take= given: each folder gives the take of that stem (null: the first stem all folders share).
 max_figures: 4
 take: null
+# A note (page and log) when the tallest figure is more than this many times the shortest: files in
+# different units (metres beside centimetres), which the page draws in file units as they are.
+height_ratio_note: 5
 debug: false

@@ -22,7 +22,7 @@ from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.serve import serve_until_interrupted
 from gesture.streaming.access import beyond_loopback
-from gesture.web.library import load_paths, select_files
+from gesture.web.library import load_paths, select_files, units_note
 from gesture.web.viewer_server import ViewerServer
 
 log = logging.getLogger(__name__)
@@ -43,6 +43,9 @@ def view(cfg: DictConfig) -> None:
     for line in selection.notes:
         log.info("%s", line)
     figures = load_paths(selection.paths)
+    if (units := units_note(figures, cfg.height_ratio_note)) is not None:
+        log.warning("%s", units)
+        selection.notes.append(units)
     server = ViewerServer(figures, cfg.host, cfg.port, selection.notes, cfg.request_timeout_s)
     if beyond_loopback(cfg.host):
         log.warning(

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -314,3 +315,13 @@ def test_an_ipv6_host_is_served(takes):
     finally:
         server.shutdown()
         server.server_close()
+
+
+def test_figures_in_different_units_are_noted(takes):
+    from gesture.web.library import units_note
+
+    (centimetres,) = load_figures([str(takes / "b.bvh")], 4)
+    metres = dataclasses.replace(centimetres, label="m.bvh", positions=centimetres.positions / 100)
+    assert units_note([centimetres, centimetres], 5) is None
+    note = units_note([centimetres, metres], 5)
+    assert note.startswith("the figures' heights differ more than 5 times") and "m.bvh" in note

@@ -157,6 +157,22 @@ def load_paths(paths: Sequence[Path]) -> list[Figure]:
     return [load_figure(path, label) for path, label in zip(paths, labels_of(paths), strict=True)]
 
 
+def units_note(figures: Sequence[Figure], ratio: float) -> str | None:
+    """A line for the page when the tallest figure's height (its joints' vertical extent over the
+    motion) is more than `ratio` times the shortest's: a metres file beside a centimetres one,
+    which the page draws in file units as they are; None otherwise."""
+    heights = [float(np.ptp(figure.positions[..., 1])) for figure in figures]
+    if len(heights) < 2 or max(heights) <= ratio * max(min(heights), np.finfo(np.float32).tiny):
+        return None
+    listed = ", ".join(
+        f"{figure.label} {height:.3g}" for figure, height in zip(figures, heights, strict=True)
+    )
+    return (
+        f"the figures' heights differ more than {ratio:g} times ({listed}, in file units): files in "
+        "different units (metres beside centimetres) are drawn as they are, so the small ones look like dots"
+    )
+
+
 def load_figures(inputs: Sequence[str], max_figures: int, take: str | None = None) -> list[Figure]:
     """Every BVH of `inputs` (`select_files`) as a `Figure`, labelled apart (`labels_of`)."""
     return load_paths(bvh_files(inputs, max_figures, take))
