@@ -32,7 +32,22 @@ SERVE_SETTINGS = ("token", "token_file", "allowed_origins", "certfile", "keyfile
 
 def view(cfg: DictConfig) -> None:
     """Serve the page of `cfg.input`'s motions (with `cfg.live`, the live page: `serve_live`) until a
-    stop signal; InputError for bad or missing input or a port in use."""
+    stop signal; InputError for bad or missing input or a port in use. Ctrl-C while the files load
+    stops it with a log line, no traceback."""
+    try:
+        view_until_stopped(cfg)
+    except KeyboardInterrupt:
+        log.info("stopped (Ctrl-C)")
+
+
+def open_page(url: str) -> None:
+    """Open `url` in the default browser; a line saying to open it by hand when there is none."""
+    if not webbrowser.open(url):
+        print(f"no browser found: open {url}", flush=True)
+
+
+def view_until_stopped(cfg: DictConfig) -> None:
+    """`view`'s work: load, serve, wait for SIGTERM or SIGINT (a KeyboardInterrupt before then)."""
     if cfg.live:
         serve_live(cfg)
         return
@@ -60,7 +75,7 @@ def view(cfg: DictConfig) -> None:
     server.start()
     print(f"viewer: {server.url}  ({len(figures)} figures; Ctrl-C stops)", flush=True)
     if cfg.open:
-        webbrowser.open(server.url)
+        open_page(server.url)
     stopped.wait()
     server.shutdown()
     server.server_close()

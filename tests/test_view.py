@@ -325,3 +325,22 @@ def test_figures_in_different_units_are_noted(takes):
     assert units_note([centimetres, centimetres], 5) is None
     note = units_note([centimetres, metres], 5)
     assert note.startswith("the figures' heights differ more than 5 times") and "m.bvh" in note
+
+
+def test_open_without_a_browser_says_to_open_the_url(monkeypatch, capsys):
+    import gesture.view as view_module
+
+    monkeypatch.setattr(view_module.webbrowser, "open", lambda url: False)
+    view_module.open_page("http://127.0.0.1:1/")
+    assert capsys.readouterr().out == "no browser found: open http://127.0.0.1:1/\n"
+
+
+def test_ctrl_c_while_the_files_load_is_a_log_line_not_a_traceback(takes, run_main, monkeypatch, capsys):
+    import gesture.view as view_module
+
+    def interrupted(paths):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(view_module, "load_paths", interrupted)
+    run_main(main, f"input={takes / 'b.bvh'}")  # returns: no KeyboardInterrupt
+    assert "Traceback" not in capsys.readouterr().err
