@@ -37,4 +37,8 @@ take: null
 # A note (page and log) when the tallest figure is more than this many times the shortest: files in
 # different units (metres beside centimetres), which the page draws in file units as they are.
 height_ratio_note: 5
+# No bones are drawn from these joints, nor from a root that stays within floor_root_share of the
+# figure's height of the floor (a floor anchor: GENEA 2022's body_world; its bone would be a third leg).
+unboned_joints: []
+floor_root_share: 0.01
 debug: false

@@ -22,7 +22,7 @@ from gesture.config import compose_config
 from gesture.errors import InputError
 from gesture.serve import serve_until_interrupted
 from gesture.streaming.access import beyond_loopback
-from gesture.web.library import load_paths, select_files, units_note
+from gesture.web.library import Bones, load_paths, select_files, units_note
 from gesture.web.viewer_server import ViewerServer
 
 log = logging.getLogger(__name__)
@@ -57,7 +57,7 @@ def view_until_stopped(cfg: DictConfig) -> None:
     selection = select_files([str(given) for given in inputs], cfg.max_figures, cfg.take)
     for line in selection.notes:
         log.info("%s", line)
-    figures = load_paths(selection.paths)
+    figures = load_paths(selection.paths, Bones(tuple(cfg.unboned_joints), cfg.floor_root_share))
     if (units := units_note(figures, cfg.height_ratio_note)) is not None:
         log.warning("%s", units)
         selection.notes.append(units)

@@ -338,9 +338,20 @@ def test_open_without_a_browser_says_to_open_the_url(monkeypatch, capsys):
 def test_ctrl_c_while_the_files_load_is_a_log_line_not_a_traceback(takes, run_main, monkeypatch, capsys):
     import gesture.view as view_module
 
-    def interrupted(paths):
+    def interrupted(*arguments):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(view_module, "load_paths", interrupted)
     run_main(main, f"input={takes / 'b.bvh'}")  # returns: no KeyboardInterrupt
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_no_bone_from_a_root_on_the_floor_or_a_joint_named_in_conf():
+    from gesture.web.library import Bones, unboned_joints
+
+    names, parents = ("body_world", "b_root", "b_head", "b_foot"), (-1, 0, 1, 1)
+    positions = np.array([[[0, 0, 0], [0, 93, 0], [0, 170, 0], [0, 5, 0]]] * 3, np.float32)
+    assert unboned_joints(names, parents, positions, Bones(floor_share=0.01)) == (0,)
+    assert unboned_joints(names, parents, positions, Bones(("b_root",), 0.0)) == (1,)
+    positions[:, 0, 1] = 93  # a root that is the hips, not a floor anchor
+    assert unboned_joints(names, parents, positions, Bones(floor_share=0.01)) == ()

@@ -22,7 +22,8 @@ class Figure:
     """One motion on the page: its label (the shortest tail of its path that tells it from the
     page's other figures, `labels_of`) and folder, its BVH and speech file (None:
     silent), frames per second, each joint's parent index (-1 for a root) and name, and
-    `positions`, `(frames, joints, 3)` float32 world positions in file units."""
+    `positions`, `(frames, joints, 3)` float32 world positions in file units; `unboned`, the joints
+    from which no bone is drawn (`unboned_joints`)."""
 
     label: str
     folder: str
@@ -32,12 +33,14 @@ class Figure:
     parents: tuple[int, ...]
     names: tuple[str, ...]
     positions: np.ndarray
+    unboned: tuple[int, ...] = ()
 
     def summary(self) -> dict:
         """The page's description of this figure (JSON-ready; `positions` travel apart, as bytes)."""
         return {
             "label": self.label, "folder": self.folder, "fps": self.fps, "frames": int(self.positions.shape[0]),
             "parents": list(self.parents), "names": list(self.names), "audio": self.audio is not None,
+            "unboned": list(self.unboned),
         }  # fmt: skip
 
 
@@ -133,28 +136,55 @@ def speech_beside(bvh: Path) -> Path | None:
     return None
 
 
-def load_figure(bvh: Path, label: str | None = None) -> Figure:
+@dataclass(frozen=True)
+class Bones:
+    """Which joints the page draws no bones from: those called one of `names`, and a root whose
+    height stays within `floor_share` of the figure's height of the floor over the whole motion (a
+    floor anchor such as GENEA 2022's body_world, whose bone up to the hips would be a third leg;
+    0: none)."""
+
+    names: tuple[str, ...] = ()
+    floor_share: float = 0.0
+
+
+def unboned_joints(
+    names: Sequence[str], parents: Sequence[int], positions: np.ndarray, bones: Bones
+) -> tuple[int, ...]:
+    """The joints of a figure (`names`, `parents`, `positions` `(frames, joints, 3)`) that `bones`
+    says draw no bones to their children."""
+    height = float(np.ptp(positions[..., 1]))
+    return tuple(
+        j for j, (name, parent) in enumerate(zip(names, parents, strict=True))
+        if name in bones.names
+        or (parent < 0 and np.abs(positions[:, j, 1]).max() <= bones.floor_share * height and bones.floor_share > 0)
+    )  # fmt: skip
+
+
+def load_figure(bvh: Path, label: str | None = None, bones: Bones = Bones()) -> Figure:
     """`bvh` read and put through forward kinematics (`gesture.motion.joint_positions`, convention
-    "fk"), labelled `label` (default: its folder and name); InputError (BVHError) naming the file
+    "fk"), labelled `label` (default: its folder and name), its bones as `bones` says; InputError (BVHError) naming the file
     when it cannot be read or holds no frames."""
     motion = read_bvh(bvh)
     if motion.num_frames == 0:
         raise InputError(f"{bvh}: the BVH holds no frames")
+    positions = joint_positions(motion).astype(np.float32)
+    parents, names = tuple(motion.skeleton.parents), tuple(motion.skeleton.names)
     return Figure(
         label=label if label is not None else labels_of([bvh])[0],
         folder=bvh.parent.name,
         bvh=bvh,
         audio=speech_beside(bvh),
         fps=motion.fps,
-        parents=tuple(motion.skeleton.parents),
-        names=tuple(motion.skeleton.names),
-        positions=joint_positions(motion).astype(np.float32),
+        parents=parents,
+        names=names,
+        positions=positions,
+        unboned=unboned_joints(names, parents, positions, bones),
     )
 
 
-def load_paths(paths: Sequence[Path]) -> list[Figure]:
-    """Every BVH of `paths` as a `Figure`, labelled apart (`labels_of`)."""
-    return [load_figure(path, label) for path, label in zip(paths, labels_of(paths), strict=True)]
+def load_paths(paths: Sequence[Path], bones: Bones = Bones()) -> list[Figure]:
+    """Every BVH of `paths` as a `Figure`, labelled apart (`labels_of`), its bones as `bones` says."""
+    return [load_figure(path, label, bones) for path, label in zip(paths, labels_of(paths), strict=True)]
 
 
 def units_note(figures: Sequence[Figure], ratio: float) -> str | None:

@@ -137,7 +137,8 @@ function projectWith(mvp, p, width, height) {
 
 Gesture.Scene = class Scene {
   // A canvas's scene: `setBounds(min, max)` frames the camera on a box, `draw(figures)` paints the
-  // grid and each figure {points: [x, y, z, ...] per joint, parents, color}; mouse drag orbits,
+  // grid and each figure {points: [x, y, z, ...] per joint, parents, color, unboned: joints whose
+  // bones to their children are not drawn}; mouse drag orbits,
   // the wheel zooms, `reset()` frames again. `?renderer=2d` in the URL forces the 2D fallback.
   constructor(canvas) {
     this.canvas = canvas;
@@ -198,8 +199,9 @@ Gesture.Scene = class Scene {
     this.painter.lines(this.grid(), GRID_COLOR);
     for (const figure of figures) {
       const bones = [];
+      const unboned = new Set(figure.unboned || []);
       figure.parents.forEach((parent, j) => {
-        if (parent >= 0) for (const k of [parent, j]) bones.push(figure.points[3 * k], figure.points[3 * k + 1], figure.points[3 * k + 2]);
+        if (parent >= 0 && !unboned.has(parent)) for (const k of [parent, j]) bones.push(figure.points[3 * k], figure.points[3 * k + 1], figure.points[3 * k + 2]);
       });
       this.painter.lines(bones, figure.color);
       this.painter.points(figure.points, figure.color, JOINT_PIXELS * (window.devicePixelRatio || 1));

@@ -166,7 +166,7 @@ async function main() {
     const began = performance.now();
     const t = clock.currentTime;
     const shown = figures.map((f) => Math.max(0, Math.min(f.frames - 1, Math.floor(t * f.fps + FRAME_EPSILON))));
-    scene.draw(hidden ? [] : figures.map((f, i) => ({ points: framePoints(f, shown[i], offsets[i]), parents: f.parents, color: f.color })));
+    scene.draw(hidden ? [] : figures.map((f, i) => ({ points: framePoints(f, shown[i], offsets[i]), parents: f.parents, color: f.color, unboned: f.unboned })));
     const pixels = figures.map((f, i) => scene.project([offsets[i][0] + f.positions[shown[i] * f.parents.length * 3], 0, offsets[i][2] + f.positions[shown[i] * f.parents.length * 3 + 2]]));
     const overlaid = $("overlay").checked;
     pixels.forEach((pixel, i) => {
