@@ -11,7 +11,9 @@ this machine's CPU cores). Live: a real `python -m gesture.serve` on the demo st
 fake microphone from a speech-like WAV for `LIVE_S` seconds: each drawn frame's latency from the
 moment its speech sample reached the page to the frame's drawing, p50 / p95, beside the server's
 algorithmic latency at the page's sample rate, which no client can beat.
-Run as `python -m experiments.bench_view`.
+Each beside the empty scene's (`?figures=none`: the floor grid only, the same files loaded) in the
+same run and browser, as the baseline: the page's cost of drawing the figures, apart from the
+machine's load. Run as `python -m experiments.bench_view`.
 """
 
 from __future__ import annotations
@@ -63,36 +65,44 @@ def swinging_takes(folder: Path, seconds: float) -> list[Path]:
     return paths
 
 
+def load_and_draw(browser: Browser, url: str, draw_s: float) -> tuple[float, float, float, float, float]:
+    """`url`'s page load to first frame (s), its `(scene, fetched)` seconds, then frames drawn per
+    second while playing for `draw_s` seconds and the page's own milliseconds per drawn frame."""
+    browser.open(url)
+    browser.wait_for("window.viewer && window.viewer.firstFrameMs !== null", LOAD_TIMEOUT_S)
+    first, scene, fetched = browser.evaluate("[viewer.firstFrameMs, viewer.sceneMs, viewer.fetchedMs]")
+    browser.evaluate("viewer.play()")
+    before, before_ms = browser.evaluate("[viewer.drawn, viewer.drawMs]")
+    time.sleep(draw_s)
+    after, after_ms = browser.evaluate("[viewer.drawn, viewer.drawMs]")
+    drawn = after - before
+    return first / 1000, scene / 1000, fetched / 1000, drawn / draw_s, (after_ms - before_ms) / drawn
+
+
 def viewer_figures(
     paths: list[Path], rounds: int, draw_s: float
-) -> tuple[list[float], list[tuple[float, float]], float, float, str]:
+) -> tuple[list[float], list[tuple[float, float]], float, float, str, tuple[float, float]]:
     """The page's load-to-first-frame seconds per round and, of them, `(scene, fetched)`: the
     seconds until its scripts ran and its canvas (the WebGL context) was made, and until its motion
     and speech were loaded too; frames drawn per second while playing, the page's own milliseconds
-    per drawn frame (its script and WebGL calls, not the rasterising), and the renderer it drew with."""
+    per drawn frame (its script and WebGL calls, not the rasterising), the renderer it drew with,
+    and the baseline of the same run and browser: the empty scene's (`?figures=none`: the floor
+    grid only, the same files loaded) load to first frame and frames drawn per second."""
     server = ViewerServer(load_figures([str(path) for path in paths], FIGURES), "127.0.0.1", 0)
     server.start()
     loads, fetches = [], []
     try:
         with Browser(*SOFTWARE_WEBGL, AUTOPLAY) as browser:
             for _ in range(rounds):
-                browser.open(server.url)
-                browser.wait_for("window.viewer && window.viewer.firstFrameMs !== null", LOAD_TIMEOUT_S)
-                first, scene, fetched = browser.evaluate(
-                    "[viewer.firstFrameMs, viewer.sceneMs, viewer.fetchedMs]"
-                )
-                loads.append(first / 1000)
-                fetches.append((scene / 1000, fetched / 1000))
-            browser.evaluate("viewer.play()")
-            before, before_ms = browser.evaluate("[viewer.drawn, viewer.drawMs]")
-            time.sleep(draw_s)
-            after, after_ms = browser.evaluate("[viewer.drawn, viewer.drawMs]")
-            drawn = after - before
+                first, scene, fetched, fps, draw_ms = load_and_draw(browser, server.url, draw_s)
+                loads.append(first)
+                fetches.append((scene, fetched))
             renderer = browser.evaluate("viewer.state().renderer")
+            empty_load, _, _, empty_fps, _ = load_and_draw(browser, server.url + "?figures=none", draw_s)
     finally:
         server.shutdown()
         server.server_close()
-    return loads, fetches, drawn / draw_s, (after_ms - before_ms) / drawn, renderer
+    return loads, fetches, fps, draw_ms, renderer, (empty_load, empty_fps)
 
 
 def live_latencies(folder: Path, live_s: float) -> tuple[np.ndarray, float, int]:
@@ -123,7 +133,7 @@ def main(
     """Run both measurements; a Markdown table and the three targets."""
     with tempfile.TemporaryDirectory(prefix="bench_view_") as scratch:
         folder = Path(scratch)
-        loads, fetches, fps, draw_ms, renderer = viewer_figures(
+        loads, fetches, fps, draw_ms, renderer, (empty_load, empty_fps) = viewer_figures(
             swinging_takes(folder, seconds), rounds, draw_s
         )
         latencies, algorithmic, rate = live_latencies(folder, live_s)
@@ -140,9 +150,11 @@ def main(
         "",
         "| measure | value | beside |",
         "|---|---|---|",
-        f"| page load to first drawn frame | {load:.3f} s (median of {rounds}) | {parts} |",
+        f"| page load to first drawn frame | {load:.3f} s (median of {rounds}) | {parts}; the empty scene "
+        f"(`?figures=none`, same run) {empty_load:.3f} s, {load / empty_load:.2f} x it |",
         f"| frames drawn per second, {FIGURES} figures ({software or 'GPU, '}requestAnimationFrame) | "
-        f"{fps:.1f} | the motion's {FPS} fps; the page's own work {draw_ms:.1f} ms per frame |",
+        f"{fps:.1f} | the motion's {FPS} fps; the page's own work {draw_ms:.1f} ms per frame; the empty "
+        f"scene (same run) {empty_fps:.1f}, {fps / empty_fps:.2f} x it |",
         f"| live latency, speech to drawn frame, p50 | {p50:.3f} s | algorithmic latency {algorithmic:.3f} s |",
         f"| live latency, speech to drawn frame, p95 | {p95:.3f} s | {p95 - algorithmic:+.3f} s beyond it |",
     ]

@@ -51,6 +51,8 @@ def test_inputs_are_files_folders_and_lists_in_order(takes):
     assert speech_beside(takes / "b.bvh") == takes / "b.wav"
     (takes / "b.wav").unlink()
     assert speech_beside(takes / "b.bvh") is None
+    (takes / "b.WAV").write_bytes(b"RIFF")  # the suffix in upper case, as .BVH is found
+    assert speech_beside(takes / "b.bvh") == takes / "b.WAV"
 
 
 @pytest.mark.parametrize(
@@ -168,6 +170,8 @@ def test_the_streaming_port_serves_the_live_page_to_plain_gets_only():
     script = live_page_response(_Connection(), Request("/static/live.js", Headers()))
     assert script.headers["Content-Type"].startswith("text/javascript") and b"WebSocket" in script.body
     assert live_page_response(_Connection(), Request("/static/none.js", Headers()))[0] == 404
+    for viewer_only in ("/static/viewer.html", "/static/viewer.js"):  # the viewer's, not served here
+        assert live_page_response(_Connection(), Request(viewer_only, Headers()))[0] == 404
     assert live_page_response(_Connection(), Request("/stream", Headers())) is None
     upgrade = Headers([("Upgrade", "websocket"), ("Connection", "Upgrade")])
     assert live_page_response(_Connection(), Request("/", upgrade)) is None

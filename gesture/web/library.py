@@ -14,7 +14,8 @@ from gesture.errors import InputError
 from gesture.motion import joint_positions, read_bvh
 
 AUDIO_SUFFIXES = (".wav",)
-"""The speech files looked for beside a BVH (same stem) or in a sibling `wav/` folder."""
+"""The speech files looked for beside a BVH (same stem, the suffix in any case) or in a sibling
+`wav/` folder."""
 
 
 @dataclass(frozen=True)
@@ -126,12 +127,13 @@ def labels_of(paths: Sequence[Path]) -> list[str]:
 
 
 def speech_beside(bvh: Path) -> Path | None:
-    """The speech of `bvh`: `NAME.wav` beside it, else in a `wav/` folder beside its folder; None
-    when neither exists (the figure plays silent)."""
+    """The speech of `bvh`: `NAME.wav` (any case of the suffix: `.WAV` too) beside it, else in a
+    `wav/` folder beside its folder; None when neither exists (the figure plays silent)."""
     for folder in (bvh.parent, bvh.parent.parent / "wav"):
-        for suffix in AUDIO_SUFFIXES:
-            candidate = folder / (bvh.stem + suffix)
-            if candidate.is_file():
+        if not folder.is_dir():
+            continue
+        for candidate in sorted(folder.iterdir()):
+            if candidate.stem == bvh.stem and candidate.suffix.lower() in AUDIO_SUFFIXES and candidate.is_file():
                 return candidate
     return None
 

@@ -13,6 +13,10 @@ CONTENT_TYPES = {
 """The content type of each kind of page file; a file of another kind is not served."""
 LIVE_PAGE = "live.html"
 VIEWER_PAGE = "viewer.html"
+VIEWER_ONLY = (VIEWER_PAGE, "viewer.js")
+"""The viewer's own files: the streaming server's port does not serve them (404)."""
+MISSING = ""
+"""A page file name that no file has (`page_file` answers None: 404)."""
 
 
 def page_file(name: str) -> tuple[bytes, str] | None:
@@ -29,10 +33,12 @@ def page_file(name: str) -> tuple[bytes, str] | None:
 
 def live_page_path(path: str) -> str | None:
     """The static file a request for `path` on the streaming server's port gets (the live page at
-    "/" and "/live", its scripts at "/static/NAME"); None for any other path."""
+    "/" and "/live", its scripts at "/static/NAME", MISSING, a name no file has, for the viewer's
+    own files, which cannot work there); None for any other path."""
     route = path.split("?", 1)[0]
     if route in ("/", "/live"):
         return LIVE_PAGE
     if route.startswith("/static/"):
-        return route.removeprefix("/static/")
+        name = route.removeprefix("/static/")
+        return MISSING if name in VIEWER_ONLY else name
     return None
