@@ -173,7 +173,9 @@ def test_live_page_streams_the_microphone_and_draws_what_gesture_stream_gives(tm
         latency = browser.evaluate("document.getElementById('latency').textContent")
         saved = parse_bvh(browser.evaluate("fetch(document.getElementById('save').href).then(r => r.text())"))
         wav = base64.b64decode(browser.evaluate(SAVED_WAV_BASE64))
-        assert browser.evaluate("document.getElementById('start').disabled") is False  # a new session may start
+        assert (
+            browser.evaluate("document.getElementById('start').disabled") is False
+        )  # a new session may start
         assert "token" not in browser.evaluate("location.href")  # taken out of the address bar
         browser.evaluate("document.getElementById('replay').click()")
         browser.wait_for("live.shown < 10", LOAD_S)  # the replay starts from the first frame
@@ -210,3 +212,47 @@ def test_live_page_says_when_the_server_stops_and_when_it_is_gone(tmp_path):
         retried = browser.evaluate("document.getElementById('status').textContent")
     assert "closed before the stream's end: 1001" in status and "stopping" in status
     assert "cannot reach the streaming server" in retried
+
+
+def standing_stick(frames: int) -> str:
+    """A BVH of a person-high stick figure standing still, arms down: tall and narrow (a box that
+    a camera fitted to the vertical field of view alone cuts at the head and feet)."""
+    head = "JOINT Head\n{\nOFFSET 0 80 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 5 0\n}\n}"
+    foot = "JOINT Foot\n{\nOFFSET 10 -90 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 0 5\n}\n}"
+    hierarchy = f"HIERARCHY\nROOT Hips\n{{\nOFFSET 0 90 0\nCHANNELS 3 Xposition Yposition Zposition\n{head}\n{foot}\n}}\n"
+    return hierarchy + f"MOTION\nFrames: {frames}\nFrame Time: 0.0333333\n" + "0 90 0 0 0 0 0 0 0\n" * frames
+
+
+def test_a_still_pose_is_framed_whole_and_motion_past_its_speech_plays_on(tmp_path):
+    """A 1-frame standing pose is inside the canvas, every joint (the camera fits the narrower field
+    of view); speech of 1 s beside 3 s of motion: a silent clock carries the frame on to the end."""
+    still, moving = tmp_path / "still" / "pose.bvh", tmp_path / "moving" / "pose.bvh"
+    for path, frames in ((still, 1), (moving, 90)):
+        path.parent.mkdir()
+        path.write_text(standing_stick(frames))
+    soundfile.write(moving.with_suffix(".wav"), speech_like(1.0), RATE, subtype="PCM_16")
+    server = ViewerServer(load_figures([str(still), str(moving)], 4), "127.0.0.1", 0)
+    server.start()
+    try:
+        with Browser(*SOFTWARE_WEBGL, AUTOPLAY) as browser:
+            state = open_viewer(browser, server.url)
+            notes = browser.evaluate("document.getElementById('notes').textContent")
+            labels = browser.evaluate("[...document.querySelectorAll('.label')].map((l) => l.textContent)")
+            joints = joint_positions(read_bvh(still))[0] + state["offsets"][0]
+            pixels = projected(state, joints)
+            canvas = state["canvas"]
+            assert (pixels[:, 0] >= canvas["left"]).all() and (
+                pixels[:, 0] < canvas["left"] + canvas["width"]
+            ).all()
+            assert (pixels[:, 1] >= canvas["top"]).all() and (
+                pixels[:, 1] < canvas["top"] + canvas["height"]
+            ).all()
+            browser.evaluate("viewer.seek(2.5)")
+            browser.wait_for("viewer.frames[1] === 75", LOAD_S)  # past the speech's end, reachable
+            browser.evaluate("viewer.seek(0.5); viewer.play()")
+            browser.wait_for("viewer.time > 1.5 && viewer.playing", LOAD_S)  # played on past the speech
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert "a silent clock carries on" in notes
+    assert labels == ["still/pose.bvh", "moving/pose.bvh"]
