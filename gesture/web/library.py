@@ -133,7 +133,11 @@ def speech_beside(bvh: Path) -> Path | None:
         if not folder.is_dir():
             continue
         for candidate in sorted(folder.iterdir()):
-            if candidate.stem == bvh.stem and candidate.suffix.lower() in AUDIO_SUFFIXES and candidate.is_file():
+            if (
+                candidate.stem == bvh.stem
+                and candidate.suffix.lower() in AUDIO_SUFFIXES
+                and candidate.is_file()
+            ):
                 return candidate
     return None
 
