@@ -132,15 +132,21 @@ def test_command_line_bad_input_is_one_line_and_exit_2(takes, run_main, capsys):
     ]
 
 
+def error_line(run_main, capsys, *arguments: str) -> str:
+    """The one line on stderr of `gesture.view arguments`, which must exit 2."""
+    with pytest.raises(SystemExit) as exited:
+        run_main(main, *arguments)
+    assert exited.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    return line
+
+
 def test_a_port_in_use_is_one_line_and_exit_2(takes, run_main, capsys):
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        with pytest.raises(SystemExit) as exited:
-            run_main(main, f"input={takes / 'b.bvh'}", f"port={port}")
-    assert exited.value.code == 2
-    (line,) = capsys.readouterr().err.strip().splitlines()
+        line = error_line(run_main, capsys, f"input={takes / 'b.bvh'}", f"port={port}")
     assert line.startswith(f"error: 127.0.0.1:{port}: the port is in use")
 
 
@@ -300,10 +306,7 @@ def test_the_viewer_refuses_other_hosts_odd_digits_and_closes_silent_connections
 
 @pytest.mark.parametrize(("port", "named"), [("99999", "99999"), ("abc", "'abc'"), ("-1", "-1")])
 def test_a_bad_port_is_one_line_and_exit_2(takes, run_main, capsys, port, named):
-    with pytest.raises(SystemExit) as exited:
-        run_main(main, f"input={takes / 'b.bvh'}", f"port={port}")
-    assert exited.value.code == 2
-    (line,) = capsys.readouterr().err.strip().splitlines()
+    line = error_line(run_main, capsys, f"input={takes / 'b.bvh'}", f"port={port}")
     assert line.startswith(f"error: port={named}: must be a whole number within 0..65535")
 
 
