@@ -13,6 +13,7 @@ from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 from gesture.errors import InputError
+from gesture.streaming.access import any_address
 from gesture.web.library import Figure
 from gesture.web.pages import VIEWER_PAGE, page_file
 
@@ -27,7 +28,8 @@ class ViewerServer(ThreadingHTTPServer):
     shows), `/positions/K` figure K's
     positions as little-endian float32 `(frames, joints, 3)`, `/audio/K` its speech file.
     A request whose Host header is not this server's (`127.0.0.1:PORT`, `localhost:PORT` or
-    `host:PORT`: a page of another site that rebound its name to this address) gets 421; a
+    `host:PORT`: a page of another site that rebound its name to this address; any Host for a
+    `host` of every address, 0.0.0.0 or ::, which serves anyone who reaches it anyway) gets 421; a
     connection that sends nothing for `timeout_s` is closed. InputError (one line) for a port that
     is not a whole number within 0..65535, or in use, or that cannot be bound."""
 
@@ -54,7 +56,8 @@ class ViewerServer(ThreadingHTTPServer):
             raise InputError(f"{host}:{port}: cannot listen: {error.strerror or error}") from None
         bound = self.server_address[1]
         names = {"127.0.0.1", "localhost", f"[{host}]" if ":" in host else host.lower()}
-        self.hosts = {f"{name}:{bound}" for name in names}
+        # Every address (0.0.0.0): served to whoever reaches it by any name, so no Host to check.
+        self.hosts = None if any_address(host) else {f"{name}:{bound}" for name in names}
 
     @property
     def url(self) -> str:
@@ -78,7 +81,7 @@ class ViewerHandler(BaseHTTPRequestHandler):
         super().setup()
 
     def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
-        if self.headers.get("Host", "").lower() not in self.server.hosts:
+        if self.server.hosts is not None and self.headers.get("Host", "").lower() not in self.server.hosts:
             self.send_error(HTTPStatus.MISDIRECTED_REQUEST, "not this server's Host")
             return
         route = self.path.split("?", 1)[0]
