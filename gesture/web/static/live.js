@@ -6,7 +6,7 @@
 "use strict";
 
 const MESSAGE_S = 0.02; // seconds of audio per message sent
-const PERCENTILE = 0.5; // the latency shown: this quantile of the frames drawn so far
+const PERCENTILE = 0.5; // the latency shown: this quantile of the frames timed so far
 const MARGIN = 0.3; // the camera frames the first pose's box grown by this share of its size
 const MS = 1000;
 const WAV_HEADER_BYTES = 44; // RIFF, fmt and data chunk headers of a plain WAV
@@ -115,6 +115,8 @@ async function start() {
   Object.assign(live, { state: "starting", error: null, sent: [], captured: [], frames: [], arrivals: [], latencies: [],
     hierarchy: null });
   pending = []; pendingLength = 0; sentLength = 0;
+  closeSocket(); // the last session's socket: its late close must not fail this one
+  stopReplay();
   $("start").disabled = true;
   $("replay").disabled = true;
   $("save").hidden = true;
