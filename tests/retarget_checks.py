@@ -13,6 +13,7 @@ from gesture.motion import Motion, joint_positions
 from gesture.motion.retarget import rest_positions
 from gesture.motion.skeleton import Skeleton
 from gesture.synthetic.dataset import write_demo_recording
+from gesture.synthetic.layouts import LAYOUTS
 from gesture.synthetic.skeleton import demo_skeleton
 
 ZEGGS_SAMPLE = Path("zeggs_unifiedgesture") / "067_Speech_2_x_1_0.bvh"
@@ -26,10 +27,17 @@ def demo_motion(folder: Path, seconds: float, seed: int = 0) -> Motion:
     with a smooth random turn of up to EXTRA_TURN_DEG added to every rotation channel."""
     from gesture.motion import read_bvh
 
-    for part in ("wav", "tsv", "bvh"):
-        (folder / part).mkdir(parents=True, exist_ok=True)
-    write_demo_recording(folder, "take", seconds, np.random.default_rng(seed), demo_skeleton())
-    motion = read_bvh(folder / "bvh" / "take.bvh")
+    paths = {
+        "audio": Path("wav/take.wav"),
+        "motion": Path("bvh/take.bvh"),
+        "transcript": Path("tsv/take.tsv"),
+    }
+    for path in paths.values():
+        (folder / path).parent.mkdir(parents=True, exist_ok=True)
+    write_demo_recording(
+        folder, paths, seconds, np.random.default_rng(seed), demo_skeleton(), LAYOUTS["genea2022"]
+    )
+    motion = read_bvh(folder / paths["motion"])
     rng = np.random.default_rng(seed + 1)
     skeleton = motion.skeleton
     for joint in range(1, skeleton.num_joints):
