@@ -9,7 +9,9 @@
 # configs, pid files, spool and logs. The node has this machine's real CPUs and memory (`slurmd -C`).
 # Partitions: `cpu` (the default) and `urgent`, whose jobs preempt those of `cpu` (partition
 # priority): a preempted job gets SIGTERM, GRACE_S seconds later SIGKILL, and is requeued.
-# Daemons run directly (no systemd). A second start finds them running and says so.
+# Daemons run directly (no systemd). A second start finds them running and says so. Each daemon this
+# start started gets $STATE/run/NAME.owner, naming $GESTURE_SLURM_OWNER (default: this checkout);
+# stop_cluster.sh ends only the daemons its owner started.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 GRACE_S=30
@@ -28,7 +30,7 @@ install_missing() {
         command -v "$program" >/dev/null ||
             missing+=("$program")
     done
-    ((${#missing[@]} == 0)) && return
+    if ((${#missing[@]} == 0)); then return; fi
     if [[ $EUID -ne 0 ]] || ! command -v apt-get >/dev/null; then
         echo "error: ${missing[*]} not installed, and installing needs root and apt-get (apt-get install ${PACKAGES[*]})" >&2
         exit 2
@@ -41,7 +43,7 @@ install_missing() {
     fi
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${PACKAGES[@]}" >/dev/null
-    ((made_policy)) && rm -f "$policy"
+    if ((made_policy)); then rm -f "$policy"; fi
 }
 
 # start NAME COMMAND...: run COMMAND (it writes $STATE/run/NAME.pid) unless NAME is running.
@@ -55,11 +57,13 @@ start() {
     STARTED+=("$name")
     "$@"
     wait_until "$name to write its pid file" alive "$name"
+    # The owner file: the stop of this same owner (only) ends it.
+    echo "$OWNER" >"$STATE/run/$name.owner"
     echo "$name started (pid $(cat "$STATE/run/$name.pid"))"
 }
 
 write_munge_key() {
-    [[ -s $STATE/munge/munge.key ]] && return
+    if [[ -s $STATE/munge/munge.key ]]; then return; fi
     mungekey --create --keyfile="$STATE/munge/munge.key" 2>/dev/null ||
         dd if=/dev/urandom of="$STATE/munge/munge.key" bs=1024 count=1 status=none
     chmod 0400 "$STATE/munge/munge.key"
@@ -131,6 +135,9 @@ AccountingStoragePort=$SLURMDBD_PORT
 JobAcctGatherType=jobacct_gather/none
 PreemptType=preempt/partition_prio
 PreemptMode=REQUEUE
+# A job asking for more than a partition or its nodes have (CPUs, nodes, memory) is refused at sbatch,
+# not left pending forever.
+EnforcePartLimits=ALL
 NodeName=$node NodeAddr=127.0.0.1 $cpus State=UNKNOWN
 PartitionName=cpu Nodes=$node Default=YES MaxTime=INFINITE State=UP PriorityTier=1 PreemptMode=REQUEUE GraceTime=$GRACE_S
 PartitionName=urgent Nodes=$node MaxTime=INFINITE State=UP PriorityTier=2 PreemptMode=OFF
