@@ -14,6 +14,13 @@ DAEMONS=(munged mariadbd slurmdbd slurmctld slurmd)
 export SLURM_CONF="$STATE/etc/slurm.conf"
 
 PATH="$PATH:/usr/sbin"
+# Who starts and stops: a stop ends only the daemons the start of the same owner started.
+OWNER="${GESTURE_SLURM_OWNER:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd -P)}"
+
+# owned NAME: whether this owner's start started NAME ($STATE/run/NAME.owner).
+owned() {
+    [[ "$(cat "$STATE/run/$1.owner" 2>/dev/null)" == "$OWNER" ]]
+}
 
 # alive NAME: whether $STATE/run/NAME.pid names a live process running the program NAME (Debian's
 # slurmctld is a link to slurmctld-wlm: links are followed).
