@@ -25,7 +25,7 @@ from gesture.cli import command
 from gesture.config import check_config_moved_keys
 from gesture.data.genea import scan_split
 from gesture.errors import InputError
-from gesture.slurm import handle_sigterm_once, requeued_job_checkpoint
+from gesture.slurm import lightning_plugins, requeued_job_checkpoint
 from gesture.training.figures import FreeRunFigure
 
 log = logging.getLogger(__name__)
@@ -132,14 +132,15 @@ def train(cfg: DictConfig, multirun: bool = False) -> dict[str, float]:
         [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values()], bool(loggers)
     )
     check_accelerator(cfg.trainer.get("accelerator"), cfg.trainer.get("devices"))
-    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    trainer = hydra.utils.instantiate(
+        cfg.trainer, callbacks=callbacks, logger=loggers or False, **lightning_plugins(cfg.trainer)
+    )
     metrics: dict[str, float] = {}
     if cfg.train:
         if ckpt_path is not None:
             warn_on_changed_settings(
                 check_checkpoint_fits(model, ckpt_path, "resume"), model.run_config, ckpt_path
             )
-        handle_sigterm_once()
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
         best = best_score(trainer, cfg.optimized_metric)

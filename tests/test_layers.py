@@ -34,6 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.synthetic.__main__",
         "gesture.hydra_callbacks",
         "gesture.slurm",
+        "gesture.slurm_job",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.

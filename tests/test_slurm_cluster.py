@@ -199,6 +199,23 @@ def test_a_cancelled_two_job_sweep_resumes_each_job_and_reports_its_best_score(
         )
 
 
+def test_a_job_cancelled_during_its_start_up_stays_cancelled(demo_dataset, filled_cache, tmp_path, report):
+    """scancel as soon as the job's train.log exists (Hydra has set the job up; data and model are not
+    built yet): its SIGTERM requeues nothing, the job ends CANCELLED and the sweep names the resume."""
+    sweep_process = start(train_command(tmp_path, demo_dataset, filled_cache, *SWEEP, "trainer.max_epochs=100",
+                                        "+trainer.limit_train_batches=2", "seed=1"))  # fmt: skip
+    wait_for(lambda: bool(list(tmp_path.glob("train/demo/multiruns/*/0/train.log"))), sweep_process)
+    sweep = the_sweep(tmp_path)
+    job_id = job_ids(sweep)["0"]
+    slurm("scancel", job_id)
+    status, _, stderr = finish(sweep_process)
+    report(f"cancelled at start-up: SLURM job {job_id}, went through {' -> '.join(states(job_id))}")
+    last_line = stderr.strip().splitlines()[-1]
+    assert status == 2 and "CANCELLED" in last_line, stderr[-3000:]
+    assert f"ckpt_path=last hydra.sweep.dir={sweep}" in last_line
+    assert [state.split()[0] for state in states(job_id)] == ["CANCELLED"], "scancel requeued the job"
+
+
 def test_a_signalled_and_a_preempted_job_resume_and_end_as_an_uninterrupted_run(
     demo_dataset, filled_cache, tmp_path, report
 ):
@@ -282,6 +299,13 @@ def test_a_partition_the_cluster_lacks_and_a_job_that_fails_at_start_are_one_lin
     report(f"partition=nowhere: {last_line}")
     assert status == 2 and last_line.startswith("error: SLURM refused the sweep's jobs: sbatch: error:")
     assert "partition=nowhere" in last_line and "Invalid partition" in last_line
+
+    cpus = int(slurm("sinfo", "-h", "-o", "%c").split()[0])
+    status, _, stderr = finish(start(train_command(tmp_path, demo_dataset, filled_cache, *one_epoch,
+                                                   f"hydra.launcher.cpus_per_task={cpus * 32}")))  # fmt: skip
+    (last_line,) = stderr.strip().splitlines()
+    report(f"cpus_per_task={cpus * 32}: {last_line}")
+    assert status == 2 and f"cpus_per_task={cpus * 32}" in last_line, "refused (EnforcePartLimits), no hang"
 
     missing = tmp_path / "no_such_dataset"
     status, _, stderr = finish(start(train_command(tmp_path, missing, filled_cache, *one_epoch)))

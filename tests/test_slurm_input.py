@@ -13,14 +13,21 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from gesture.errors import InputError
+from gesture.hydra_extras import plugin_installed
 from gesture.slurm import (
     JOB_ID,
     REQUEUE_COUNT,
+    PendingWatch,
+    check_time_limit,
     failed_job,
     handle_sigterm_once,
+    job_cancelled,
+    lightning_plugins,
     reason,
     refused_submission,
     requeued_job_checkpoint,
+    settings,
 )
 
 
@@ -102,3 +109,67 @@ def test_a_jobs_sigterm_handler_runs_once(monkeypatch):
     finally:
         signal.signal(signal.SIGTERM, previous)
     assert calls == [signal.SIGTERM]
+
+
+def test_a_controller_that_does_not_answer_is_named_unreachable():
+    stderr = (
+        "sbatch: error: Batch job submission failed: Unable to contact slurm controller (connect failure)"
+    )
+    message = refused_submission(stderr, OmegaConf.create({"partition": None}))
+    assert message.startswith("the SLURM controller is unreachable") and "refused" not in message
+
+
+def test_a_time_limit_within_the_signal_delay_is_refused_in_one_line():
+    early = settings().early_signal_s
+    with pytest.raises(InputError) as refused:
+        check_time_limit(OmegaConf.create({"timeout_min": 2, "signal_delay_s": 90}))
+    assert str(refused.value).startswith(
+        f"hydra.launcher.timeout_min (120 s) must exceed signal delay + {early} s"
+    )
+    check_time_limit(OmegaConf.create({"timeout_min": 3, "signal_delay_s": 90}))
+
+
+def fake_program(folder: Path, name: str, script: str) -> None:
+    (folder / name).write_text(f"#!/bin/sh\n{script}\n")
+    (folder / name).chmod(0o755)
+
+
+def test_a_job_pending_for_a_reason_that_never_clears_is_cancelled_and_named(monkeypatch, tmp_path: Path):
+    sweep = tmp_path / "sweep" / ".submitit"
+    fake_program(tmp_path, "squeue", f"echo '41_[0-1]|PartitionConfig|{sweep}/.submission_file_x.sh'\n"
+                                     f"echo '40|Priority|{tmp_path}/other/.submission_file_y.sh'")  # fmt: skip
+    fake_program(tmp_path, "scancel", f'echo "$@" > {tmp_path}/cancelled')
+    monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    watch = PendingWatch(sweep)
+    watch.settings.pending_poll_s = 0.01
+    watch.start()
+    watch.join(timeout=30)
+    assert watch.reason == "PartitionConfig"
+    assert (tmp_path / "cancelled").read_text().split() == ["41"], "only this sweep's jobs"
+
+
+def test_a_missing_scontrol_leaves_the_job_not_cancelled(monkeypatch, tmp_path: Path):
+    monkeypatch.setenv(JOB_ID, "7")
+    monkeypatch.setenv("PATH", str(tmp_path))
+    assert job_cancelled() is False
+
+
+def test_lightnings_own_slurm_requeue_is_off_in_a_slurm_job(monkeypatch):
+    monkeypatch.delenv(JOB_ID, raising=False)
+    assert lightning_plugins(OmegaConf.create({})) == {}
+    monkeypatch.setenv(JOB_ID, "7")
+    (plugin,) = lightning_plugins(OmegaConf.create({}))["plugins"]
+    assert plugin.auto_requeue is False
+
+
+@pytest.mark.skipif(
+    not plugin_installed("hydra_plugins.hydra_submitit_launcher"), reason="pip install -e '.[slurm]'"
+)
+def test_the_launcher_exports_the_requeue_signal_whatever_setup_holds():
+    from hydra_plugins.gesture_slurm import GestureSlurmLauncher
+
+    launcher = GestureSlurmLauncher(setup=["module load python"], submitit_folder="x")
+    assert launcher.submitit.params["setup"] == [
+        "module load python",
+        f"export SUBMITIT_PREEMPT_SIGNAL={settings().preempt_signal}",
+    ]

@@ -20,12 +20,14 @@ tasks_per_node: ${trainer.devices}
 cpus_per_task: 2
 gpus_per_node: null
 # SIGTERM this many seconds before the time limit, as at a preemption (PreemptMode=REQUEUE, within
-# its GraceTime): submitit requeues the job at that signal (SUBMITIT_PREEMPT_SIGNAL; its own default,
-# USR2, no preemption sends, and a job that stops at SIGTERM on its own ends COMPLETED, not requeued).
+# its GraceTime): submitit requeues the job at that signal (SUBMITIT_PREEMPT_SIGNAL, which the
+# launcher exports into every job after the lines of `setup`, conf/common/slurm.yaml; submitit's own
+# default, USR2, no preemption sends, and a job that stops at SIGTERM on its own ends COMPLETED, not
+# requeued). timeout_min must exceed it by more than 60 s (SLURM may signal up to 60 s early).
 signal_delay_s: 90
 additional_parameters:
   signal: TERM@${hydra.launcher.signal_delay_s}
-setup:
-  - export SUBMITIT_PREEMPT_SIGNAL=TERM
+# Shell lines run in each job before it starts (module load ..., conda activate ...).
+setup: []
 # How many time-limit requeues a job gets (preemptions do not count).
 max_num_timeout: 20
