@@ -109,7 +109,7 @@ def launch_reporting_failures(
 
     def launch() -> Sequence[JobReturn]:
         check_time_limit(config.hydra.launcher)
-        watch = PendingWatch(Path(str(config.hydra.sweep.dir)).resolve() / ".submitit")
+        watch = PendingWatch(Path(str(config.hydra.sweep.dir)).expanduser().absolute() / ".submitit")
         watch.start()
         # submitit prints a refusing sbatch's stderr itself: held back, it is shown on success only.
         printed = io.StringIO()
