@@ -314,3 +314,15 @@ def test_a_partition_the_cluster_lacks_and_a_job_that_fails_at_start_are_one_lin
     assert status == 2 and last_line.startswith("error: SLURM job "), stderr[-3000:]
     assert "ended FAILED without a result" in last_line and str(missing) in last_line
     assert "_log.err)" in last_line
+
+
+def test_the_stop_of_another_owner_leaves_the_cluster_running(report):
+    """stop_cluster.sh of an owner that started none of the daemons (a second checkout, CI beside a
+    developer's cluster) ends none of them and cancels no job."""
+    env = {**slurm_environment(), "GESTURE_SLURM_OWNER": "not-the-owner"}
+    done = subprocess.run([str(REPO / "tests" / "slurm" / "stop_cluster.sh")], env=env, capture_output=True,
+                          text=True, timeout=WAIT_S)  # fmt: skip
+    report(f"stop by another owner: {' / '.join(done.stdout.splitlines())}")
+    assert done.returncode == 0, done.stderr
+    assert "stopped" not in done.stdout and "slurmctld left running" in done.stdout
+    assert cluster_answers()
