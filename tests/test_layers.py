@@ -38,6 +38,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "gesture.export",
         "gesture.view",
         "gesture.slurm",
+        "gesture.slurm_job",
     ),
 )
 """From the files to the entry points: a module may import its own layer and earlier ones only.
