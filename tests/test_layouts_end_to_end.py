@@ -16,6 +16,7 @@ import pytest
 import torch
 
 from gesture.config import compose_config
+from gesture.errors import InputError
 from gesture.evaluate import run as evaluate
 from gesture.generate import generate
 from gesture.synthetic.dataset import ensure_demo_dataset
@@ -100,3 +101,16 @@ def test_a_small_dataset_in_each_layout_trains_generates_and_evaluates(layout, t
     conditions = json.loads((report / "metrics.json").read_text())["conditions"]
     assert set(conditions) == {"natural", "bvh"}
     assert math.isfinite(conditions["bvh"]["jerk_mean"]) and conditions["bvh"]["jerk_mean"] > 0
+
+
+@pytest.mark.parametrize("logger", ["csv", "tensorboard"])
+def test_the_default_callbacks_and_a_logger_train_on_the_75_joint_skeleton(logger, tmp_path, one_thread):
+    """The validation figure picks the ZEGGS/BEAT skeleton's wrist (no GENEA joint assumed) and the
+    run saves its checkpoint; a figure joint that is not a pose joint fails before training."""
+    root = ensure_demo_dataset(tmp_path / "beat", layout="beat", **SMALL, **NATIVE["beat"])
+    config = [*train_config("beat", root, tmp_path), f"logger={logger}", "+trainer.limit_train_batches=2"]
+    metrics = train(compose_config("train", config))
+    assert math.isfinite(metrics["train/loss_epoch"])
+    assert sorted((tmp_path / "run").rglob("last.ckpt"))
+    with pytest.raises(InputError, match=r"callbacks\.free_run_figure\.joint=b_r_wrist"):
+        train(compose_config("train", [*config, "callbacks.free_run_figure.joint=b_r_wrist"]))

@@ -42,10 +42,13 @@ curriculum:
   reach_cap_at: null
 
 # A figure of this joint's height in a free-running val sentence, generated and natural, after each
-# validation (loggers that take figures: TensorBoard).
+# validation (loggers that take figures: TensorBoard). joint: null picks the first of
+# joint_candidates that is a pose joint (GENEA: b_r_wrist; ZEGGS/BEAT: RightHand); a joint that is
+# not a pose joint is an error before training starts.
 free_run_figure:
   _target_: gesture.training.figures.FreeRunFigure
-  joint: b_r_wrist
+  joint: null
+  joint_candidates: [b_r_wrist, RightHand, RightWrist, right_wrist, rWrist]
 
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor

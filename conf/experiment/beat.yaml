@@ -20,3 +20,8 @@ data:
   # as GENEA_56 is the GENEA skeleton's; evaluate with `python -m gesture.evaluate
   # evaluation=zeggs_upper_body` (or zeggs_full_body).
   pose_joints: zeggs_full_body
+
+callbacks:
+  # The validation figure's joint on the ZEGGS/BEAT skeleton (GENEA's is b_r_wrist).
+  free_run_figure:
+    joint: RightHand

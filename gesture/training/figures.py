@@ -6,6 +6,7 @@ import numpy as np
 import torch
 from lightning.pytorch import Callback, LightningModule, Trainer
 
+from gesture.errors import InputError
 from gesture.motion import from_pose_features, joint_positions, parse_bvh
 
 FIGURE_TAG = "val/free_run_joint_height"
@@ -15,11 +16,43 @@ class FreeRunFigure(Callback):
     """After each validation (not the sanity check), in the first process, the height of `joint`
     over time (seconds) in the DataModule's first free-running val sentence, generated alone from
     the mean pose and natural, as the figure `FIGURE_TAG` of a logger that takes figures
-    (`add_figure`: TensorBoard); nothing otherwise."""
+    (`add_figure`: TensorBoard); nothing otherwise.
 
-    def __init__(self, joint: str = "b_r_wrist") -> None:
+    `joint` null picks the first of `joint_candidates` that is a pose joint (GENEA's `b_r_wrist`,
+    then the ZEGGS/BEAT `RightHand`, ...). At setup, before any training step, a configured `joint`
+    that is not a pose joint, or no candidate among the pose joints, raises an `InputError` naming
+    `callbacks.free_run_figure.joint`."""
+
+    def __init__(self, joint: str | None = None, joint_candidates: list[str] | tuple[str, ...] = ()) -> None:
         super().__init__()
+        self.configured = joint
+        self.joint_candidates = tuple(joint_candidates)
         self.joint = joint
+
+    def setup(self, trainer: Trainer, pl_module: LightningModule, stage: str) -> None:
+        datamodule = getattr(trainer, "datamodule", None)
+        if datamodule is None or not hasattr(datamodule, "pose_joints"):
+            return
+        self.joint = self.resolve(tuple(datamodule.pose_joints))
+
+    def resolve(self, pose_joints: tuple[str, ...]) -> str:
+        """The joint to plot among `pose_joints`: the configured one, else the first candidate."""
+        if self.configured is not None:
+            if self.configured not in pose_joints:
+                raise InputError(
+                    f"callbacks.free_run_figure.joint={self.configured} is not a pose joint of this data "
+                    f"({len(pose_joints)} joints: {', '.join(pose_joints[:5])}, ...): pass one of them, "
+                    "or callbacks.free_run_figure.joint=null to pick it from joint_candidates"
+                )
+            return self.configured
+        for name in self.joint_candidates:
+            if name in pose_joints:
+                return name
+        raise InputError(
+            f"callbacks.free_run_figure.joint=null: none of joint_candidates ({', '.join(self.joint_candidates)}) "
+            f"is a pose joint of this data ({', '.join(pose_joints[:5])}, ...): pass "
+            "callbacks.free_run_figure.joint=NAME"
+        )
 
     def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
         datamodule = trainer.datamodule
