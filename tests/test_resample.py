@@ -7,7 +7,9 @@ import logging
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
+from gesture.config import CONF_DIR
 from gesture.data.motion_timing import motion_at_fps
 from gesture.errors import InputError
 from gesture.motion import Motion, Skeleton, joint_positions, read_bvh, write_bvh
@@ -15,6 +17,7 @@ from gesture.motion.resample import file_fps, resample_motion
 
 WALK = "pymo_demo/AV_8Walk_Meredith_HVHA_Rep1.bvh"
 BONE_CM = 30.0
+MOTION_RATES = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "data" / "genea22.yaml").motion_rates)
 """Each bone of the test arm, cm."""
 
 
@@ -143,8 +146,10 @@ def test_a_frame_time_that_does_not_fit_the_audio_is_an_error_or_the_override(tm
     pattern = (
         rf"{wav}: audio is 16\.\d+ s shorter than the motion in {bvh}.*says 24\.00 fps.*implies 120\.\d+ fps"
     )
-    with pytest.raises(InputError, match=pattern):
-        motion_at_fps(read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0)
+    with pytest.raises(InputError, match=pattern + r".*set data\.motion_fps_override=120$"):
+        motion_at_fps(
+            read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0, motion_rates=MOTION_RATES
+        )
     read = motion_at_fps(
         read_bvh(bvh), bvh, wav, 30, audio_s=4.0, max_audio_shortfall_s=1.0, motion_fps_override=120
     )
@@ -153,3 +158,18 @@ def test_a_frame_time_that_does_not_fit_the_audio_is_an_error_or_the_override(tm
         motion_at_fps(
             read_bvh(bvh), bvh, wav, 30, audio_s=30.0, max_audio_shortfall_s=1.0, motion_fps_override=120
         )
+
+
+@pytest.mark.parametrize("audio_s", [27.0, 33.0])
+def test_a_wav_cut_or_padded_by_seconds_asks_for_the_right_file_not_an_override(tmp_path, audio_s):
+    """30 s of 30 fps motion beside a WAV cut or padded by 3 s: the implied 33 or 27 fps is no
+    common mocap rate near a wrong Frame Time, so the error suggests no motion_fps_override."""
+    bvh, wav = tmp_path / "a.bvh", tmp_path / "a.wav"
+    write_bvh(gesturing(30, 30.0), bvh)
+    with pytest.raises(
+        InputError, match=r"is it the right file\? Audio and motion lengths differ by [23]\.\d+ s"
+    ) as error:
+        motion_at_fps(
+            read_bvh(bvh), bvh, wav, 30, audio_s=audio_s, max_audio_shortfall_s=1.0, motion_rates=MOTION_RATES
+        )
+    assert "motion_fps_override" not in str(error.value)

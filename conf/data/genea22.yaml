@@ -59,6 +59,14 @@ max_audio_shortfall_s: 1.0
 # Frame Time does not fit its audio's length (BEAT has files that claim 24 fps for 120 fps data) is
 # an error naming the rate the audio implies; set this to that rate to read such files at it instead.
 motion_fps_override: null
+# When motion and audio lengths differ by more than max_audio_shortfall_s, the error suggests
+# motion_fps_override only if the rate the audio implies is within `tolerance` (relative) of one of
+# these common mocap rates and differs from the Frame Time's by at least a factor `min_ratio`;
+# otherwise it asks whether the file is the right one (a WAV cut or padded by a few seconds).
+motion_rates:
+  common: [24, 25, 30, 50, 60, 100, 120]
+  tolerance: 0.02
+  min_ratio: 1.25
 min_sentence_frames: 10
 # What one training sample is: `crops` (crop_frames-frame crops of whole recordings, pauses
 # included, cut anew every epoch: gesture/data/crops.py), so that training sees every position of

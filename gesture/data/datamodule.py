@@ -95,6 +95,7 @@ class GestureDataModule(L.LightningDataModule):
         word_tier: the word tier of TextGrid transcripts (None: `words`, else the first interval tier).
         motion_fps_override: the true frame rate of BVH files whose Frame Time does not fit their
             audio's length (`gesture.data.motion_timing`); None: such a file is an error.
+        motion_rates: when the length error suggests `motion_fps_override` (`length_mismatch`).
         pauses: what cuts the sentences of recordings without a transcript (`gesture.audio.pauses`).
     """
 
@@ -127,6 +128,7 @@ class GestureDataModule(L.LightningDataModule):
         word_tier: str | None = None,
         motion_fps_override: float | None = None,
         pauses: dict | None = None,
+        motion_rates: dict | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
@@ -195,6 +197,7 @@ class GestureDataModule(L.LightningDataModule):
         """What computes one recording's cache entry (picklable, for the caching workers)."""
         h = self.hparams
         checks = {"word_tier": h.word_tier, "motion_fps_override": h.motion_fps_override, "pauses": h.pauses}
+        checks["motion_rates"] = h.motion_rates
         return RecordingFeatures(h.fps, h.audio, self.pose_joints, h.max_audio_shortfall_s, **checks)
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:

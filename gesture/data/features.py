@@ -32,7 +32,8 @@ class RecordingFeatures:
     motion_fps_override: the rate of a BVH whose Frame Time does not fit its audio
     (`gesture.data.motion_timing`); pauses: the pause detector's settings, whose speech spans stand
     in for the words of a recording without a transcript (`gesture.data.audio_sentences`; None: it
-    has no words).
+    has no words); motion_rates: when a length error suggests `motion_fps_override`
+    (`gesture.data.motion_timing.length_mismatch`).
     """
 
     fps: int
@@ -42,6 +43,7 @@ class RecordingFeatures:
     word_tier: str | None = None
     motion_fps_override: float | None = None
     pauses: dict | None = None
+    motion_rates: dict | None = None
 
     def __call__(self, recording: Recording, key: str) -> CachedRecording:
         audio = extract_audio_features(recording.audio, fps=self.fps, **self.audio)
@@ -77,8 +79,9 @@ class RecordingFeatures:
         except InputError as error:
             raise _skeleton_mismatch(bvh, error) from None
         motion = motion_at_fps(
-            motion, bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override
-        )
+            motion, bvh, wav, self.fps, audio_s, self.max_audio_shortfall_s, self.motion_fps_override,
+            self.motion_rates,
+        )  # fmt: skip
         try:
             poses = to_pose_features(motion, joints=self.pose_joints)
         except (KeyError, InputError) as error:

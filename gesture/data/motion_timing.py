@@ -30,18 +30,22 @@ def motion_at_fps(
     audio_s: float,
     max_audio_shortfall_s: float,
     motion_fps_override: float | None = None,
+    motion_rates: dict | None = None,
 ) -> Motion:
     """`motion`, read from `bvh`, at `fps` frames per second (itself, untouched, when it is already
     at that rate). `audio_s`: the length of its audio `wav`, seconds. InputError naming both files
     when the motion's length differs from the audio's by more than `max_audio_shortfall_s` (at the
-    Frame Time's rate, and at `motion_fps_override` when that is set)."""
+    Frame Time's rate, and at `motion_fps_override` when that is set); `motion_rates`: when that
+    error suggests an override (`length_mismatch`)."""
     claimed = file_fps(motion.frame_time)
     source = claimed
     if not _fits(motion.num_frames / claimed, audio_s, max_audio_shortfall_s):
         if motion_fps_override is None or not _fits(
             motion.num_frames / motion_fps_override, audio_s, max_audio_shortfall_s
         ):
-            raise length_mismatch(bvh, wav, motion.num_frames, claimed, audio_s, max_audio_shortfall_s)
+            raise length_mismatch(
+                bvh, wav, motion.num_frames, claimed, audio_s, max_audio_shortfall_s, motion_rates
+            )
         source = float(motion_fps_override)
         log.info(
             "%s: Frame Time says %.2f fps, which does not fit its audio; read at data.motion_fps_override=%g",
@@ -61,15 +65,46 @@ def _fits(motion_s: float, audio_s: float, max_audio_shortfall_s: float) -> bool
 
 
 def length_mismatch(
-    bvh: Path, wav: Path, frames: int, claimed_fps: float, audio_s: float, max_audio_shortfall_s: float
+    bvh: Path,
+    wav: Path,
+    frames: int,
+    claimed_fps: float,
+    audio_s: float,
+    max_audio_shortfall_s: float,
+    motion_rates: dict | None = None,
 ) -> InputError:
-    """The one-line refusal of a motion whose length does not fit its audio's."""
+    """The one-line refusal of a motion whose length does not fit its audio's. It suggests
+    `data.motion_fps_override` only when the rate the audio implies is near one of
+    `motion_rates["common"]` (within the relative `tolerance`) and differs from the Frame Time's by
+    at least `min_ratio`, a wrong Frame Time; otherwise (a WAV cut or padded, or no `motion_rates`)
+    it asks whether the file is the right one."""
     motion_s = frames / claimed_fps
     relation = "shorter" if audio_s < motion_s else "longer"
     implied = frames / audio_s if audio_s > 0 else float("inf")
-    return InputError(
+    head = (
         f"{wav}: audio is {abs(motion_s - audio_s):.2f} s {relation} than the motion in {bvh} (more than "
-        f"data.max_audio_shortfall_s={max_audio_shortfall_s}); is it the right file? The BVH's Frame Time "
-        f"says {claimed_fps:.2f} fps ({frames} frames, {motion_s:.2f} s), its audio's length implies "
-        f"{implied:.2f} fps: if the Frame Time is wrong, set data.motion_fps_override={round(implied)}"
+        f"data.max_audio_shortfall_s={max_audio_shortfall_s}); is it the right file?"
     )
+    rate = _common_rate(implied, claimed_fps, motion_rates)
+    if rate is None:
+        return InputError(
+            f"{head} Audio and motion lengths differ by {abs(motion_s - audio_s):.2f} s "
+            f"(audio {audio_s:.2f} s, motion {motion_s:.2f} s at the Frame Time's {claimed_fps:.2f} fps)"
+        )
+    return InputError(
+        f"{head} The BVH's Frame Time "
+        f"says {claimed_fps:.2f} fps ({frames} frames, {motion_s:.2f} s), its audio's length implies "
+        f"{implied:.2f} fps: if the Frame Time is wrong, set data.motion_fps_override={rate:g}"
+    )
+
+
+def _common_rate(implied: float, claimed: float, motion_rates: dict | None) -> float | None:
+    """The common mocap rate that `implied` is near, when it is far from `claimed`; else None."""
+    if not motion_rates or not 0 < implied < float("inf"):
+        return None
+    if max(implied, claimed) / min(implied, claimed) < motion_rates["min_ratio"]:
+        return None
+    for rate in motion_rates["common"]:
+        if abs(implied - rate) <= motion_rates["tolerance"] * rate:
+            return rate
+    return None

@@ -18,4 +18,6 @@ OLD_DATA_SETTINGS = {
     "word_tier": None,
     "motion_fps_override": None,
     "pauses": OmegaConf.to_container(OmegaConf.load(CONF_DIR / "data" / "genea22.yaml").pauses),
+    # Only the wording of an error: conf's.
+    "motion_rates": OmegaConf.to_container(OmegaConf.load(CONF_DIR / "data" / "genea22.yaml").motion_rates),
 }
