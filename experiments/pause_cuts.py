@@ -30,6 +30,7 @@ import numpy as np
 from gesture.audio.loading import load_audio
 from gesture.audio.pauses import speech_spans
 from gesture.config import compose_config
+from gesture.data.audio_sentences import detector_settings, pause_segmentation
 from gesture.data.segmentation import segment_sentences
 from gesture.data.transcripts import Word, read_transcript
 from gesture.synthetic.speech import plan_on_words, synthesize_speech
@@ -39,6 +40,8 @@ TOLERANCE_S = 0.2
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GENEA_2023 = "genea2023_bvhview"
 TTS = ("diffusestylegesture_tts/tts.wav", "diffusestylegesture_tts/tts_align_process.tsv")
+REAL_SPEECH = ("beat_pantomatrix/2_scott_0_103_103_28s.wav", "trinity_demo_audio/audio3_20sec.wav")
+"""Real speech recordings without a usable transcript: their pauses as the detector finds them."""
 TAIL_S = 1.0
 """Silence after the last word of speech synthesised on a transcript's timings, seconds."""
 NOISY_SNR_DB = (20.0, 10.0)
@@ -70,11 +73,18 @@ def audio_words(samples: np.ndarray, sample_rate: int, pauses: dict) -> list[Wor
     return [Word(start, end, "") for start, end in speech_spans(samples, sample_rate, **pauses)]
 
 
-def agreement(source: str, pairs: list[tuple[list[Word], list[Word]]], segmentation: dict) -> Agreement:
-    """The agreement over `(transcript words, audio words)` pairs, one per recording."""
+def agreement(
+    source: str,
+    pairs: list[tuple[list[Word], list[Word]]],
+    segmentation: dict,
+    audio_rules: dict | None = None,
+) -> Agreement:
+    """The agreement over `(transcript words, audio words)` pairs, one per recording; the audio's
+    spans are cut with `audio_rules` (the pause-cut rules; None: `segmentation`)."""
     hits, offsets, found, matched, counts = [], [], 0, 0, [0, 0]
     for words, spans in pairs:
-        reference, candidate = sentence_cuts(words, segmentation), sentence_cuts(spans, segmentation)
+        reference = sentence_cuts(words, segmentation)
+        candidate = sentence_cuts(spans, audio_rules or segmentation)
         counts[0] += len(reference) // 2
         counts[1] += len(candidate) // 2
         if not len(candidate):
@@ -131,23 +141,51 @@ def measure(demo: Path | None, shared: Path = SHARED_DATA) -> list[Agreement]:
     """The agreement on each source that is present (module docstring)."""
     data = compose_config("train", ["paths.output_dir=unused"]).data
     segmentation = dict(data.segmentation)
-    pauses = dict(data.pauses)
+    rules = pause_segmentation(segmentation, dict(data.pauses))
+    pauses = detector_settings(dict(data.pauses))
     rate = pauses.pop("sample_rate")
     results = []
     if demo is not None:
-        results.append(agreement("demo dataset", demo_pairs(demo, rate, pauses), segmentation))
+        results.append(agreement("demo dataset", demo_pairs(demo, rate, pauses), segmentation, rules))
     if (shared / GENEA_2023).is_dir():
         transcripts = sorted((shared / GENEA_2023).glob("*.tsv"))
         for snr_db in (None, *NOISY_SNR_DB):
             pairs = timed_pairs(transcripts, rate, pauses, snr_db)
             noise = "" if snr_db is None else f", noise at {snr_db:.0f} dB SNR"
             source = f"GENEA 2023 transcripts (speech on their timings{noise})"
-            results.append(agreement(source, pairs, segmentation))
+            results.append(agreement(source, pairs, segmentation, rules))
     wav, tsv = (shared / part for part in TTS)
     if wav.is_file():
         pair = (read_transcript(tsv), audio_words(load_audio(wav, rate), rate, pauses))
-        results.append(agreement("TTS recording with its alignment (real audio)", [pair], segmentation))
+        results.append(
+            agreement("TTS recording with its alignment (real audio)", [pair], segmentation, rules)
+        )
     return results
+
+
+def real_speech(shared: Path = SHARED_DATA) -> list[str]:
+    """Per real speech recording without a transcript (`REAL_SPEECH`): its largest pauses and its
+    sentence count under the word-gap rules and under the pause-cut rules (markdown rows)."""
+    data = compose_config("train", ["paths.output_dir=unused"]).data
+    segmentation = dict(data.segmentation)
+    rules = pause_segmentation(segmentation, dict(data.pauses))
+    pauses = detector_settings(dict(data.pauses))
+    rate = pauses.pop("sample_rate")
+    rows = [
+        "| real speech | length | largest pauses | sentences at max_gap_s "
+        f"{segmentation['max_gap_s']} / pause-cut rules (max_gap_s {rules['max_gap_s']}) |",
+        "|---|---|---|---|",
+    ]
+    for name in REAL_SPEECH:
+        if not (shared / name).is_file():
+            continue
+        audio = load_audio(shared / name, rate)
+        spans = audio_words(audio, rate, pauses)
+        gaps = sorted((b.start - a.end for a, b in zip(spans, spans[1:], strict=False)), reverse=True)
+        counts = [len(segment_sentences(spans, **r)) for r in (segmentation, rules)]
+        shown = ", ".join(f"{g:.2f}" for g in gaps[:4])
+        rows.append(f"| {name} | {len(audio) / rate:.0f} s | {shown} s | {counts[0]} / {counts[1]} |")
+    return rows
 
 
 def table(results: list[Agreement]) -> str:
@@ -169,6 +207,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--demo", type=Path, help="a demo dataset folder (python -m gesture.synthetic)")
     print(table(measure(parser.parse_args().demo)))
+    print()
+    print("\n".join(real_speech()))
 
 
 if __name__ == "__main__":

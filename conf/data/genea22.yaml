@@ -39,6 +39,13 @@ word_tier: null
 # of the way from the noise floor (floor_percentile of the levels) to loud speech (speech_percentile)
 # are speech; speech closer than bridge_s joins, shorter than min_speech_s is dropped.
 pauses:
+  # The sentence rules for those speech spans, over segmentation's: real speech pauses far shorter
+  # than a transcript's word gaps suggest (largest gaps measured: 0.26 s in the 28 s BEAT MP3, 0.48 s
+  # in the 20 s Trinity clip; docs/data.md), so at segmentation.max_gap_s=0.5 a whole take would be
+  # one sentence, dropped past max_duration_s; over-long ones are split at their longest pause.
+  sentences:
+    max_gap_s: 0.2
+    long_sentences: split
   sample_rate: 16000
   window_s: 0.03
   hop_s: 0.01

@@ -22,6 +22,7 @@ from torch.utils.data import DataLoader
 
 from gesture.audio.features import audio_width
 from gesture.config import plain
+from gesture.data.audio_sentences import detector_settings, from_pauses
 from gesture.data.batching import (
     Normalisation,
     SentenceDataset,
@@ -227,7 +228,7 @@ class GestureDataModule(L.LightningDataModule):
         listed = [r for split in recordings for r in recordings[split]]
         settings = self.cache_settings()
         if any(r.transcript is None for r in listed):  # only the words of those depend on the pause detector
-            settings["pauses"] = self.hparams.pauses
+            settings["pauses"] = detector_settings(self.hparams.pauses)
         entries = cached_recordings(
             listed,
             Path(self.hparams.cache_dir),
@@ -292,8 +293,8 @@ class GestureDataModule(L.LightningDataModule):
 
     def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
         """Sentence samples of the given recordings (`gesture.data.samples.sentence_samples`)."""
-        hparams = self.hparams
-        return sentence_samples(entries, hparams.segmentation, hparams.fps, hparams.min_sentence_frames)
+        h = self.hparams
+        return sentence_samples(entries, h.segmentation, h.fps, h.min_sentence_frames, h.pauses)
 
     def train_samples(self, train: list[CachedRecording]) -> list[SentenceSample]:
         """The training split's samples: its sentences, or with crops its whole recordings with
@@ -319,6 +320,11 @@ class GestureDataModule(L.LightningDataModule):
             "shuffled_audio_seed": hparams.seed if hparams.shuffle_train_audio else None,
             # Sentences add no `samples` entry, so their statistics files keep their existing keys.
             **({"samples": "crops"} if hparams.training_samples == "crops" else {}),
+            **(
+                {"pause_seg": hparams.pauses.get("sentences")}
+                if any(from_pauses(e.words) for e in train)
+                else {}
+            ),
         }
         return statistics_file(Path(hparams.cache_dir), key)
 

@@ -7,6 +7,7 @@ import logging
 
 import numpy as np
 
+from gesture.data.audio_sentences import from_pauses, pause_segmentation
 from gesture.data.batching import SentenceSample
 from gesture.data.cache import CachedRecording
 from gesture.data.segmentation import segment_sentences, sentence_frame_spans
@@ -37,19 +38,26 @@ def check_val_recordings(count: int | None) -> None:
 
 
 def sentence_samples(
-    entries: list[CachedRecording], segmentation: dict, fps: int, min_sentence_frames: int
+    entries: list[CachedRecording],
+    segmentation: dict,
+    fps: int,
+    min_sentence_frames: int,
+    pauses: dict | None = None,
 ) -> list[SentenceSample]:
     """Sentence samples (views into the cache) of the given recordings, in recording order:
-    `segment_sentences(words, **segmentation)`, shorter than `min_sentence_frames` left out. A
-    recording whose transcript holds no words (silence only) gives none, with a warning naming it."""
+    `segment_sentences(words, **segmentation)` (for words cut from the audio's pauses, with
+    `pauses["sentences"]` over `segmentation`: `pause_segmentation`), shorter than
+    `min_sentence_frames` left out. A recording whose transcript holds no words (silence only)
+    gives none, with a warning naming it."""
     samples = []
     for entry in entries:
         frames = len(entry.audio)
         if not entry.words:
             log.warning("%s: its transcript holds no words (silence only): no sentences from it", entry.name)
             continue
-        sentences = segment_sentences(list(entry.words), **segmentation)
-        for start, end in sentence_frame_spans(sentences, fps, segmentation["max_duration_s"]):
+        rules = pause_segmentation(segmentation, pauses) if from_pauses(entry.words) else segmentation
+        sentences = segment_sentences(list(entry.words), **rules)
+        for start, end in sentence_frame_spans(sentences, fps, rules["max_duration_s"]):
             end = min(end, frames)
             if end - start < max(min_sentence_frames, 1):
                 continue
