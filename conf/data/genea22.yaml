@@ -60,7 +60,10 @@ std_floor: 0.01
 # Processes that compute missing feature-cache entries at once (a cold start); null: one per core.
 cache_workers: null
 # Audio may end a little before (or after) the motion: both are cropped to the frames they share,
-# logged; more than this is an error naming both files.
+# logged; more than this is an error naming both files. Despite its name it covers both directions:
+# audio longer than the motion by more than this is an error too (it was cropped silently before
+# issue 29; caches of such data made before still load, rebuilding them fails). The name stays, as
+# old configs and checkpoints use it.
 max_audio_shortfall_s: 1.0
 # Motion at another rate than fps is resampled when cached (gesture/motion/resample.py). A BVH whose
 # Frame Time does not fit its audio's length (BEAT has files that claim 24 fps for 120 fps data) is
