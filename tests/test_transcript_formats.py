@@ -210,3 +210,11 @@ def test_malformed_speech_json_is_one_error_naming_the_file(document, problem, t
     with pytest.raises(ValueError, match=problem) as caught:
         read_transcript(path)
     assert str(path) in str(caught.value) and "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("silence", ["sil", "sp", "<eps>", "spn", "SIL", " "])
+def test_textgrid_silence_labels_are_not_words(silence, tmp_path):
+    """The Montreal Forced Aligner and Kaldi label pauses `sil`, `sp`, `spn` or `<eps>` (conf
+    common/transcripts.yaml): such intervals are left out like empty ones."""
+    path = write(tmp_path / "take.TextGrid", LONG.replace('text = "morning"', f'text = "{silence}"'))
+    assert read_transcript(path) == [Word(0.0, 1.5, "good")]
