@@ -218,3 +218,41 @@ def test_textgrid_silence_labels_are_not_words(silence, tmp_path):
     common/transcripts.yaml): such intervals are left out like empty ones."""
     path = write(tmp_path / "take.TextGrid", LONG.replace('text = "morning"', f'text = "{silence}"'))
     assert read_transcript(path) == [Word(0.0, 1.5, "good")]
+
+
+GOOGLE_REST = {
+    "results": [
+        {
+            "alternatives": [
+                {
+                    "transcript": "deep learning",
+                    "words": [
+                        {"startTime": "0.400s", "endTime": "0.800s", "word": "deep"},
+                        {
+                            "startTime": {"seconds": "1", "nanos": 100000000},
+                            "endTime": {"seconds": 2},
+                            "word": "learning",
+                        },
+                    ],
+                }
+            ]
+        }
+    ]
+}
+"""The REST API's / gcloud's shape (camelCase keys), with a protobuf Duration time
+(https://cloud.google.com/speech-to-text/docs/reference/rest/v1/speech/recognize#wordinfo)."""
+
+
+def test_google_json_with_camelcase_keys_and_protobuf_durations_is_read(tmp_path):
+    path = write(tmp_path / "take.json", json.dumps(GOOGLE_REST))
+    assert read_transcript(path) == [Word(0.4, 0.8, "deep"), Word(1.1, 2.0, "learning")]
+
+
+def test_a_gentle_json_with_no_aligned_word_gets_a_gentle_hint(tmp_path):
+    words = [{"word": "hi", "case": "not-found-in-audio"}, {"word": "there", "case": "not-found-in-audio"}]
+    path = write(tmp_path / "take.json", json.dumps({"transcript": "hi there", "words": words}))
+    with pytest.raises(
+        ValueError, match=r"take\.json: transcript holds no words \(Gentle: no word aligned"
+    ) as caught:
+        read_transcript(path)
+    assert "start<TAB>end" not in str(caught.value)

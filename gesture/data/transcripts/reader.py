@@ -11,6 +11,12 @@ from gesture.data.transcripts.words import Word
 from gesture.errors import InputError
 
 TEXTGRID_SUFFIX = ".textgrid"
+EMPTY_HINTS = {
+    "textgrid": "its word tier has no labelled interval other than silence",
+    "json": "Gentle: no word aligned (all not-found-in-audio?); Google: no words in its results",
+    "delimited": "expected rows of 'start<TAB>end<TAB>word'",
+}
+"""What an empty transcript of each format lacks (the hint of its error)."""
 
 
 def read_transcript(path: Path | str, allow_empty: bool = False, word_tier: str | None = None) -> list[Word]:
@@ -25,18 +31,18 @@ def read_transcript(path: Path | str, allow_empty: bool = False, word_tier: str 
     """
     path = Path(path)
     if path.suffix.lower() == TEXTGRID_SUFFIX:
-        words = parse_textgrid(path, word_tier)
+        words, kind = parse_textgrid(path, word_tier), "textgrid"
     else:
         try:
             text = path.read_text(encoding="utf-8-sig")
         except (OSError, UnicodeDecodeError) as error:
             raise InputError(f"{path}: cannot read transcript ({error})") from error
         if text.lstrip().startswith(TEXTGRID_HEADER):
-            words = parse_textgrid(path, word_tier)
+            words, kind = parse_textgrid(path, word_tier), "textgrid"
         elif text.lstrip().startswith(("[", "{")):
-            words = parse_speech_json(text, path)
+            words, kind = parse_speech_json(text, path), "json"
         else:
-            words = parse_delimited(text, path)
+            words, kind = parse_delimited(text, path), "delimited"
     if not words and not allow_empty:
-        raise InputError(f"{path}: transcript holds no words (expected rows of 'start<TAB>end<TAB>word')")
+        raise InputError(f"{path}: transcript holds no words ({EMPTY_HINTS[kind]})")
     return sorted(words, key=lambda word: word.start)

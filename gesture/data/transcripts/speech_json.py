@@ -5,7 +5,10 @@
   align (``case`` other than ``success``, e.g. ``not-found-in-audio``) has no times and is left out.
 - Google: ``[{"alternatives": [{"words": [{"start_time": "0.400s", "end_time": "0.800s", "word":
   "deep"}, ...]}]}, ...]`` or the same list under ``"results"``; the first alternative of each
-  result is used.
+  result is used. The REST API's and gcloud's camelCase keys (``startTime``, ``endTime``) are read
+  too, and a time may be a protobuf Duration (``{"seconds": "1", "nanos": 500000000}``, either part
+  left out when 0). A word without a start time starts at 0 s (protobuf JSON leaves out zero
+  values); its end time is required.
 """
 
 from __future__ import annotations
@@ -18,6 +21,9 @@ from typing import Any
 from gesture.data.transcripts.words import Word, parse_seconds, split_cell
 from gesture.errors import InputError
 
+GOOGLE_TIME_KEYS = {"start": ("start_time", "startTime"), "end": ("end_time", "endTime")}
+"""The keys of a Google word's start and end time: snake_case (the Python client), camelCase (REST)."""
+NANOS_PER_SECOND = 1_000_000_000
 GENTLE_ALIGNED = "success"
 """Gentle's ``case`` of a word it aligned (the others carry no times)."""
 
@@ -70,11 +76,25 @@ def _google_words(entries: Iterable[Any], where: str) -> list[Word]:
     words: list[Word] = []
     for word_index, entry in enumerate(entries):
         entry_where = f"{where}, word {word_index}"
-        if not isinstance(entry, dict) or not {"start_time", "end_time", "word"} <= entry.keys():
+        end_key = next((k for k in GOOGLE_TIME_KEYS["end"] if isinstance(entry, dict) and k in entry), None)
+        if not isinstance(entry, dict) or end_key is None or "word" not in entry:
             raise InputError(
-                f"{entry_where}: expected keys 'start_time', 'end_time', 'word', found {entry!r}"
+                f"{entry_where}: expected keys 'start_time', 'end_time', 'word' (or 'startTime', 'endTime'), "
+                f"found {entry!r}"
             )
-        start = parse_seconds(str(entry["start_time"]).removesuffix("s"), entry_where)
-        end = parse_seconds(str(entry["end_time"]).removesuffix("s"), entry_where)
+        start_key = next((k for k in GOOGLE_TIME_KEYS["start"] if k in entry), None)
+        start = 0.0 if start_key is None else _google_seconds(entry[start_key], entry_where)
+        end = _google_seconds(entry[end_key], entry_where)
         words.extend(split_cell(start, end, str(entry["word"]), entry_where))
     return words
+
+
+def _google_seconds(value: Any, where: str) -> float:
+    """Seconds from a Google time: ``"0.400s"``, a number, or a protobuf Duration dict."""
+    if isinstance(value, dict):
+        if not value.keys() <= {"seconds", "nanos"}:
+            raise InputError(f"{where}: time {value!r} is not a Duration ({{'seconds': ..., 'nanos': ...}})")
+        seconds = parse_seconds(value.get("seconds", 0), where)
+        nanos = parse_seconds(value.get("nanos", 0), where)
+        return parse_seconds(seconds + nanos / NANOS_PER_SECOND, where)
+    return parse_seconds(str(value).removesuffix("s"), where)
