@@ -83,6 +83,21 @@ def test_a_folder_with_wavs_but_no_bvh(datasets, tmp_path):
     assert_error(train("folder", root, tmp_path), root, r"3 NAME\.wav file\(s\) but no NAME\.bvh")
 
 
+def test_a_folder_with_its_files_only_in_subfolders(datasets, tmp_path):
+    """Subfolders are not searched: the error says so instead of an empty train split."""
+    root = copy_of(datasets, "folder", tmp_path)
+    sub = root / "session1"
+    sub.mkdir()
+    for path in list(root.iterdir()):
+        if path.is_file():
+            path.rename(sub / path.name)
+    assert_error(
+        train("folder", root, tmp_path),
+        root,
+        r"no NAME\.wav found at the top level of .*subfolders are not searched",
+    )
+
+
 @pytest.mark.parametrize(
     ("document", "problem"),
     [
