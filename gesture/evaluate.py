@@ -19,6 +19,7 @@ from omegaconf import DictConfig, ListConfig
 from gesture.cli import command
 from gesture.errors import InputError
 from gesture.evaluation.compare import evaluate_folders
+from gesture.evaluation.joint_fit import check_evaluation_joints
 from gesture.evaluation.report import markdown_report, write_report
 
 log = logging.getLogger(__name__)
@@ -42,8 +43,11 @@ def generated_folders(generated: str | ListConfig | DictConfig | None) -> dict[s
 
 
 def run(cfg: DictConfig) -> dict:
-    """Evaluate as `cfg` (conf/evaluate.yaml) says, write the report, print the table; returns the results."""
+    """Evaluate as `cfg` (conf/evaluate.yaml) says, write the report, print the table; returns the
+    results. InputError before any work when the natural motion lacks the evaluation joints, naming
+    the joint sets that fit its skeleton (`check_evaluation_joints`)."""
     output = Path(cfg.output)
+    check_evaluation_joints(Path(cfg.natural), list(cfg.evaluation.joints), cfg.evaluation.name)
     fgd_enabled = cfg.fgd is not None
     given_model = None
     if fgd_enabled and cfg.fgd_model is not None:

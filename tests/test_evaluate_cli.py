@@ -551,3 +551,20 @@ def test_bvh_files_that_keep_their_last_frame_sit_beside_no_paper_number(tmp_pat
     model = write_bvh_folder(tmp_path / "model", demo_skeleton(), ["a"], frames=100, seed=2, amplitude=3.0)
     mixed, _, comparable = report(tmp_path / "npy" / "GroundTruth", "mixed", False, f"generated={model}")
     assert mixed["beside_paper"]["hellinger"] == reason and comparable == ""
+
+
+def test_zeggs_motion_with_the_genea_default_joints_names_the_joint_sets_that_fit(tmp_path, shared_data):
+    """75-joint ZEGGS/BEAT motion evaluated without `evaluation=`: one error before any work that
+    names the joint sets of conf/evaluation/ fitting its skeleton."""
+    natural = tmp_path / "natural"
+    natural.mkdir()
+    (natural / "a.bvh").symlink_to(shared_data / "zeggs_unifiedgesture/067_Speech_2_x_1_0.bvh")
+    cfg = compose_config([f"natural={natural}", f"output={tmp_path / 'report'}", "fgd=null"])
+    with pytest.raises(
+        InputError, match=r"a\.bvh: evaluation=genea22_full_body: .* not in this skeleton"
+    ) as caught:
+        run(cfg)
+    assert (
+        "joint sets that fit this skeleton: zeggs_full_body, zeggs_upper_body (pass evaluation=NAME)"
+        in str(caught.value)
+    )
