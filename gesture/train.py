@@ -18,6 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from lightning.pytorch import Callback
 from lightning.pytorch.callbacks import DeviceStatsMonitor, LearningRateMonitor
+from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
 from gesture.checkpoint import check_checkpoint_fits, resolve_ckpt_path, warn_on_changed_settings
@@ -180,7 +181,8 @@ def report_outputs(
         print(f"tested checkpoint: {tested}")
     for logger in trainer.loggers:
         print(f"{type(logger).__name__} logs: {logger.log_dir}")
-    print(f"watch: tensorboard --logdir {cfg.paths.log_dir}")
+    if any(isinstance(logger, TensorBoardLogger) for logger in trainer.loggers):
+        print(f"watch: tensorboard --logdir {cfg.paths.log_dir}")
 
 
 @command("train")

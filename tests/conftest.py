@@ -97,3 +97,14 @@ def run_main(monkeypatch) -> Iterator[Callable[..., None]]:
     yield run
     root.handlers[:], root.level = handlers, level
     HydraConfig.instance().cfg = None
+
+
+@pytest.fixture
+def one_thread():
+    """Tiny nets step faster on one thread (the suite's subprocesses run with OMP_NUM_THREADS=1)."""
+    import torch  # here, so that collecting the suite does not import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

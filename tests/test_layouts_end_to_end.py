@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 
 import pytest
-import torch
 
 from gesture.config import compose_config
 from gesture.errors import InputError
@@ -43,15 +42,6 @@ NATIVE = {"beat": {**ZEGGS_SKELETON, "motion_fps": 120}, "zeggs": {**ZEGGS_SKELE
 (the others: the demo's, 30 fps on the GENEA skeleton)."""
 ZEGGS_TRAIN = ["data.pose_joints=zeggs_full_body"]
 ZEGGS_EVALUATION = ["evaluation=zeggs_upper_body"]
-
-
-@pytest.fixture
-def one_thread():
-    """Tiny nets step faster on one thread (the suite's subprocesses run with OMP_NUM_THREADS=1)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def train_config(layout: str, root: Path, out: Path) -> list[str]:
@@ -104,13 +94,17 @@ def test_a_small_dataset_in_each_layout_trains_generates_and_evaluates(layout, t
 
 
 @pytest.mark.parametrize("logger", ["csv", "tensorboard"])
-def test_the_default_callbacks_and_a_logger_train_on_the_75_joint_skeleton(logger, tmp_path, one_thread):
+def test_the_default_callbacks_and_a_logger_train_on_the_75_joint_skeleton(
+    logger, tmp_path, one_thread, capsys
+):
     """The validation figure picks the ZEGGS/BEAT skeleton's wrist (no GENEA joint assumed) and the
-    run saves its checkpoint; a figure joint that is not a pose joint fails before training."""
+    run saves its checkpoint; the `watch: tensorboard` hint only with a TensorBoard logger; a
+    figure joint that is not a pose joint fails before training."""
     root = ensure_demo_dataset(tmp_path / "beat", layout="beat", **SMALL, **NATIVE["beat"])
     config = [*train_config("beat", root, tmp_path), f"logger={logger}", "+trainer.limit_train_batches=2"]
     metrics = train(compose_config("train", config))
     assert math.isfinite(metrics["train/loss_epoch"])
     assert sorted((tmp_path / "run").rglob("last.ckpt"))
+    assert ("watch: tensorboard" in capsys.readouterr().out) == (logger == "tensorboard")
     with pytest.raises(InputError, match=r"callbacks\.free_run_figure\.joint=b_r_wrist"):
         train(compose_config("train", [*config, "callbacks.free_run_figure.joint=b_r_wrist"]))

@@ -6,20 +6,10 @@ from __future__ import annotations
 import math
 
 import pytest
-import torch
 
 from gesture.config import compose_config
 from gesture.train import train
 from tests.demo_training import TINY_NET
-
-
-@pytest.fixture
-def one_thread():
-    """Tiny nets step faster on one thread (the suite's subprocesses run with OMP_NUM_THREADS=1)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.mark.parametrize("experiment", ["demo", "genea22"])
