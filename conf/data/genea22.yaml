@@ -39,6 +39,13 @@ word_tier: null
 # of the way from the noise floor (floor_percentile of the levels) to loud speech (speech_percentile)
 # are speech; speech closer than bridge_s joins, shorter than min_speech_s is dropped.
 pauses:
+  # The sentence rules for those speech spans, over segmentation's: real speech pauses far shorter
+  # than a transcript's word gaps suggest (largest gaps measured: 0.26 s in the 28 s BEAT MP3, 0.48 s
+  # in the 20 s Trinity clip; docs/data.md), so at segmentation.max_gap_s=0.5 a whole take would be
+  # one sentence, dropped past max_duration_s; over-long ones are split at their longest pause.
+  sentences:
+    max_gap_s: 0.2
+    long_sentences: split
   sample_rate: 16000
   window_s: 0.03
   hop_s: 0.01
@@ -53,12 +60,23 @@ std_floor: 0.01
 # Processes that compute missing feature-cache entries at once (a cold start); null: one per core.
 cache_workers: null
 # Audio may end a little before (or after) the motion: both are cropped to the frames they share,
-# logged; more than this is an error naming both files.
+# logged; more than this is an error naming both files. Despite its name it covers both directions:
+# audio longer than the motion by more than this is an error too (it was cropped silently before
+# issue 29; caches of such data made before still load, rebuilding them fails). The name stays, as
+# old configs and checkpoints use it.
 max_audio_shortfall_s: 1.0
 # Motion at another rate than fps is resampled when cached (gesture/motion/resample.py). A BVH whose
 # Frame Time does not fit its audio's length (BEAT has files that claim 24 fps for 120 fps data) is
 # an error naming the rate the audio implies; set this to that rate to read such files at it instead.
 motion_fps_override: null
+# When motion and audio lengths differ by more than max_audio_shortfall_s, the error suggests
+# motion_fps_override only if the rate the audio implies is within `tolerance` (relative) of one of
+# these common mocap rates and differs from the Frame Time's by at least a factor `min_ratio`;
+# otherwise it asks whether the file is the right one (a WAV cut or padded by a few seconds).
+motion_rates:
+  common: [24, 25, 30, 50, 60, 100, 120]
+  tolerance: 0.02
+  min_ratio: 1.25
 min_sentence_frames: 10
 # What one training sample is: `crops` (crop_frames-frame crops of whole recordings, pauses
 # included, cut anew every epoch: gesture/data/crops.py), so that training sees every position of

@@ -22,6 +22,7 @@ from torch.utils.data import DataLoader
 
 from gesture.audio.features import audio_width
 from gesture.config import plain
+from gesture.data.audio_sentences import detector_settings, from_pauses
 from gesture.data.batching import (
     Normalisation,
     SentenceDataset,
@@ -95,6 +96,7 @@ class GestureDataModule(L.LightningDataModule):
         word_tier: the word tier of TextGrid transcripts (None: `words`, else the first interval tier).
         motion_fps_override: the true frame rate of BVH files whose Frame Time does not fit their
             audio's length (`gesture.data.motion_timing`); None: such a file is an error.
+        motion_rates: when the length error suggests `motion_fps_override` (`length_mismatch`).
         pauses: what cuts the sentences of recordings without a transcript (`gesture.audio.pauses`).
     """
 
@@ -127,6 +129,7 @@ class GestureDataModule(L.LightningDataModule):
         word_tier: str | None = None,
         motion_fps_override: float | None = None,
         pauses: dict | None = None,
+        motion_rates: dict | None = None,
     ):
         settings = {name: plain(value) for name, value in locals().items() if name not in HPARAMS_LEFT_OUT}
         super().__init__()
@@ -195,6 +198,7 @@ class GestureDataModule(L.LightningDataModule):
         """What computes one recording's cache entry (picklable, for the caching workers)."""
         h = self.hparams
         checks = {"word_tier": h.word_tier, "motion_fps_override": h.motion_fps_override, "pauses": h.pauses}
+        checks["motion_rates"] = h.motion_rates
         return RecordingFeatures(h.fps, h.audio, self.pose_joints, h.max_audio_shortfall_s, **checks)
 
     def split_recordings(self, split: str, build: bool) -> list[Recording]:
@@ -224,7 +228,7 @@ class GestureDataModule(L.LightningDataModule):
         listed = [r for split in recordings for r in recordings[split]]
         settings = self.cache_settings()
         if any(r.transcript is None for r in listed):  # only the words of those depend on the pause detector
-            settings["pauses"] = self.hparams.pauses
+            settings["pauses"] = detector_settings(self.hparams.pauses)
         entries = cached_recordings(
             listed,
             Path(self.hparams.cache_dir),
@@ -289,8 +293,8 @@ class GestureDataModule(L.LightningDataModule):
 
     def sentences(self, entries: list[CachedRecording]) -> list[SentenceSample]:
         """Sentence samples of the given recordings (`gesture.data.samples.sentence_samples`)."""
-        hparams = self.hparams
-        return sentence_samples(entries, hparams.segmentation, hparams.fps, hparams.min_sentence_frames)
+        h = self.hparams
+        return sentence_samples(entries, h.segmentation, h.fps, h.min_sentence_frames, h.pauses)
 
     def train_samples(self, train: list[CachedRecording]) -> list[SentenceSample]:
         """The training split's samples: its sentences, or with crops its whole recordings with
@@ -316,6 +320,11 @@ class GestureDataModule(L.LightningDataModule):
             "shuffled_audio_seed": hparams.seed if hparams.shuffle_train_audio else None,
             # Sentences add no `samples` entry, so their statistics files keep their existing keys.
             **({"samples": "crops"} if hparams.training_samples == "crops" else {}),
+            **(
+                {"pause_seg": hparams.pauses.get("sentences")}
+                if any(from_pauses(e.words) for e in train)
+                else {}
+            ),
         }
         return statistics_file(Path(hparams.cache_dir), key)
 
