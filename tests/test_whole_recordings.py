@@ -282,6 +282,7 @@ def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
             "word_tier": None,
             "motion_fps_override": None,
             "pauses": OLD_DATA_SETTINGS["pauses"],
+            "motion_rates": OLD_DATA_SETTINGS["motion_rates"],
             "fps": 30,
         },
         "seed": 1,
@@ -289,6 +290,7 @@ def test_a_run_config_older_than_crops_and_the_pre_roll_reads_as_what_it_did():
     layout = {"_target_": "gesture.data.layouts.folder.FolderLayout"}
     data = {"training_samples": "crops", "layout": layout, "word_tier": "words", "motion_fps_override": 120}
     data["pauses"] = {**OLD_DATA_SETTINGS["pauses"], "threshold": 0.5}
+    data["motion_rates"] = {**OLD_DATA_SETTINGS["motion_rates"], "tolerance": 0.05}
     new = {"model": {"net": NET_TARGET, "preroll_frames": 30}, "data": data}
     assert updated_run_config(new) == new
 
