@@ -152,7 +152,12 @@ async function main() {
   const labels = figures.map((f) => {
     const label = document.createElement("div");
     label.className = "label";
-    label.textContent = f.label;
+    // Break opportunities after each "/" (<wbr>, no text), so that a label too wide for its slot
+    // wraps at its folders and stays whole.
+    f.label.split("/").forEach((part, k, parts) => {
+      label.append(k < parts.length - 1 ? `${part}/` : part);
+      if (k < parts.length - 1) label.append(document.createElement("wbr"));
+    });
     label.title = f.label;
     label.style.color = `rgb(${f.color.map((c) => Math.round(c * 255)).join(",")})`;
     $("labels").appendChild(label);
