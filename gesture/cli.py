@@ -76,9 +76,9 @@ def command(config: str) -> Callable[[Callable[[DictConfig], T]], Callable[[], N
             """`python -m` of the command: its command line checked, then the Hydra app."""
             arguments = sys.argv[1:]
             run_reporting_input_errors(
-                lambda: check_command_line(config, arguments), debug=debug_requested(arguments)
+                lambda: (check_command_line(config, arguments), register_launchers()),
+                debug=debug_requested(arguments),
             )
-            register_launchers()
             app()
 
         return main

@@ -100,7 +100,16 @@ def check_sbatch(overrides: list[str]) -> None:
 
 def register_launchers() -> None:
     """Register the package's Hydra launcher (`hydra_plugins.gesture_slurm`) with Hydra, which finds
-    plugins by listing the `hydra_plugins` folders on sys.path and so misses an editable install's."""
-    from hydra_plugins.gesture_slurm import GestureSlurmLauncher
+    plugins by listing the `hydra_plugins` folders on sys.path and so misses an editable install's.
+    InputError when the install predates the package (an editable install made before it)."""
+    try:
+        from hydra_plugins.gesture_slurm import GestureSlurmLauncher
+    except ModuleNotFoundError as error:
+        if not (error.name or "").startswith("hydra_plugins"):
+            raise
+        raise InputError(
+            f"{error.name} is not importable: this install of gesture predates it; install again "
+            "(make install, or pip install -e . in the checkout)"
+        ) from None
 
     Plugins.instance().register(GestureSlurmLauncher)
